@@ -82,24 +82,27 @@ class Identity:
         return self.order is not None
 
 
-_APEX, _BASE_I, _BASE_J = np.arange(3), np.array([1, 0, 0]), np.array([2, 2, 1])
+#: LED orders (rows: apex = vertex 0, 1, 2) by the sign of (P1 - P0) x (P2 - P0) . c, see
+#: :func:`_labellings`: index 0 for a negative sign, 1 for zero, 2 for positive.
+_ORDERS = np.array([
+    [[0, 2, 1], [1, 0, 2], [2, 1, 0]],
+    [[0, 1, 2], [1, 0, 2], [2, 0, 1]],
+    [[0, 1, 2], [1, 2, 0], [2, 0, 1]],
+])
 
 
 def _labellings(points: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) LED orders for apex = vertex 0, 1, 2, base LEDs ordered by the normal rule."""
+    """(..., 3, 3) LED orders for apex = vertex 0, 1, 2, base LEDs ordered by the normal rule.
+
+    The LEDs face the camera, so +z (= the normal with the right order) points away from
+    it: with apex a and base LEDs (i, j), (P_i - P_a) x (P_j - P_a) . c must be positive
+    (c the centroid), else i and j swap. For apex 1 that triple product is minus the one
+    of apex 0 (the same vertices in the opposite cyclic order), for apex 2 the same, so
+    one sign decides all three labellings.
+    """
     p = np.asarray(points, dtype=float)
-    c = p.mean(axis=-2)
-    a, i, j = p[..., _APEX, :], p[..., _BASE_I, :], p[..., _BASE_J, :]
-    # The LEDs face the camera, so +z (= normal with the right order) points away from
-    # it: the triple product (P_i - P_a) x (P_j - P_a) . c must be positive.
-    M = np.empty(a.shape[:-1] + (3, 3))  # rows P_i - P_a, P_j - P_a, c per apex choice
-    M[..., 0, :], M[..., 1, :], M[..., 2, :] = i - a, j - a, c[..., None, :]
-    flip = np.linalg.det(M) < 0  # (..., 3 apex choices)
-    orders = np.empty(p.shape[:-2] + (3, 3), dtype=int)
-    orders[..., 0] = _APEX
-    orders[..., 1] = np.where(flip, _BASE_J, _BASE_I)
-    orders[..., 2] = np.where(flip, _BASE_I, _BASE_J)
-    return orders
+    M = np.stack([p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :], p.mean(axis=-2)], axis=-2)
+    return _ORDERS[np.sign(np.linalg.det(M)).astype(int) + 1]
 
 
 def identify_leds(
@@ -121,27 +124,30 @@ def identify_leds(
     p = np.asarray(points, dtype=float)
     orders = _labellings(p)
     P = p[orders]  # (3 apex choices, 3, 3)
-    # The test allows for the model's error too: each labelling's chi^2 is its minimum
-    # under the pixel noise plus the model term. The pose and its covariance are the pixel
-    # noise's (the model term only widens the tests).
-    C_test = point_cov[orders] + model_sigma_m**2 / 2 * _EYE3
-    bound, T_bound = chi2_lower_bound(P, C_test, target, pose=True)
+    # [test, pose] covariances per measured point. The test allows for the model's error
+    # too: each labelling's chi^2 is its minimum under the pixel noise plus the model term.
+    # The pose and its covariance are the pixel noise's (the model term only widens the tests).
+    C = np.stack([point_cov + model_sigma_m**2 / 2 * _EYE3, point_cov])
+    w = 1.0 / np.linalg.eigvalsh(C[0])[:, -1]  # a measured point's weight, whatever its label
+    bound, T_bound = _weighted_kabsch(P, w[orders], target.led_positions())
     first = int(np.argmin(bound))
+    o = orders[first]
     # both fits of this labelling started from the bound's fit, near their optima
-    T2, chi2_2, cov2 = fit_pose_weighted(P[[first, first]], np.stack([C_test[first], point_cov[orders[first]]]),
-                                         target, T0=T_bound[[first, first]], covariance=True)
-    others = np.arange(3) != first
-    if chi2_2[0] <= gate and np.all(bound[others] - chi2_2[0] >= margin):
-        return Identity(tuple(int(k) for k in orders[first]), np.where(others, bound, chi2_2[0]), T2[1], cov2[1])
-    T, chi2 = fit_pose_weighted(P, C_test, target)
+    T2, chi2_2, cov2 = fit_pose_weighted(P[(first, first),], C[:, o], target, T0=T_bound[(first, first),], covariance=True)
+    test = float(chi2_2[0])
+    if test <= gate and all(lb - test >= margin for k, lb in enumerate(bound.tolist()) if k != first):
+        chi2 = bound.copy()
+        chi2[first] = test
+        return Identity(tuple(o.tolist()), chi2, T2[1], cov2[1])
+    T, chi2 = fit_pose_weighted(P, C[0][orders], target)
     ranked = np.argsort(chi2)
     best, second = int(ranked[0]), int(ranked[1])
     if chi2[best] > gate:
         return Identity(None, chi2, reason=f"the triangle does not match the target (chi2 {chi2[best]:.1f} > {gate})")
     if chi2[second] - chi2[best] < margin:
         return Identity(None, chi2, reason=f"apex ambiguous: chi2 {chi2[best]:.1f} vs {chi2[second]:.1f} for another apex")
-    T_best, _, cov = fit_pose_weighted(P[best], point_cov[orders[best]], target, T0=T[best], covariance=True)
-    return Identity(tuple(int(k) for k in orders[best]), chi2, T_best, cov)
+    T_best, _, cov = fit_pose_weighted(P[best], C[1][orders[best]], target, T0=T[best], covariance=True)
+    return Identity(tuple(orders[best].tolist()), chi2, T_best, cov)
 
 
 def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, pose: bool = False):
@@ -152,27 +158,28 @@ def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarge
     Kabsch/Horn solution (centroids and rotation in closed form). ``pose=True`` also
     returns that fit's ``T_cam_tob`` (..., 4, 4).
     """
-    p = np.asarray(points, dtype=float)
-    m = target.led_positions()
-    w = 1.0 / np.linalg.eigvalsh(point_cov)[..., -1]  # (..., 3)
-    wn = w / w.sum(axis=-1, keepdims=True)
-    pc = p - np.einsum("...k,...ki->...i", wn, p)[..., None, :]
-    mc = m - np.einsum("...k,ki->...i", wn, m)[..., None, :]
-    H = np.einsum("...k,...ki,...kj->...ij", w, mc, pc)
-    U, _, Vt = np.linalg.svd(H)
+    w = 1.0 / np.linalg.eigvalsh(point_cov)[..., -1]
+    bound, T = _weighted_kabsch(np.asarray(points, dtype=float), w, target.led_positions())
+    return (bound, T) if pose else bound
+
+
+def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
+    """Minimum over rigid motions of sum_k w_k |p_k - R m_k - t|^2 and its T (..., 4, 4), for
+    points ``p`` (..., 3, 3), weights ``w`` (..., 3) and model points ``m`` (3, 3)."""
+    wn = (w / w.sum(axis=-1, keepdims=True))[..., None, :]  # (..., 1, 3)
+    p_bar, m_bar = wn @ p, wn @ m  # weighted centroids (..., 1, 3)
+    pc, mc = p - p_bar, m - m_bar
+    U, _, Vt = np.linalg.svd(np.swapaxes(mc * w[..., None], -1, -2) @ pc)
     V, Ut = np.swapaxes(Vt, -1, -2), np.swapaxes(U, -1, -2)
-    D = np.zeros(H.shape)
-    D[..., 0, 0] = D[..., 1, 1] = 1.0
-    D[..., 2, 2] = np.sign(np.linalg.det(V @ Ut))
-    R = V @ D @ Ut
-    r = pc - np.einsum("...ij,...kj->...ki", R, mc)
-    bound = np.einsum("...k,...ki,...ki->...", w, r, r)
-    if not pose:
-        return bound
-    T = np.zeros(H.shape[:-2] + (4, 4))
+    D = np.ones(w.shape)
+    D[..., 2] = np.sign(np.linalg.det(V @ Ut))  # a rotation, not a reflection
+    R = (V * D[..., None, :]) @ Ut
+    Rt = np.swapaxes(R, -1, -2)
+    r = pc - mc @ Rt
+    bound = (w * (r * r).sum(axis=-1)).sum(axis=-1)
+    T = np.zeros(w.shape[:-1] + (4, 4))
     T[..., :3, :3], T[..., 3, 3] = R, 1.0
-    # t maps the model's weighted centroid onto the measured one (the model's own is 0)
-    T[..., :3, 3] = (p - pc)[..., 0, :] - np.einsum("...ij,...kj->...ki", R, m - mc)[..., 0, :]
+    T[..., :3, 3] = (p_bar - m_bar @ Rt)[..., 0, :]  # maps the model's centroid onto the measured one
     return bound, T
 
 
