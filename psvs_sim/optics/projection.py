@@ -65,7 +65,16 @@ def project_pinhole(config: PSVSConfig, points_cam) -> Projection:
     """Pinhole projection into both virtual cameras: uv = K (P - O_view), visible where on
     the sensor and beyond the housing front (no mirror-aperture test: the pinhole model
     has no mirrors)."""
-    p = _points(points_cam)
+    return _pinhole(config, _points(points_cam))
+
+
+def project_pinhole_unchecked(config: PSVSConfig, points_cam: np.ndarray) -> Projection:
+    """:func:`project_pinhole` without input checks, for hot loops whose points are known
+    good: ``points_cam`` a finite (N, 3) float array."""
+    return _pinhole(config, points_cam.T)
+
+
+def _pinhole(config: PSVSConfig, p: np.ndarray) -> Projection:
     tab = _tables(config)
     d = np.concatenate([p - tab.o_left, p - tab.o_right], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):

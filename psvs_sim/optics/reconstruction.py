@@ -34,10 +34,10 @@ def _pixels(uv, name: str) -> np.ndarray:
     return a
 
 
-def _disparity(xl: np.ndarray, xr: np.ndarray, invalid: str) -> np.ndarray:
+def _disparity(disp: np.ndarray, invalid: str) -> np.ndarray:
+    """``disp`` = u_left - u_right checked positive: an error or NaN rows (``invalid``)."""
     if invalid not in INVALID_MODES:
         raise InvalidInputError(f"invalid must be one of {INVALID_MODES}, got {invalid!r}")
-    disp = xl - xr
     bad = ~(disp > 0)
     if bad.any():
         if invalid == "raise":
@@ -59,15 +59,16 @@ def reconstruct_case1(uv_left, uv_right, f_px: float, principal_point, b: float,
 
     The mean of eq. 14's two forms halves the noise of y. Returns (N, 3) in metres.
     """
-    L, R = _pixels(uv_left, "uv_left"), _pixels(uv_right, "uv_right")
-    if L.shape != R.shape:
-        raise InvalidInputError(f"uv_left and uv_right must have the same shape, got {L.shape} and {R.shape}")
+    L, R = _pair(uv_left, uv_right)
+    return _case1(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, m, l)
+
+
+def _case1(L, R, disp, f_px, principal_point, b, m, l) -> np.ndarray:
     cx, cy = principal_point
-    xl, xr, yl, yr = L[:, 0] - cx, R[:, 0] - cx, L[:, 1] - cy, R[:, 1] - cy
-    disp = _disparity(xl, xr, invalid)
+    xr = R[:, 0] - cx
     z = (f_px * (b + m) - xr * l) / disp - b / 2
-    x = xl / f_px * (z + b / 2) - b / 2
-    y = 0.5 * (yl * (z + b / 2) + yr * (z + b / 2 - l)) / f_px
+    x = (L[:, 0] - cx) / f_px * (z + b / 2) - b / 2
+    y = 0.5 * ((L[:, 1] - cy) * (z + b / 2) + (R[:, 1] - cy) * (z + b / 2 - l)) / f_px
     return np.column_stack([x, y, z])
 
 
@@ -80,27 +81,43 @@ def reconstruct_case2(uv_left, uv_right, f_px: float, principal_point, b: float,
 
     Returns (N, 3) in metres.
     """
+    L, R = _pair(uv_left, uv_right)
+    return _case2(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, m_plus_l)
+
+
+def _case2(L, R, disp, f_px, principal_point, b, m_plus_l) -> np.ndarray:
+    cx, cy = principal_point
+    z = f_px * (b + m_plus_l) / disp - b / 2
+    x = (L[:, 0] - cx) / f_px * (z + b / 2) - b / 2
+    y = 0.5 * (L[:, 1] + R[:, 1] - 2 * cy) / f_px * (z + b / 2)
+    return np.column_stack([x, y, z])
+
+
+def _pair(uv_left, uv_right) -> tuple[np.ndarray, np.ndarray]:
     L, R = _pixels(uv_left, "uv_left"), _pixels(uv_right, "uv_right")
     if L.shape != R.shape:
         raise InvalidInputError(f"uv_left and uv_right must have the same shape, got {L.shape} and {R.shape}")
-    cx, cy = principal_point
-    xl, xr = L[:, 0] - cx, R[:, 0] - cx
-    disp = _disparity(xl, xr, invalid)
-    z = f_px * (b + m_plus_l) / disp - b / 2
-    x = xl / f_px * (z + b / 2) - b / 2
-    y = 0.5 * (L[:, 1] + R[:, 1] - 2 * cy) / f_px * (z + b / 2)
-    return np.column_stack([x, y, z])
+    return L, R
 
 
 def reconstruct(config: PSVSConfig, uv_left, uv_right, invalid: str = "raise") -> np.ndarray:
     """(N, 3) points in the camera frame from corresponding pixels, with the paper's
     equations for ``config.case`` and the virtual centres of the config (so it honours
     ``centre_model``)."""
+    L, R = _pair(uv_left, uv_right)
+    return reconstruct_pairs(config, L, R, _disparity(L[:, 0] - R[:, 0], invalid))
+
+
+def reconstruct_pairs(config: PSVSConfig, L: np.ndarray, R: np.ndarray, disparity: np.ndarray | None = None) -> np.ndarray:
+    """:func:`reconstruct` without input checks, for hot loops whose pixels are known good:
+    ``L``, ``R`` finite (N, 2) float arrays; ``disparity`` (default ``L[:, 0] - R[:, 0]``)
+    must be positive (a non-positive one gives a point at z <= -b/2 or inf, not an error)."""
+    disp = L[:, 0] - R[:, 0] if disparity is None else disparity
     b = config.baseline_m
-    o2 = config.centres_m["right"]
     if config.case == 1:
-        return reconstruct_case1(uv_left, uv_right, config.f_px, config.principal_point, b, o2[0] - b / 2, o2[2] + b / 2, invalid)
-    return reconstruct_case2(uv_left, uv_right, config.f_px, config.principal_point, b, config.effective_baseline_m - b, invalid)
+        o2 = config.centres_m["right"]
+        return _case1(L, R, disp, config.f_px, config.principal_point, b, o2[0] - b / 2, o2[2] + b / 2)
+    return _case2(L, R, disp, config.f_px, config.principal_point, b, config.effective_baseline_m - b)
 
 
 def vertical_disparity(config: PSVSConfig, points_cam) -> np.ndarray:

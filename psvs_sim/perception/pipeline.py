@@ -24,8 +24,9 @@ from psvs_sim.perception.result import PerceptionResult
 from psvs_sim.targets import LedTarget
 
 
-def _as_blobs(points, sigma_px) -> list[Blob]:
-    """Blobs from bare centroids: (N, 2) unordered, or (2, 3, 2) [view, LED]; NaN rows dropped."""
+def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
+    """Blobs from bare centroids: (N, 2) unordered, or (2, 3, 2) [view, LED]; NaN rows
+    dropped. Also returns their centroids (M, 2) and sigmas (M,) as arrays."""
     try:
         p = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
@@ -38,16 +39,19 @@ def _as_blobs(points, sigma_px) -> list[Blob]:
         sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), (len(p),))
     except (TypeError, ValueError):
         raise InvalidInputError(f"sigma_px must be a positive number or one per point, got {sigma_px!r}") from None
-    if not np.all(np.isfinite(sig)) or np.any(sig <= 0):
+    if not (sig > 0).all() or not np.isfinite(sig).all():
         raise InvalidInputError("sigma_px must be positive and finite")
-    if np.any(np.isinf(p)):
+    finite = np.isfinite(p)
+    rows = finite.all(axis=1)
+    if not rows.all() and np.isinf(p).any():
         raise InvalidInputError("pixels have an infinite entry (use NaN for an unseen LED)")
-    rows = np.all(np.isfinite(p), axis=1)
-    return [
-        Blob(centroid=p[k].copy(), area_px=0, flux=np.nan, peak=np.nan, saturated_fraction=0.0, sigma_px=float(sig[k]),
+    c, sig = p[rows], sig[rows]  # copies: the blobs own their centroids
+    blobs = [
+        Blob(centroid=c[k], area_px=0, flux=np.nan, peak=np.nan, saturated_fraction=0.0, sigma_px=s,
              background=np.nan, elongation=1.0, bbox=(0, 0, 0, 0))
-        for k in np.nonzero(rows)[0]
+        for k, s in enumerate(sig.tolist())
     ]
+    return blobs, c, sig
 
 
 def _result(m: Match, blobs: list[Blob], timing: dict) -> PerceptionResult:
@@ -83,13 +87,18 @@ def _result(m: Match, blobs: list[Blob], timing: dict) -> PerceptionResult:
 
 
 def _from_blobs(config, blobs: list[Blob], target, settings: MatchSettings, timing: dict) -> PerceptionResult:
-    t0 = time.perf_counter()
+    """The pipeline from detected blobs (flux and area known: the merged-blob test applies)."""
     c = np.array([b.centroid for b in blobs]).reshape(-1, 2)
     sig = np.array([b.sigma_px for b in blobs])
     flux = np.array([b.flux for b in blobs])
     area = np.array([b.area_px for b in blobs], dtype=float)
     detected = len(blobs) > 0 and np.all(np.isfinite(flux)) and np.all(area > 0)
-    m = match(config, c, sig, target, settings, flux if detected else None, area if detected else None)
+    return _from_arrays(config, blobs, c, sig, target, settings, timing, flux if detected else None, area if detected else None)
+
+
+def _from_arrays(config, blobs, c, sig, target, settings, timing, flux=None, area=None) -> PerceptionResult:
+    t0 = time.perf_counter()
+    m = match(config, c, sig, target, settings, flux, area)
     timing["match_pose_ms"] = (time.perf_counter() - t0) * 1e3
     return _result(m, blobs, timing)
 
@@ -111,7 +120,8 @@ def estimate_from_pixels(
     """
     stereo.check_config(config)
     t0 = time.perf_counter()
-    res = _from_blobs(config, _as_blobs(pixels, sigma_px), target, settings, {})
+    blobs, c, sig = _as_blobs(pixels, sigma_px)
+    res = _from_arrays(config, blobs, c, sig, target, settings, {})
     res.timing_ms["total_ms"] = (time.perf_counter() - t0) * 1e3
     return res
 
@@ -181,7 +191,7 @@ class LedTracker:
         if isinstance(blobs_or_centroids, (list, tuple)) and blobs_or_centroids and all(isinstance(b, Blob) for b in blobs_or_centroids):
             blobs = list(blobs_or_centroids)
         else:
-            blobs = _as_blobs(blobs_or_centroids, sigma_px)
+            blobs = _as_blobs(blobs_or_centroids, sigma_px)[0]
         res = _from_blobs(self.config, blobs, self.target, self.matcher, {})
         res.timing_ms["total_ms"] = (time.perf_counter() - t0) * 1e3
         self.last = res

@@ -92,7 +92,8 @@ _ORDERS = np.array([
 
 
 def _labellings(points: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) LED orders for apex = vertex 0, 1, 2, base LEDs ordered by the normal rule.
+    """(3, 3) LED orders of one measured triangle (3, 3) for apex = vertex 0, 1, 2, the
+    base LEDs ordered by the normal rule.
 
     The LEDs face the camera, so +z (= the normal with the right order) points away from
     it: with apex a and base LEDs (i, j), (P_i - P_a) x (P_j - P_a) . c must be positive
@@ -100,9 +101,10 @@ def _labellings(points: np.ndarray) -> np.ndarray:
     of apex 0 (the same vertices in the opposite cyclic order), for apex 2 the same, so
     one sign decides all three labellings.
     """
-    p = np.asarray(points, dtype=float)
-    M = np.stack([p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :], p.mean(axis=-2)], axis=-2)
-    return _ORDERS[np.sign(np.linalg.det(M)).astype(int) + 1]
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = np.asarray(points, dtype=float).tolist()
+    ux, uy, uz, vx, vy, vz = x1 - x0, y1 - y0, z1 - z0, x2 - x0, y2 - y0, z2 - z0
+    s = (uy * vz - uz * vy) * (x0 + x1 + x2) + (uz * vx - ux * vz) * (y0 + y1 + y2) + (ux * vy - uy * vx) * (z0 + z1 + z2)
+    return _ORDERS[(s > 0) - (s < 0) + 1]
 
 
 def identify_leds(

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from psvs_sim.errors import ConfigError
-from psvs_sim.optics.projection import project_pinhole
-from psvs_sim.optics.reconstruction import reconstruct
+from psvs_sim.optics.projection import project_pinhole, project_pinhole_unchecked
+from psvs_sim.optics.reconstruction import reconstruct, reconstruct_pairs
 
 #: pixel step of the numeric Jacobian of the reconstruction
 _STEP_PX = 1e-3
@@ -70,19 +70,21 @@ def pair_points(config, uv_left: np.ndarray, uv_right: np.ndarray, sigma_left, s
 
     The covariance propagates independent isotropic centroid noise (``sigma_*`` per pair,
     pixels) through a central-difference Jacobian of the reconstruction, all N pairs and
-    their 8 perturbations in a single vectorised call.
+    their 8 perturbations in a single vectorised call. The pixels must be finite with
+    positive disparities (as :func:`psvs_sim.perception.correspondence.candidate_pairs`
+    guarantees before calling this): they are not checked again here.
     """
     uvl = np.asarray(uv_left, dtype=float).reshape(-1, 2)
     uvr = np.asarray(uv_right, dtype=float).reshape(-1, 2)
     n = len(uvl)
-    LR = np.concatenate([uvl, uvr], axis=1) + _PERTURB  # (9, n, 4)
-    P = triangulate(config, LR[..., :2].reshape(-1, 2), LR[..., 2:].reshape(-1, 2)).reshape(9, n, 3)
+    LR = (np.concatenate([uvl, uvr], axis=1) + _PERTURB).reshape(-1, 4)  # (9 n, 4)
+    P = reconstruct_pairs(config, LR[:, :2], LR[:, 2:]).reshape(9, n, 3)
     points = P[0]
     J = (P[1::2] - P[2::2]) / (2 * _STEP_PX)  # (4, n, 3): d point / d (uL, vL, uR, vR)
     var = np.empty((4, n))  # variances of (uL, vL, uR, vR); the sigmas are scalars or (n,)
     var[:2] = np.asarray(sigma_left, dtype=float) ** 2
     var[2:] = np.asarray(sigma_right, dtype=float) ** 2
     cov = np.einsum("kni,kn,knj->nij", J, var, J)
-    e = reproject(config, points) - np.stack([uvl, uvr])  # (2 views, n, 2)
+    e = project_pinhole_unchecked(config, points).uv - np.stack([uvl, uvr])  # (2 views, n, 2)
     resid = np.sqrt((e * e).sum(axis=-1)).max(axis=0)
     return points, resid, cov
