@@ -1,6 +1,8 @@
 """Perception latency: one 640x480 complex image (rendered by the bench scene with the
 default sensor noise) through detection, pairing, reconstruction and pose; wall time
-(``perception_ms``) and CPU time (``perception_cpu_ms``)."""
+(``perception_ms``) and CPU time (``perception_cpu_ms``), and its two halves: LED
+detection alone on the full frame (``perception_detect_ms``) and everything from the
+centroids on (``perception_from_pixels_ms``, the fast path's share)."""
 
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ def run(quick: bool) -> dict:
 
     from psvs_sim.geometry import make_pose, rot_x, rot_z, transform_points
     from psvs_sim.optics import PSVSConfig, project_pinhole
+    from psvs_sim.perception.detection import detect_blobs
     from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
     from psvs_sim.targets import LedTarget
 
@@ -61,7 +64,8 @@ def run(quick: bool) -> dict:
             # machine does not change
             "perception_cpu_ms": _median_ms(search, n, time.thread_time),
             "perception_tracking_roi_ms": _median_ms(lambda: tracking.process(image), n),
-            "perception_from_pixels_ms": _median_ms(lambda: estimate_from_pixels(config, uv, 0.05), n),
+            "perception_detect_ms": _median_ms(lambda: detect_blobs(image, full.detector), n, time.thread_time),
+            "perception_from_pixels_ms": _median_ms(lambda: estimate_from_pixels(config, uv, 0.05), n, time.thread_time),
             "perception_frames": n,
         }
     finally:
