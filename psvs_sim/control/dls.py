@@ -15,6 +15,10 @@ the paper's servo (manipulability 0.13-0.36 there, smallest singular value 0.08-
 the visual loop closes around the damped direction, and the joints are not asked for
 speeds their jerk limits cannot deliver in time.
 
+Both the manipulability and the solution come from one Cholesky factorisation of
+``J J^T`` (LAPACK ``dposv``: ``w`` is the product of the factor's diagonal); a second one of
+``J J^T + mu^2 I`` follows only when damping is needed.
+
 Joint-limit avoidance: within ``limit_zone`` (rad) of a limit, a joint's velocity toward
 that limit is scaled down linearly to zero at the limit (the Ruckig limiter then also brakes
 it before the limit).
@@ -23,8 +27,10 @@ it before the limit).
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from psvs_sim.geometry import skew
+from psvs_sim.validation import finite_vector
 
 
 def camera_jacobian(T_world_flange: np.ndarray, J_flange: np.ndarray, T_flange_cam: np.ndarray):
@@ -50,23 +56,28 @@ def manipulability(J: np.ndarray) -> float:
 def dls_solve(J: np.ndarray, x: np.ndarray, w0: float = 0.3, mu_max: float = 0.1) -> np.ndarray:
     """Damped least-squares joint velocities for the task velocity ``x`` (see module docstring)."""
     JJt = J @ J.T
-    w = float(np.sqrt(max(np.linalg.det(JJt), 0.0)))
-    mu2 = mu_max**2 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
-    return J.T @ np.linalg.solve(JJt + mu2 * np.eye(J.shape[0]), x)
+    L, y, info = dposv(JJt, x, lower=1)
+    # J J^T = L L^T: det = prod(diag L)^2; not positive definite (info > 0): singular, w = 0
+    w = float(L.diagonal().prod()) if info == 0 else 0.0
+    if w < w0:
+        A = JJt.copy()
+        A.flat[:: A.shape[0] + 1] += mu_max**2 * (1.0 - w / w0) ** 2
+        _, y, info = dposv(A, x, lower=1)
+    return J.T @ y
 
 
 def limit_avoidance(q: np.ndarray, qd: np.ndarray, lower: np.ndarray, upper: np.ndarray, zone: float) -> np.ndarray:
     """Scale velocities toward a near limit by (distance / zone), reaching 0 at the limit."""
-    to_up = np.clip((upper - q) / zone, 0.0, 1.0)
-    to_down = np.clip((q - lower) / zone, 0.0, 1.0)
-    return np.where(qd > 0, qd * to_up, qd * to_down)
+    room = np.where(qd > 0, upper - q, q - lower)  # to the limit the joint moves toward
+    return qd * np.minimum(np.maximum(room / zone, 0.0), 1.0)
 
 
 class CameraTwistResolver:
     """Camera twist -> joint velocities for one robot: kinematics, hand-eye, DLS, limit zone.
 
-    ``kinematics`` provides ``frame_pose_and_jacobian(q, frame) -> (T_world_frame, J)`` with a
-    world-aligned ``[v; w]`` Jacobian (psvs_sim.robot.Kinematics).
+    ``kinematics`` provides ``frame_id(frame)`` and ``pose_and_jacobian_unchecked(q,
+    frame_id) -> (T_world_frame, J)`` with a world-aligned ``[v; w]`` Jacobian
+    (psvs_sim.robot.Kinematics).
     """
 
     def __init__(self, kinematics, T_flange_cam, lower, upper, frame: str = "flange",
@@ -76,13 +87,27 @@ class CameraTwistResolver:
         self.lower = np.asarray(lower, dtype=float)
         self.upper = np.asarray(upper, dtype=float)
         self.frame = frame
+        self._frame_id = kinematics.frame_id(frame)
         self.w0, self.mu_max, self.zone = w0, mu_max, limit_zone
 
+    def _q(self, q) -> np.ndarray:
+        return finite_vector(q, "q (joint angles, rad)", self.lower.size)
+
     def camera_pose_and_jacobian(self, q):
-        T_wf, J_f = self.kin.frame_pose_and_jacobian(q, self.frame)
+        """The camera pose and its world-aligned Jacobian at joint angles ``q``."""
+        return self._camera_pose_and_jacobian(self._q(q))
+
+    def _camera_pose_and_jacobian(self, q: np.ndarray):
+        T_wf, J_f = self.kin.pose_and_jacobian_unchecked(q, self._frame_id)
         return camera_jacobian(T_wf, J_f, self.T_flange_cam)
 
     def joint_velocities(self, q, twist_cam) -> np.ndarray:
-        T_wc, J = self.camera_pose_and_jacobian(q)
+        """Joint velocities (rad/s) that move the camera with ``twist_cam`` (camera frame)."""
+        return self.joint_velocities_unchecked(self._q(q), np.asarray(twist_cam, dtype=float))
+
+    def joint_velocities_unchecked(self, q: np.ndarray, twist_cam: np.ndarray) -> np.ndarray:
+        """:meth:`joint_velocities` for per-cycle callers whose ``q`` is a finite float array of
+        the robot's length (the simulated joint state) and ``twist_cam`` a float (6,) array."""
+        T_wc, J = self._camera_pose_and_jacobian(q)
         qd = dls_solve(J, camera_twist_to_world(T_wc, twist_cam), self.w0, self.mu_max)
         return limit_avoidance(q, qd, self.lower, self.upper, self.zone)

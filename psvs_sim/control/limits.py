@@ -21,12 +21,20 @@ by zero velocity (the arm brakes within its limits) and ``JointLimiter.last_nonf
 set. :meth:`JointLimiter.stop` brakes to rest the same way (lost target). Ruckig's waypoint
 feature (``intermediate_positions``) is never used: the free edition sends it to a remote
 service.
+
+Streaming without a per-step ``Ruckig.update``: ``update`` recalculates only when its input
+differs from the last one (the state it reached included) and otherwise samples the same
+trajectory at ``time += dt``. The limiter does the same itself: it calculates the
+trajectory (``Ruckig.calculate``) when the target, the synchronisation or the state was
+changed from outside, and samples it with ``Trajectory.at_time`` at the same accumulated
+times, so the reference is bitwise the one of per-step ``update`` calls (tested), without
+writing the state back into Ruckig's input every physics step.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Synchronization
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.validation import finite_vector, positive
@@ -75,7 +83,7 @@ class JointLimiter:
         self.n = n
         self._otg = Ruckig(n, self.dt)
         self._inp = InputParameter(n)
-        self._out = OutputParameter(n)
+        self._traj = Trajectory(n)
         self._inp.control_interface = ControlInterface.Velocity
         self._inp.max_velocity = self.v_max.tolist()
         self._inp.max_acceleration = self.a_max.tolist()
@@ -85,7 +93,10 @@ class JointLimiter:
         self.last_nonfinite = False
         self._guarded = False
         v, a, j = self.v_max, self.a_max, self.j_max
-        self._guard_distance = _stopping_distance(v, a, a, j) + v * (self.hold_time + self.dt)
+        self._margin = v * (self.hold_time + self.dt)
+        self._c = a * a / (2.0 * j)
+        self._cc, self._2a = self._c * self._c, 2.0 * a
+        self._guard_distance = _stopping_distance(v, a, a, j) + self._margin
         self._step_margin2 = np.tile(v * self.dt, 2)
         self._a_max2, self._j_max2 = np.tile(a, 2), np.tile(j, 2)
         self._proof_steps = max(1, int(round(self.hold_time / self.dt)))
@@ -105,11 +116,11 @@ class JointLimiter:
         zero = np.zeros(self.n)
         qd = zero if qd is None else finite_vector(qd, "joint velocities", self.n)
         qdd = zero if qdd is None else finite_vector(qdd, "joint accelerations", self.n)
-        self._inp.current_position = q.tolist()
-        self._inp.current_velocity = qd.tolist()
-        self._inp.current_acceleration = qdd.tolist()
-        self._target = zero
-        self._inp.per_dof_synchronization = None
+        # The reference state (plain lists, as Ruckig returns them); written into Ruckig's
+        # input only when a new trajectory is calculated.
+        self._p, self._v, self._a = q.tolist(), qd.tolist(), qdd.tolist()
+        self._traj_input, self._time = None, 0.0  # (target, synchronisation) of the trajectory
+        self._set_velocity_target(zero, None)
         self.last_nonfinite = False
         self._guarded = False
         self._clear_steps = 0
@@ -126,25 +137,28 @@ class JointLimiter:
         self.last_nonfinite = not bool(np.isfinite(t).all())
         if self.last_nonfinite:
             t = np.zeros(self.n)
-        t = np.clip(t, -self.v_max, self.v_max)
+        t = np.minimum(np.maximum(t, -self.v_max), self.v_max)
         # Brake-before-the-limit bound, with the travel at full speed while this target holds
         # as a margin: the target speed from which a joint at zero acceleration can stop.
-        a, j = self.a_max, self.j_max
-        q = self.q
-        margin = self.v_max * (self.hold_time + self.dt)
-        up = np.maximum(self.upper - q - margin, 0.0)
-        down = np.maximum(q - self.lower - margin, 0.0)
-        c = a * a / (2.0 * j)
-        t = np.minimum(t, -c + np.sqrt(c * c + 2.0 * a * up))
-        t = np.maximum(t, c - np.sqrt(c * c + 2.0 * a * down))
-        self._target = t
-        self._inp.target_velocity = t.tolist()
-        self._inp.per_dof_synchronization = None
+        q = np.array(self._p)
+        up = np.maximum(self.upper - q - self._margin, 0.0)
+        down = np.maximum(q - self.lower - self._margin, 0.0)
+        c = self._c
+        t = np.minimum(t, -c + np.sqrt(self._cc + self._2a * up))
+        t = np.maximum(t, c - np.sqrt(self._cc + self._2a * down))
+        self._set_velocity_target(t, None)
         # Joints that could reach a limit within this hold, even from full speed and full
         # acceleration, are re-checked every step (see _guard_limits).
-        self._guarded = bool(np.any(np.minimum(up, down) <= self._guard_distance))
+        self._guarded = bool((np.minimum(up, down) <= self._guard_distance).any())
         self._guard_limits()
         return self._target
+
+    def _set_velocity_target(self, t: np.ndarray, sync) -> None:
+        """The target and per-joint synchronisation of the next steps. As ``Ruckig.update``
+        does, the next step calculates a new trajectory only if they differ from those of the
+        present one (not, e.g., when the guard brakes again exactly as before)."""
+        self._target, self._sync, self._target_list = t, sync, t.tolist()
+        self._recalculate = self._traj_input != (self._target_list, sync)
 
     def stop(self) -> None:
         """Brake to rest within the acceleration and jerk limits (e.g. the target was lost)."""
@@ -159,10 +173,8 @@ class JointLimiter:
         if self._clear_steps > 0:  # proven not to brake anything for these steps
             self._clear_steps -= 1
             return
-        # Both directions in one pass over (2n,) arrays: [+direction; -direction] (this runs
-        # every physics step, so the state is read from Ruckig once).
-        q, v, acc = np.array((self._inp.current_position, self._inp.current_velocity,
-                              self._inp.current_acceleration))
+        # Both directions in one pass over (2n,) arrays: [+direction; -direction].
+        q, v, acc = np.array((self._p, self._v, self._a))
         room = np.concatenate((self.upper - q, q - self.lower)) - self._step_margin2
         v2, acc2 = np.concatenate((v, -v)), np.concatenate((acc, -acc))
         hit = _stopping_distance(v2, acc2, self._a_max2, self._j_max2) >= room
@@ -176,11 +188,9 @@ class JointLimiter:
         # A flagged joint brakes even when its target already points away from the limit: a
         # time-synchronised profile could still approach the limit too slowly to stop.
         braking = (t != self._target) | hit[:n] | hit[n:]
-        if np.any(braking):
-            self._target = t
-            self._inp.target_velocity = t.tolist()
+        if braking.any():
             # A braking joint must stop as fast as it can, not stretched to the others' timing.
-            self._inp.per_dof_synchronization = [Synchronization.No if b else Synchronization.Time for b in braking]
+            self._set_velocity_target(t, [Synchronization.No if b else Synchronization.Time for b in braking])
 
     def _prove_clear(self, v2: np.ndarray, acc2: np.ndarray, room: np.ndarray) -> int:
         """How many of the next steps' guard checks are sure to find nothing: 0 or the steps of
@@ -202,27 +212,34 @@ class JointLimiter:
         A plain list (the per-physics-step path: no array allocations); the braking bound of
         :meth:`set_target` keeps it inside the position limits.
         """
-        self._guard_limits()
-        res = self._otg.update(self._inp, self._out)
-        if res not in (Result.Working, Result.Finished):
-            raise RuntimeError(f"Ruckig failed ({res}) from state q={self.q}, qd={self.qd}, qdd={self.qdd}")
-        self._out.pass_to_input(self._inp)
-        return self._inp.current_position
+        if self._guarded:
+            self._guard_limits()
+        if self._recalculate:
+            inp = self._inp
+            inp.current_position, inp.current_velocity, inp.current_acceleration = self._p, self._v, self._a
+            inp.target_velocity, inp.per_dof_synchronization = self._target_list, self._sync
+            res = self._otg.calculate(inp, self._traj)
+            if res not in (Result.Working, Result.Finished):
+                raise RuntimeError(f"Ruckig failed ({res}) from state q={self.q}, qd={self.qd}, qdd={self.qdd}")
+            self._traj_input, self._recalculate, self._time = (self._target_list, self._sync), False, 0.0
+        self._time += self.dt  # accumulated as Ruckig.update does (bitwise the same samples)
+        self._p, self._v, self._a = self._traj.at_time(self._time)
+        return self._p
 
     @property
     def q(self) -> np.ndarray:
         """Reference joint positions (rad)."""
-        return np.array(self._inp.current_position)
+        return np.array(self._p)
 
     @property
     def qd(self) -> np.ndarray:
         """Reference joint velocities (rad/s)."""
-        return np.array(self._inp.current_velocity)
+        return np.array(self._v)
 
     @property
     def qdd(self) -> np.ndarray:
         """Reference joint accelerations (rad/s^2)."""
-        return np.array(self._inp.current_acceleration)
+        return np.array(self._a)
 
     @property
     def at_rest(self) -> bool:

@@ -98,10 +98,15 @@ class Kinematics:
     def frame_pose_and_jacobian(self, q, frame: str = "flange") -> tuple[np.ndarray, np.ndarray]:
         """Both ``forward`` and ``jacobian`` from one kinematics pass (the control loop's call)."""
         fid = self.frame_id(frame)
-        pin.computeJointJacobians(self.model, self.data, self.check_q(q))
-        T = pin.updateFramePlacement(self.model, self.data, fid).homogeneous.copy()
-        J = pin.getFrameJacobian(self.model, self.data, fid, _WORLD_ALIGNED).copy()
-        return T, J
+        return self.pose_and_jacobian_unchecked(self.check_q(q), fid)
+
+    def pose_and_jacobian_unchecked(self, q: np.ndarray, frame_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`frame_pose_and_jacobian` without input checks, for per-cycle callers whose
+        ``q`` is a finite float (nq,) array and ``frame_id`` comes from :meth:`frame_id`."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        # both are new arrays (Pinocchio returns them by value), not views of self.data
+        T = pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous
+        return T, pin.getFrameJacobian(self.model, self.data, frame_id, _WORLD_ALIGNED)
 
     # --- dynamics -----------------------------------------------------------------------
     def mass_matrix(self, q) -> np.ndarray:

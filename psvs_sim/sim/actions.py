@@ -24,7 +24,7 @@ def apply_action(loop, resolver, action, action_mode: str, twist_scale: np.ndarr
         return np.zeros(6), True
     a = np.clip(a, -1.0, 1.0)
     if action_mode == "twist":
-        loop.command(resolver.joint_velocities(loop.world.q, a * twist_scale))
+        loop.command(resolver.joint_velocities_unchecked(loop.world.q, a * twist_scale))
     else:
         loop.command(a * velocity_limits)
     return a, False

@@ -100,6 +100,8 @@ class ServoLoop:
         self.track_peaks = track_peaks
         self._v_lim = np.asarray(limits.velocity, dtype=float)
         self._a_lim = np.asarray(limits.acceleration, dtype=float)
+        # joint velocities before a cycle (row 0) and after each of its physics steps
+        self._qvel = np.zeros((self.timing.substeps + 1, world.n_joints))
         self.rng = rng  # shared with the sensor; reseeded in place by reset()
         self.reset_counters()
 
@@ -112,6 +114,7 @@ class ServoLoop:
         self.peak_acceleration_ratio = 0.0
         self._pending: deque[Frame] = deque()
         self._next_exposure = 1
+        self._next_exposure_s = self._exposure_s(1)
         self.frame: Frame | None = None
 
     def reset(self, q0, T_world_tob, seed: int) -> None:
@@ -125,7 +128,7 @@ class ServoLoop:
         self.reset_counters()
         self.frame = self._measure(0, 0.0, 0.0)
         self.frames_processed = 1
-        self._prev_qd = np.zeros(self.world.n_joints)
+        self._qvel[0] = 0.0
 
     def command(self, qd_target) -> np.ndarray:
         """Joint velocity target for the next cycle (clamped; non-finite -> brake, flagged)."""
@@ -145,11 +148,16 @@ class ServoLoop:
         first_cycle = math.ceil(avail / t.control_dt - _EPS) * t.control_dt
         return first_cycle < next_avail - _EPS
 
+    def _exposure_s(self, k: int) -> float:
+        """When exposure ``k`` counts as due (``_EPS`` early, against rounding of the step times)."""
+        return k / self.timing.camera_rate_hz - _EPS
+
     def _expose_due_frames(self) -> None:
         t = self.timing
-        while self._next_exposure / t.camera_rate_hz <= self.time + _EPS:
+        while self._next_exposure_s <= self.time:
             k = self._next_exposure
             self._next_exposure += 1
+            self._next_exposure_s = self._exposure_s(k + 1)
             if self._frame_needed(k):
                 # mj_step leaves xpos/cam_xpos at the pre-step state: bring them to now.
                 mujoco.mj_kinematics(self.world.model, self.world.data)
@@ -163,23 +171,33 @@ class ServoLoop:
 
     def run_cycle(self) -> None:
         """Advance one control period: physics substeps, exposures, frames that became available."""
-        m, d, w = self.world.model, self.world.data, self.world
+        m, d = self.world.model, self.world.data
         dt = self.timing.physics_dt
-        for _ in range(self.timing.substeps):
-            d.ctrl[:] = self.limiter.step()
+        ctrl, step, qvel, dof = d.ctrl, self.limiter.step, self._qvel, self.world.dof_adr
+        track = self.track_peaks
+        for i in range(self.timing.substeps):
+            ctrl[:] = step()
             mujoco.mj_step(m, d)
             self.step_count += 1
             self.time = self.step_count * dt
-            if self.track_peaks:
-                qd = d.qvel[w.dof_adr]
-                self.peak_velocity_ratio = max(self.peak_velocity_ratio, float(np.max(np.abs(qd) / self._v_lim)))
-                acc = np.abs(qd - self._prev_qd) / (dt * self._a_lim)
-                self.peak_acceleration_ratio = max(self.peak_acceleration_ratio, float(np.max(acc)))
-                self._prev_qd = qd.copy()
-            self._expose_due_frames()
+            if track:
+                qvel[i + 1] = d.qvel[dof]
+            if self._next_exposure_s <= self.time:
+                self._expose_due_frames()
         mujoco.mj_kinematics(m, d)
         self.cycle += 1
+        if track:
+            self._track_peaks()
         self._deliver_frames()
+
+    def _track_peaks(self) -> None:
+        """Peak |qd| and |qdd| (finite differences over one physics step) over the last cycle's
+        physics steps, as ratios of the limits."""
+        qvel, dt = self._qvel, self.timing.physics_dt
+        acc = np.abs(np.diff(qvel, axis=0)) / (dt * self._a_lim)
+        self.peak_velocity_ratio = max(self.peak_velocity_ratio, float(np.max(np.abs(qvel[1:]) / self._v_lim)))
+        self.peak_acceleration_ratio = max(self.peak_acceleration_ratio, float(np.max(acc)))
+        qvel[0] = qvel[-1]
 
     @property
     def frame_age_s(self) -> float:

@@ -86,7 +86,7 @@ class PBVSController:
             loop.stop()
             return False
         self.twist = saturate_twist(pbvs_twist_unchecked(res.T_cam_tob, self.desired, self.gain), self.twist_limits)
-        loop.command(self.resolver.joint_velocities(loop.world.q, self.twist))
+        loop.command(self.resolver.joint_velocities_unchecked(loop.world.q, self.twist))
         return True
 
 

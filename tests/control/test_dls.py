@@ -11,13 +11,15 @@ class SampleKinematics:
     def __init__(self):
         self.model = pin.buildSampleModelManipulator()
         self.data = self.model.createData()
-        self.fid = self.model.getFrameId("effector_body")
 
-    def frame_pose_and_jacobian(self, q, frame):
+    def frame_id(self, frame):
+        return self.model.getFrameId("effector_body")
+
+    def pose_and_jacobian_unchecked(self, q, fid):
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        J = pin.getFrameJacobian(self.model, self.data, self.fid, pin.LOCAL_WORLD_ALIGNED)
-        return self.data.oMf[self.fid].homogeneous.copy(), J.copy()
+        J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+        return self.data.oMf[fid].homogeneous.copy(), J.copy()
 
 
 T_FLANGE_CAM = make_pose(rot_x(0.2) @ rot_z(0.4), [0.05, -0.03, 0.12])
