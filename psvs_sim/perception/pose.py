@@ -308,20 +308,7 @@ def _skew_batch(q: np.ndarray) -> np.ndarray:
 
 
 def fit_pose(points: np.ndarray, target: LedTarget) -> np.ndarray:
-    """``T_cam_tob`` (4x4) fitting the model LEDs to measured ones in LED order; (..., 3, 3) batches allowed."""
+    """``T_cam_tob`` (4x4) fitting the model LEDs to measured ones in LED order (the
+    unweighted Kabsch/Horn fit); (..., 3, 3) batches allowed."""
     p = np.asarray(points, dtype=float)
-    model = target.led_positions()
-    c = p.mean(axis=-2, keepdims=True)
-    H = np.swapaxes(model, -1, -2) @ (p - c) if p.ndim == 2 else np.einsum("ki,...kj->...ij", model, p - c)
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(np.swapaxes(Vt, -1, -2) @ np.swapaxes(U, -1, -2)))
-    D = np.zeros(p.shape[:-2] + (3, 3))
-    D[..., 0, 0] = 1.0
-    D[..., 1, 1] = 1.0
-    D[..., 2, 2] = d
-    R = np.swapaxes(Vt, -1, -2) @ D @ np.swapaxes(U, -1, -2)
-    T = np.zeros(p.shape[:-2] + (4, 4))
-    T[..., :3, :3] = R
-    T[..., :3, 3] = c[..., 0, :]
-    T[..., 3, 3] = 1.0
-    return T
+    return _weighted_kabsch(p, np.ones(p.shape[:-1]), target.led_positions())[1]
