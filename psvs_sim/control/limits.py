@@ -99,7 +99,10 @@ class JointLimiter:
         self._guard_distance = _stopping_distance(v, a, a, j) + self._margin
         self._step_margin2 = np.tile(v * self.dt, 2)
         self._a_max2, self._j_max2 = np.tile(a, 2), np.tile(j, 2)
-        self._proof_steps = max(1, int(round(self.hold_time / self.dt)))
+        # Horizons the guard's proof tries at once (steps): 1, 2, 4, .., 32 holds. The longest
+        # proven one counts; far from the limits a check then runs about once a second.
+        hold_steps = max(1, int(round(self.hold_time / self.dt)))
+        self._proof_horizon_steps = hold_steps * 2 ** np.arange(6)[:, None]
         self._clear_steps = 0
         self.reset(0.5 * (self.lower + self.upper))
 
@@ -194,17 +197,18 @@ class JointLimiter:
 
     def _prove_clear(self, v2: np.ndarray, acc2: np.ndarray, room: np.ndarray) -> int:
         """How many of the next steps' guard checks are sure to find nothing: 0 or the steps of
-        one hold. Over ``H`` = one hold, whatever the target, the jerk limit bounds the
-        acceleration by ``|acc| + j H``, the speed by ``|v| + (|acc| + j H) H`` and the travel by
-        that speed times ``H``; the stopping distance grows with speed and acceleration, so
-        if even those bounds stop before the room left after that travel, no check of the
-        hold can brake (the checks are skipped: they would change nothing)."""
-        H = self._proof_steps * self.dt
+        the longest horizon ``H`` proven clear. Over ``H``, whatever the targets, the jerk limit
+        bounds the acceleration by ``|acc| + j H``, the speed by ``|v| + (|acc| + j H) H`` and
+        the travel by that speed times ``H``; the stopping distance grows with speed and
+        acceleration, so if even those bounds stop before the room left after that travel, no
+        check within ``H`` can brake (the checks are skipped: they would change nothing). The
+        bounds grow with ``H``: the proven horizons are the shortest ones."""
+        H = self._proof_horizon_steps * self.dt  # (K, 1)
         A = np.abs(acc2) + self._j_max2 * H
         V = np.abs(v2) + A * H
-        if np.all(_stopping_distance(V, A, self._a_max2, self._j_max2) < room - V * H):
-            return self._proof_steps - 1  # this step's check is the first of them
-        return 0
+        proven = int((_stopping_distance(V, A, self._a_max2, self._j_max2) < room - V * H).all(axis=1).sum())
+        # this step's check is the first of the horizon's
+        return int(self._proof_horizon_steps[proven - 1, 0]) - 1 if proven else 0
 
     def step(self) -> list[float]:
         """Advance the reference by ``dt`` toward the current target; returns the new position.

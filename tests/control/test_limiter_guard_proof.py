@@ -14,7 +14,7 @@ LO, HI = np.array([-2.0, -1.0, -3.0]), np.array([2.0, 1.0, 3.0])
 def trajectory(targets, prove: bool, steps=14, steps_between=(14,)):
     lim = JointLimiter(LO, HI, V, A, J, DT, hold_time=0.028)
     if not prove:
-        lim._proof_steps = 1  # every step checked (the proof then covers only the step it ran in)
+        lim._proof_horizon_steps = np.array([[1]])  # every step checked (a proof covers only its own step)
     lim.reset([0.0, 0.0, 0.0])
     out, skipped, braked = [], 0, 0
     for k, t in enumerate(targets):
