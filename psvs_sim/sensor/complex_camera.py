@@ -5,11 +5,17 @@ stereo mode draws two eyes into the two halves of one viewport in a single
 ``mjr_render``; the left eye is the left virtual camera and the right eye the right
 virtual camera (its own pose and frustum, from ``mjv_updateCamera``), so one
 ``mjv_updateScene``, one render pass and one ``mjr_readPixels`` of a 2W x H buffer give
-both views (tested pixel-identical to two plain renders). Each view is a pinhole: the
-right one is fitted to the exact projection through the plate (``plate_pinhole``). Grayscale (the paper's
-monochrome camera) is the luminance of the rendered RGB (ITU-R BT.601 weights, OpenCV's
-``COLOR_RGB2GRAY``); the blend is OpenCV's ``addWeighted`` (saturating), tested equal to
-:func:`psvs_sim.optics.complex_image.blend` (up to exact ties for k other than 0.5).
+both views (tested pixel-identical to two plain renders; with a skybox, MuJoCo centres
+the sky at the mean of the two eyes, which moves sky pixels by up to 1 DN). Infinite
+planes (a world's floor) are drawn after the other geoms, so that the depth test skips
+their covered fragments: same picture, less texturing (``_draw_planes_last``). Each view
+is a pinhole: the right one is fitted to the exact projection through the plate
+(``plate_pinhole``). Grayscale (the paper's monochrome camera) is the luminance of the
+rendered RGB (ITU-R BT.601 weights, OpenCV's ``COLOR_RGB2GRAY``); the blend is OpenCV's
+``addWeighted`` (saturating), tested equal to :func:`psvs_sim.optics.complex_image.blend`
+(up to exact ties for k other than 0.5). With sensor effects, the blend is taken in
+float32 and :meth:`psvs_sim.sensor.effects.SensorEffects.to_uint8` applies them and
+quantises.
 
 Light sources: a rendered view pixel at full scale (255) is clipped radiance; psvs_sim
 models such pixels (the LEDs' emissive cores) as a light source far brighter than the
@@ -46,6 +52,33 @@ CLIPPED_VIEW_DN = 4.0 * 255.0
 HIDDEN_GROUPS = (HOUSING_GROUP, 3)
 _GLCAMERA_FIELDS = ("pos", "forward", "up", "frustum_center", "frustum_width", "frustum_bottom", "frustum_top",
                     "frustum_near", "frustum_far", "orthographic")
+_GEOM_FIELDS = tuple(f for f in dir(mujoco.MjvGeom()) if not f.startswith("_"))
+
+
+def _draw_planes_last(geoms, ngeom: int) -> None:
+    """Move the scene's non-reflective planes behind its other geoms (which keep their order).
+
+    ``mjr_render`` draws opaque geoms in list order, and a model lists the world body's
+    floor first: every floor fragment is then textured, even where the table or a target
+    drawn later covers it. Drawn last, the depth test rejects the covered fragments before
+    texturing (llvmpipe: about 2 ms a frame with the robot scene's floor behind the table).
+    The picture stays the same: each pixel still shows the nearest surface (tested against
+    plain renders); only exactly equal depths, i.e. coplanar surfaces, which z-fight in any
+    order, could resolve the other way. Reflective planes stay put: MuJoCo lets only the first
+    reflective geom in the list reflect.
+    """
+    planes = [i for i in range(ngeom) if geoms[i].type == mujoco.mjtGeom.mjGEOM_PLANE and geoms[i].reflectance == 0]
+    order = [i for i in range(ngeom) if i not in planes] + planes
+    first = next((slot for slot, i in enumerate(order) if slot != i), ngeom)
+    moved = [copy.copy(geoms[i]) for i in order[first:]]
+    for slot, src in enumerate(moved, start=first):
+        dst = geoms[slot]
+        for field in _GEOM_FIELDS:
+            value = getattr(src, field)
+            if isinstance(value, np.ndarray):
+                getattr(dst, field)[...] = value
+            else:
+                setattr(dst, field, value)
 
 
 @dataclass(frozen=True)
@@ -111,6 +144,7 @@ class ComplexCamera:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         self._scene = mujoco.MjvScene(self.model, maxgeom=max(1000, 2 * self.model.ngeom + 100))
         self._scene.stereo = mujoco.mjtStereo.mjSTEREO_SIDEBYSIDE
+        self._geoms = self._scene.geoms  # the bindings build this tuple of views on every access
         self._option = mujoco.MjvOption()
         for g in HIDDEN_GROUPS:
             self._option.geomgroup[g] = 0
@@ -133,7 +167,7 @@ class ComplexCamera:
     def __getstate__(self):
         # Picklable (spawned workers): GL objects stay behind and are made again on demand.
         state = self.__dict__.copy()
-        for key in ("_gl", "_ctx", "_scene", "_option", "_mjcam", "_rect", "_rgb_gl", "_buf"):
+        for key in ("_gl", "_ctx", "_scene", "_geoms", "_option", "_mjcam", "_rect", "_rgb_gl", "_buf"):
             state.pop(key, None)
         state["_gl"] = state["_ctx"] = state["_pid"] = None
         return state
@@ -159,6 +193,7 @@ class ComplexCamera:
         cam = self._mjcam
         cam.fixedcamid = self._cam_ids["left"]
         mujoco.mjv_updateScene(self.model, data, self._option, None, cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+        _draw_planes_last(self._geoms, scn.ngeom)
         left_eye = copy.copy(scn.camera[0])
         # The right view has its own pose and intrinsics (its fitted pinhole): update only
         # the cameras for it, then give the left eye back its own.
@@ -193,8 +228,7 @@ class ComplexCamera:
             blended = cv2.addWeighted(left, self.k, right, 1.0 - self.k, 0.0, dtype=cv2.CV_32F)
             for view, w in ((left, self.k), (right, 1.0 - self.k)):
                 np.add(blended, np.float32(w * (CLIPPED_VIEW_DN - 255.0)), out=blended, where=view >= 255)
-            blended = self.effects.apply(blended, self._rng)
-            image = np.clip(np.rint(blended), 0, 255).astype(np.uint8)
+            image = self.effects.to_uint8(blended, self._rng, overwrite=True)
         leds = led_pixels(self.config, self.tob_pose_cam(data, tob), target) if tob is not None else None
         if views:
             return ComplexFrame(image, left.copy(), right.copy(), leds)

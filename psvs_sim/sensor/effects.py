@@ -11,7 +11,17 @@ The image model, in order (each step is physically earlier than the next):
    number (DN), variance ``signal / electrons_per_dn`` DN^2 (Gaussian approximation);
 5. read noise: Gaussian, ``read_noise_dn`` DN standard deviation.
 
-The caller then rounds and saturates at 0 and 255 (``ComplexCamera`` does).
+Then the sensor's quantiser rounds to the nearest DN and saturates at 0 and 255:
+:meth:`SensorEffects.to_uint8` does all of it (``ComplexCamera`` uses it);
+:meth:`SensorEffects.apply` stops before the quantiser.
+
+Randomness: the Gaussian draws come from OpenCV's generator (``cv2.randn``, about 5x
+faster than NumPy's for a full frame), seeded for every image with a number drawn from
+the ``numpy.random.Generator`` the caller passes, so that generator stays the one source
+of randomness: the same generator state gives the same image. (This reseeds the calling
+thread's global OpenCV generator, ``cv2.setRNGSeed``; code that relies on it, e.g.
+``cv2.kmeans`` with random centres, sees a state set by the last image.) The seed has
+31 bits: one of 2^31 noise fields per image.
 
 "The default sensor noise" of psvs_sim is ``SensorEffects()``: a 1/2-inch CCD of the
 paper's era (Pulnix TM series, 8 bits): read noise 1.0 DN, 40 electrons per DN (a full
@@ -25,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+import cv2
 import numpy as np
 
 from psvs_sim.errors import ConfigError
@@ -69,28 +80,57 @@ class SensorEffects:
     def apply(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The effects on a float image in DN (H, W) or (H, W, C); returns a new float32 image.
 
-        Values are not clipped: saturation is the quantiser's job.
+        Values are not clipped: saturation is the quantiser's job (:meth:`to_uint8`).
         """
         out = np.array(image, dtype=np.float32)  # a copy: the caller's image is left alone
-        if self.ambient_dn:
-            out += np.float32(self.ambient_dn)
-        if self.blur_sigma_px > 0:
-            import cv2
+        noise = self._signal_and_noise(out, rng)
+        if noise is not None:
+            flat = out.reshape(noise.shape)
+            cv2.add(flat, noise, dst=flat)
+        return out
 
-            out = cv2.GaussianBlur(out, (0, 0), self.blur_sigma_px, borderType=cv2.BORDER_REFLECT)
+    def to_uint8(self, image: np.ndarray, rng: np.random.Generator, overwrite: bool = False) -> np.ndarray:
+        """The effects and the quantiser: a new uint8 image of ``image``'s shape.
+
+        Rounds to the nearest DN (exact halves to even, as ``np.rint``) and saturates at
+        0 and 255. ``overwrite``: ``image`` is a float32 scratch buffer the effects may
+        overwrite (saves a copy); otherwise it is left alone.
+        """
+        out = image if overwrite and image.dtype == np.float32 and image.flags.c_contiguous \
+            else np.array(image, dtype=np.float32)
+        noise = self._signal_and_noise(out, rng)
+        flat = out.reshape(out.shape[0], -1)
+        # OpenCV adds in float32 and converts with saturate_cast: round half to even, clip 0..255.
+        result = cv2.add(flat, 0.0 if noise is None else noise, dtype=cv2.CV_8U)
+        return result.reshape(out.shape)
+
+    def _signal_and_noise(self, out: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+        """Steps 1-3 in place on the C-contiguous float32 ``out``; returns the noise of
+        steps 4-5 (a 2-D float32 array over ``out``'s rows, to be added) or None."""
+        # Pointwise steps run on a one-channel view: OpenCV would apply a bare-float scalar
+        # to the first channel of a multichannel array only.
+        flat = out.reshape(out.shape[0], -1)
+        if self.ambient_dn:
+            cv2.add(flat, float(self.ambient_dn), dst=flat)
+        if self.blur_sigma_px > 0:
+            cv2.GaussianBlur(out, (0, 0), self.blur_sigma_px, dst=out, borderType=cv2.BORDER_REFLECT)
         if self.gain != 1.0:
-            out *= np.float32(self.gain)
+            cv2.multiply(flat, float(self.gain), dst=flat)
         # Shot and read noise are independent and zero-mean: one Gaussian draw with the summed
         # variance. Poisson counts are Gaussian to within a few % above ~20 electrons (0.5 DN
         # at the default 40 e-/DN), and the ambient level keeps every pixel above that.
-        if self.read_noise_dn > 0 or self.electrons_per_dn is not None:
-            sigma = np.full(out.shape, self.read_noise_dn**2, np.float32)
-            if self.electrons_per_dn is not None:
-                sigma += np.maximum(out, 0.0) * np.float32(1.0 / self.electrons_per_dn)
-            np.sqrt(sigma, out=sigma)
-            sigma *= rng.standard_normal(out.shape, dtype=np.float32)
-            out += sigma
-        return out
+        if self.read_noise_dn == 0 and self.electrons_per_dn is None:
+            return None
+        noise = np.empty_like(flat)
+        cv2.setRNGSeed(int(rng.integers(1, 2**31)))
+        if self.electrons_per_dn is None:
+            return cv2.randn(noise, 0.0, float(self.read_noise_dn))
+        read_var = float(self.read_noise_dn) ** 2
+        sigma = cv2.addWeighted(flat, 1.0 / self.electrons_per_dn, flat, 0.0, read_var)  # read^2 + signal / e-
+        cv2.max(sigma, read_var, dst=sigma)  # a negative signal has no shot noise
+        cv2.sqrt(sigma, dst=sigma)
+        cv2.randn(noise, 0.0, 1.0)
+        return cv2.multiply(noise, sigma, dst=noise)
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -1,5 +1,6 @@
 """The complex camera renders exactly the two virtual cameras and blends them per eq. 1."""
 
+import copy
 import multiprocessing
 
 import cv2
@@ -10,6 +11,8 @@ import pytest
 from psvs_sim.errors import InvalidInputError, ModelError
 from psvs_sim.geometry import invert_pose, state_to_pose
 from psvs_sim.optics.complex_image import blend
+from psvs_sim.sensor import complex_camera
+from psvs_sim.sensor.bench_scene import BenchScene, build_bench_spec
 from psvs_sim.sensor.complex_camera import ComplexCamera
 from psvs_sim.sensor.effects import SensorEffects
 
@@ -144,3 +147,60 @@ def test_float_path_with_effects_agrees_with_the_exact_path(scene_with_targets, 
     # Background: ambient 2 DN, read noise 1 DN and shot noise of 2 DN at 40 e-/DN.
     assert noisy[dark].mean() == pytest.approx(2.0, abs=0.1)
     assert noisy[dark].std() == pytest.approx(np.sqrt(1.0 + 2.0 / 40.0 + 1 / 12), abs=0.15)
+
+
+@pytest.fixture(scope="module")
+def floor_bench(config):
+    """The bench on a textured floor under a sky, with a crate on the floor in front of it.
+
+    +Y is down in the bench world: the floor lies 0.25 m below the camera, facing it. As in
+    a robot world, the model lists the floor (a world-body geom) before everything else.
+    """
+    spec = build_bench_spec(config)
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.3, 0.5, 0.7], rgb2=[0, 0, 0], width=64, height=64)
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                     rgb1=[0.6, 0.6, 0.6], rgb2=[0.3, 0.3, 0.3], mark=mujoco.mjtMark.mjMARK_EDGE,
+                     markrgb=[0.8, 0.8, 0.8], width=64, height=64)
+    grid = spec.add_material(name="grid", texrepeat=[4, 4], texuniform=True)
+    grid.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], pos=[0, 0.25, 0],
+                            quat=[np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0], material="grid")
+    spec.worldbody.add_geom(name="crate", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.1, 0.1], pos=[0.1, 0.15, 0.8],
+                            rgba=[0.6, 0.5, 0.4, 1])
+    spec.worldbody.add_light(type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, dir=[0, 1, 0.3], diffuse=[0.5, 0.5, 0.5])
+    bench = BenchScene(config, spec=spec)
+    bench.place("tob", state_to_pose([10, -20, 600, 5, -10, 15]))
+    return bench
+
+
+def test_planes_move_behind_the_other_geoms_with_every_field(floor_bench):
+    model, data = floor_bench.model, floor_bench.data
+    scn = mujoco.MjvScene(model, maxgeom=1000)
+    opt = mujoco.MjvOption()
+    mujoco.mjv_updateScene(model, data, opt, None, mujoco.MjvCamera(), mujoco.mjtCatBit.mjCAT_ALL, scn)
+    n = scn.ngeom
+    before = [copy.copy(g) for g in scn.geoms[:n]]
+    is_plane = [g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in before]
+    assert is_plane[0] and sum(is_plane) == 1  # MuJoCo's order: the floor first
+    complex_camera._draw_planes_last(scn.geoms, n)
+    expected = [g for g, p in zip(before, is_plane) if not p] + [g for g, p in zip(before, is_plane) if p]
+    fields = [f for f in dir(mujoco.MjvGeom()) if not f.startswith("_")]
+    for got, want in zip(scn.geoms[:n], expected):
+        for field in fields:
+            assert np.array_equal(getattr(got, field), getattr(want, field)), field
+
+
+@pytest.mark.parametrize("rgb", [False, True])
+def test_drawing_planes_last_leaves_the_picture_unchanged(floor_bench, config, monkeypatch, rgb):
+    with ComplexCamera(floor_bench.model, config, effects=SensorEffects.noiseless(), rgb=rgb) as cam:
+        fast = cam.render(floor_bench.data, views=True)
+        # Truth: the same renderer drawing the geoms in MuJoCo's own order.
+        monkeypatch.setattr(complex_camera, "_draw_planes_last", lambda geoms, ngeom: None)
+        truth = cam.render(floor_bench.data, views=True)
+    assert np.array_equal(fast.left, truth.left) and np.array_equal(fast.right, truth.right)
+    assert np.array_equal(fast.image, truth.image)
+    # Not a trivial scene: the floor, the crate, the TOB (with saturated LEDs) and the sky are all in view.
+    gray = fast.left if not rgb else cv2.cvtColor(fast.left, cv2.COLOR_RGB2GRAY)
+    assert len(np.unique(gray[-60:, :200])) > 5  # textured floor, bottom left
+    assert np.count_nonzero(gray == 255) > 20 and np.ptp(gray[:20]) < 30  # LEDs; the sky's top rows

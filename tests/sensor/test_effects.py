@@ -48,3 +48,66 @@ def test_seeded_noise_is_reproducible():
 def test_bad_effects_are_named(kw):
     with pytest.raises(ConfigError, match=list(kw)[0]):
         SensorEffects(**kw)
+
+
+def test_quantised_image_is_the_rounded_saturated_float_image():
+    # to_uint8 = np.rint (ties to even) and clip of apply(), for the same generator state.
+    fx = SensorEffects(read_noise_dn=3.0, electrons_per_dn=20.0, gain=1.3, blur_sigma_px=0.8, ambient_dn=4.0)
+    img = np.random.default_rng(1).uniform(-10, 300, (60, 80)).astype(np.float32)
+    img[:, :20], img[:, -20:] = -40.0, 400.0  # beyond both ends of the 8-bit range
+    expected = np.clip(np.rint(fx.apply(img, np.random.default_rng(5))), 0, 255).astype(np.uint8)
+    kept = img.copy()
+    out = fx.to_uint8(img, np.random.default_rng(5))
+    assert out.dtype == np.uint8 and out.shape == img.shape
+    assert np.array_equal(out, expected) and np.array_equal(img, kept)  # the input is left alone by default
+    assert out.min() == 0 and out.max() == 255  # both ends saturate
+    halves = np.array([[-0.5, 0.5, 1.5, 2.5, 254.5, 255.5, 1e4, -7.0]], np.float32)
+    assert SensorEffects.noiseless().to_uint8(halves, None).tolist() == [[0, 0, 2, 2, 254, 255, 255, 0]]
+
+
+@pytest.mark.parametrize("level", [5.0, 60.0, 200.0])
+def test_quantised_flat_field_variance_is_read_shot_and_quantisation_noise(level):
+    fx = SensorEffects(read_noise_dn=1.0, electrons_per_dn=40.0, gain=1.0, blur_sigma_px=0.5, ambient_dn=2.0)
+    out = fx.to_uint8(np.full((480, 640), level, np.float32), np.random.default_rng(11)).astype(float)
+    signal = level + 2.0  # the ambient light is added before the blur, which keeps a flat field flat
+    assert out.mean() == pytest.approx(signal, abs=0.02)
+    # Uniform quantisation adds 1/12 DN^2 (the noise, >= 1 DN, spreads values over several codes).
+    assert out.var() == pytest.approx(1.0 + signal / 40.0 + 1 / 12, rel=0.03)
+
+
+def test_noise_is_white_and_gaussian():
+    fx = SensorEffects(read_noise_dn=2.0, electrons_per_dn=None, gain=1.0, blur_sigma_px=0.7, ambient_dn=0.0)
+    z = fx.apply(np.zeros((600, 600), np.float32), np.random.default_rng(2)).astype(float) / 2.0
+    # Noise comes after the blur: neighbouring pixels are independent.
+    assert abs(np.corrcoef(z[:, :-1].ravel(), z[:, 1:].ravel())[0, 1]) < 0.01
+    assert abs(np.corrcoef(z[:-1].ravel(), z[1:].ravel())[0, 1]) < 0.01
+    assert z.var() == pytest.approx(1.0, rel=0.01)
+    assert np.mean(z**4) / np.mean(z**2) ** 2 == pytest.approx(3.0, abs=0.05)  # Gaussian kurtosis
+    assert np.mean(np.abs(z) > 2.0) == pytest.approx(0.0455, abs=0.002)
+    assert np.mean(np.abs(z) > 3.0) == pytest.approx(0.0027, abs=0.0004)
+
+
+def test_every_channel_gets_every_effect():
+    fx = SensorEffects(read_noise_dn=1.0, electrons_per_dn=10.0, gain=2.0, blur_sigma_px=0.0, ambient_dn=3.0)
+    img = np.zeros((300, 300, 3), np.float32)
+    img[..., 1] = 20.0
+    out = fx.apply(img, np.random.default_rng(4)).astype(float)
+    for c, level in enumerate((0.0, 20.0, 0.0)):
+        signal = 2.0 * (level + 3.0)
+        assert out[..., c].mean() == pytest.approx(signal, abs=0.05)
+        assert out[..., c].var() == pytest.approx(1.0 + signal / 10.0, rel=0.04)
+    assert abs(np.corrcoef(out[..., 0].ravel(), out[..., 2].ravel())[0, 1]) < 0.02  # channels draw their own noise
+
+
+def test_the_generator_passed_in_is_the_only_source_of_randomness():
+    import cv2
+
+    img = np.full((40, 50), 80.0, np.float32)
+    rng = np.random.default_rng(9)
+    first = SensorEffects().to_uint8(img, rng)
+    second = SensorEffects().to_uint8(img, rng)
+    assert not np.array_equal(first, second)  # the generator moves on: a new noise field per image
+    cv2.setRNGSeed(12345)  # OpenCV's own generator state does not matter
+    again = np.random.default_rng(9)
+    assert np.array_equal(SensorEffects().to_uint8(img, again), first)
+    assert np.array_equal(SensorEffects().to_uint8(img, again), second)
