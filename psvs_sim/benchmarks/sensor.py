@@ -6,6 +6,14 @@ same resolution (the configuration's, 640 x 480), lean settings (no shadows, no 
 ``render_complex_ms``: ``ComplexCamera.render`` (both views, grayscale, eq. 1, noiseless).
 The two are timed interleaved, repetition by repetition, so that load on the shared
 machine hits both alike; figures are medians.
+
+The servo loop's camera (paradigm 1: the robot world, arm at the paper's initial state,
+the TOB at its goal placement; textured floor, table), OpenCV on one thread:
+``complex_render_ms``: ``ComplexCamera.render`` with the default sensor effects
+(``SensorEffects()``); ``complex_render_views_ms``: its part before the effects (both
+views rendered, read back, grayscale); ``complex_render_cpu_ms``: the first per CPU time
+of the process (includes the software GL renderer's threads; the load of a shared machine
+changes it less).
 """
 
 from __future__ import annotations
@@ -67,4 +75,38 @@ def run(quick: bool) -> dict:
         "complex_over_single_paired_median": float(np.median(ratios)),
         "render_complex_noisy_ms": _median_ms(timers["complex_noisy"]),
         "render_complex_rgb_ms": _median_ms(timers["complex_rgb"]),
+    } | _servo_camera(reps)
+
+
+def _servo_camera(reps: int) -> dict:
+    import cv2
+
+    from psvs_sim.sim.servo import paradigm1_setup
+
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)  # "on one core"
+    setup = paradigm1_setup("image", noise=True)
+    try:
+        world = setup.world
+        world.set_tob_pose(setup.T_world_tob)
+        world.set_joint_state(setup.q0)
+        cam = setup.sensor.camera(world)
+        render, views, render_cpu = [], [], []
+        for _ in range(2):  # warm up: GL context, caches
+            cam.render(world.data)
+        for _ in range(reps):  # interleaved, as above
+            t, c = time.perf_counter(), time.process_time()
+            cam.render(world.data)
+            render.append(time.perf_counter() - t)
+            render_cpu.append(time.process_time() - c)
+            t = time.perf_counter()
+            cam._render_views(world.data)
+            views.append(time.perf_counter() - t)
+    finally:
+        setup.close()
+        cv2.setNumThreads(threads)
+    return {
+        "complex_render_ms": _median_ms(render),
+        "complex_render_cpu_ms": _median_ms(render_cpu),
+        "complex_render_views_ms": _median_ms(views),
     }
