@@ -28,6 +28,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -192,15 +193,11 @@ def detect_blobs(image: np.ndarray, settings: DetectorSettings = DetectorSetting
     if thr >= full:
         return Detection([], background / full, noise / full, thr / full, 0, 0, False, roi_out, ["background too bright"])
     components = _components(gray, thr, settings.wing_px)
-    blobs: list[Blob] = []
-    rejected = 0
+    # Too small or too large is told by the pixel count alone: only the others are measured.
+    sized = [c for c in components if settings.min_area_px <= c.area <= settings.max_area_px]
+    blobs = [b for b in _measure(gray, sized, (x0, y0), background, noise, thr, sat_level, full, settings) if b is not None]
+    rejected = len(components) - len(blobs)
     notes: list[str] = []
-    for patch, own, free, (px0, py0) in components:
-        blob = _measure(patch, own, free, px0 + x0, py0 + y0, background, noise, thr, sat_level, full, settings)
-        if blob is None:
-            rejected += 1
-        else:
-            blobs.append(blob)
     if len(blobs) > settings.max_blobs:
         notes.append(f"{len(blobs)} blobs, kept the {settings.max_blobs} brightest")
         blobs = sorted(blobs, key=lambda b: -b.flux)[: settings.max_blobs]
@@ -210,47 +207,52 @@ def detect_blobs(image: np.ndarray, settings: DetectorSettings = DetectorSetting
 _CELL = 8  # coarse cell (pixels) for grouping above-threshold pixels
 
 
-def _components(gray: np.ndarray, thr: float, wing: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, int]]]:
-    """Connected components above ``thr`` as (intensity patch, own-pixel mask, patch origin).
+class _Component(NamedTuple):
+    """One 8-connected component above threshold, with a margin of ``wing`` pixels."""
+
+    labels: np.ndarray  # component labels of the patch (0: below threshold)
+    label: int  # this component's label in ``labels``
+    area: int  # its pixel count
+    x0: int  # patch origin in the searched image
+    y0: int
+
+
+def _components(gray: np.ndarray, thr: float, wing: int) -> list[_Component]:
+    """The connected components above ``thr``, in a fixed order (groups of cells in scan
+    order, then components in scan order within their group).
 
     Labelling a whole 640x480 frame costs about a millisecond, but LED pixels are few:
     group the above-threshold pixels into coarse cells, label the tiny cell grid, and
     label full-resolution pixels only inside each group's bounding box. Each patch has a
     margin of ``wing`` pixels so the centroid can include the faint wings.
     """
-    _, mask = cv2.threshold(gray, thr, 255, cv2.THRESH_BINARY)
-    if mask.dtype != np.uint8:
-        mask = mask.astype(np.uint8)
-    nz = cv2.findNonZero(mask)
-    if nz is None:
-        return []
     h, w = gray.shape
-    cxy = nz.reshape(-1, 2) // _CELL
-    cells = np.zeros((h // _CELL + 1, w // _CELL + 1), np.uint8)
-    cells[cxy[:, 1], cxy[:, 0]] = 1
+    # The mask padded to whole cells, so that each 8-byte word of a row is one cell's row.
+    mask = np.empty((-(-h // _CELL) * _CELL, -(-w // _CELL) * _CELL), np.uint8)
+    mask[h:], mask[:h, w:] = 0, 0
+    if gray.dtype == np.uint8:
+        cv2.threshold(gray, thr, 255, cv2.THRESH_BINARY, dst=mask[:h, :w])
+    else:  # OpenCV thresholds into the image's own type
+        mask[:h, :w] = cv2.threshold(gray, thr, 255, cv2.THRESH_BINARY)[1]
+    words = mask.view(np.uint64).reshape(mask.shape[0] // _CELL, _CELL, -1)
+    cells = (words.max(axis=1) != 0).view(np.uint8)
     n, cell_labels, stats, _ = _label(cells)
     out = []
-    for lab in range(1, n):
-        cx, cy, cw, ch, _ = stats[lab].tolist()
+    for lab, (cx, cy, cw, ch, _) in enumerate(stats.tolist()[1:], 1):
         px0, py0 = max(cx * _CELL - wing, 0), max(cy * _CELL - wing, 0)
         px1, py1 = min((cx + cw) * _CELL + wing, w), min((cy + ch) * _CELL + wing, h)
-        sub = mask[py0:py1, px0:px1]
-        m, fine, fstats, _ = _label(sub)
-        for flab in range(1, m):
-            bx, by, bw, bh, _ = fstats[flab].tolist()
-            own = fine == flab
+        m, fine, fstats, _ = _label(mask[py0:py1, px0:px1])
+        sh, sw = fine.shape
+        for flab, (bx, by, bw, bh, area) in enumerate(fstats.tolist()[1:], 1):
             # Patches of neighbouring groups overlap: keep a component in its own group only
-            # A lone component in the patch is this group's: the group's own pixels are in it.
+            # (a lone component in the patch is this group's: the group's pixels are in it).
             if m > 2:
-                fx = bx + int(np.argmax(own[by, bx : bx + bw]))  # a pixel of the component's top row
+                fx = bx + int(np.argmax(fine[by, bx : bx + bw] == flab))  # a pixel of the component's top row
                 if cell_labels[(by + py0) // _CELL, (fx + px0) // _CELL] != lab:
                     continue
             qx0, qy0 = max(bx - wing, 0), max(by - wing, 0)
-            qx1, qy1 = min(bx + bw + wing, sub.shape[1]), min(by + bh + wing, sub.shape[0])
-            own_patch = own[qy0:qy1, qx0:qx1]
-            # Pixels of other components stay out of this blob's support.
-            free = (fine[qy0:qy1, qx0:qx1] == 0) | own_patch
-            out.append((gray[py0 + qy0 : py0 + qy1, px0 + qx0 : px0 + qx1], own_patch, free, (px0 + qx0, py0 + qy0)))
+            qx1, qy1 = min(bx + bw + wing, sw), min(by + bh + wing, sh)
+            out.append(_Component(fine[qy0:qy1, qx0:qx1], flab, area, px0 + qx0, py0 + qy0))
     return out
 
 
@@ -264,34 +266,80 @@ def _label(binary: np.ndarray):
     return cv2.connectedComponentsWithStats(binary, connectivity=8, ltype=ltype)
 
 
-def _measure(patch, own, free, ox, oy, background, noise, thr, sat_level, full, settings: DetectorSettings) -> Blob | None:
-    """Centroid, flux, shape and noise of one component, or None if it cannot be an LED.
+def _measure(gray, components, origin, background, noise, thr, sat_level, full, settings: DetectorSettings) -> list[Blob | None]:
+    """:func:`_measure_batch` over patches of similar size (one padded stack each)."""
+    wing = settings.wing_px
+    batches: dict[tuple[int, int], list[int]] = {}
+    for i, c in enumerate(components):
+        h, w = c.labels.shape
+        # room right of each patch for the dilation (it must not reach the next patch)
+        batches.setdefault((-(-h // _CELL) * _CELL, -(-(w + wing) // _CELL) * _CELL), []).append(i)
+    out: list[Blob | None] = [None] * len(components)
+    for shape, idx in batches.items():
+        batch = [components[i] for i in idx]
+        for i, blob in zip(idx, _measure_batch(gray, batch, shape, origin, background, noise, thr, sat_level, full, settings)):
+            out[i] = blob
+    return out
 
-    All sums are image moments (``cv2.moments``): a handful of C calls per blob.
+
+def _measure_batch(gray, batch: list[_Component], shape, origin, background, noise, thr, sat_level, full, settings: DetectorSettings) -> list[Blob | None]:
+    """Centroid, flux, shape and noise of each component, or None if it cannot be an LED.
+
+    The patches are stacked in one zero-padded array (n, h, w), so each step below is one
+    NumPy/OpenCV call for the whole batch, and every sum is an image moment.
     """
-    own8 = own.view(np.uint8)
-    mo = cv2.moments(own8, binaryImage=True)
-    area = int(mo["m00"])
-    if area < settings.min_area_px or area > settings.max_area_px:
-        return None
-    free8 = free.view(np.uint8)
-    support8 = cv2.dilate(own8, _disc(settings.wing_px)) & free8
-    p = patch.astype(np.float32)
+    n = len(batch)
+    h, w = shape
+    p = np.zeros((n, h, w), np.float32)
+    labels = np.full((n, h, w), -1, np.int32)  # -1: padding, neither free nor the blob's own
+    for k, c in enumerate(batch):
+        ph, pw = c.labels.shape
+        p[k, :ph, :pw] = gray[c.y0 : c.y0 + ph, c.x0 : c.x0 + pw]
+        labels[k, :ph, :pw] = c.labels
+    own = labels == np.array([c.label for c in batch], np.int32)[:, None, None]
+    # Pixels of other components stay out of a blob's support.
+    free = labels == 0
+    free |= own
+    # Dilate the patches side by side (OpenCV's morphology is cheaper on wide rows than on tall ones).
+    wide = np.ascontiguousarray(own.transpose(1, 0, 2)).view(np.uint8).reshape(h, n * w)
+    grown = cv2.dilate(wide, _disc(settings.wing_px)).view(bool).reshape(h, n, w).transpose(1, 0, 2)
+    stage = np.empty((4, n, h, w))  # own, support, ring, intensity on the ring
+    stage[0] = own
+    support = np.logical_and(grown, free, out=stage[1])
     # Local background from the patch's free pixels outside the support (ambient light varies).
-    ring8 = free8 & ~support8 & 1
-    if cv2.countNonZero(ring8) >= 8:
-        background = cv2.mean(p, mask=ring8)[0]
-    # background-subtracted weights on the support, zero elsewhere
-    w = np.zeros_like(p)
-    cv2.subtract(p, float(background), dst=w, mask=support8)
-    cv2.max(w, 0.0, dst=w)
-    mw = cv2.moments(w)
-    flux = mw["m00"]
+    np.not_equal(free, support, out=stage[2])
+    np.multiply(p, stage[2], out=stage[3])
+    m_own, m_sup, m_ring, m_pring = _moments(stage)
+    top = np.where(own, p, -np.inf).max(axis=(1, 2))
+    n_ring = m_ring[:, 0]
+    bg = np.where(n_ring >= 8, m_pring[:, 0] * (1.0 / np.maximum(n_ring, 1.0)), background)
+    # background-subtracted weights on the support (in float32, as OpenCV subtracts), zero elsewhere
+    weight = p - bg.astype(np.float32)[:, None, None]
+    np.maximum(weight, 0.0, out=weight)
+    stage = stage[:3]  # weights, saturated pixels, pixels above 80 % of the peak
+    np.multiply(weight, support, out=stage[0])
+    np.logical_and(own, p >= np.float32(sat_level), out=stage[1])
+    np.logical_and(own, p >= (bg + 0.8 * (top - bg)).astype(np.float32)[:, None, None], out=stage[2])
+    m_w, m_sat, m_high = _moments(stage)
+    ox0, oy0 = origin
+    return [
+        _blob(c, c.x0 + ox0, c.y0 + oy0, *sums, noise, thr, sat_level, full, settings)
+        for c, *sums in zip(batch, m_own.tolist(), m_sup.tolist(), m_w.tolist(), m_sat.tolist(), m_high.tolist(), top.tolist(), bg.tolist())
+    ]
+
+
+def _blob(c: _Component, ox, oy, mo, msup, mw, msat, mhigh, top, background, noise, thr, sat_level, full, settings: DetectorSettings) -> Blob | None:
+    """One component's blob from its sums (moments of its own pixels ``mo``, its support
+    ``msup``, its weights ``mw``, its saturated pixels ``msat``; the count of its pixels
+    above 80 % of its height ``mhigh``), or None if it cannot be an LED."""
+    area = c.area
+    flux = mw[0]
     if flux <= 0:
         return None
-    uc, vc = mw["m10"] / flux, mw["m01"] / flux
+    uc, vc = mw[1] / flux, mw[2] / flux
     # Second moments of the blob's own pixels: elongation and fill of its moment ellipse.
-    cuu, cvv, cuv = mo["mu20"] / area, mo["mu02"] / area, mo["mu11"] / area
+    mu20, mu02, mu11 = _central(mo)
+    cuu, cvv, cuv = mu20 / area, mu02 / area, mu11 / area
     tr, det = cuu + cvv, cuu * cvv - cuv * cuv
     disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
     lmax, lmin = tr / 2 + disc, max(tr / 2 - disc, 1e-12)
@@ -301,20 +349,16 @@ def _measure(patch, own, free, ox, oy, background, noise, thr, sat_level, full, 
         fill = area / (4 * math.pi * math.sqrt(lmin * lmax))
         if elong > settings.max_elongation or fill < settings.min_fill:
             return None
-    _, top, _, _ = cv2.minMaxLoc(p, mask=own8)
     r_eq = math.sqrt(area / math.pi)
-    n_sat = 0.0
-    if top >= sat_level:
-        ms = cv2.moments(cv2.compare(p, float(sat_level), cv2.CMP_GE) & own8, binaryImage=True)
-        n_sat = ms["m00"]
+    n_sat = msat[0] if top >= sat_level else 0.0
     if n_sat and area >= 9:
-        off = math.hypot(ms["m10"] / n_sat - uc, ms["m01"] / n_sat - vc)
+        off = math.hypot(msat[1] / n_sat - uc, msat[2] / n_sat - vc)
         if off > settings.max_saturated_offset * r_eq:
             return None
     # sum over the support of the squared distance to the centroid (for the noise term)
-    msup = cv2.moments(support8, binaryImage=True)
-    n_sup = msup["m00"]
-    spread = msup["mu20"] + msup["mu02"] + n_sup * ((msup["m10"] / n_sup - uc) ** 2 + (msup["m01"] / n_sup - vc) ** 2)
+    n_sup = msup[0]
+    sup20, sup02, _ = _central(msup)
+    spread = sup20 + sup02 + n_sup * ((msup[1] / n_sup - uc) ** 2 + (msup[2] / n_sup - vc) ** 2)
     # A flat-topped (saturated or hard-edged rendered) disc: each of its ~2 pi r edge pixels
     # is in or out of the disc, an area error of +-1/2 pixel at lever arm r, so the
     # centroid jitters by sqrt(1/12 / (pi r)) px with the sub-pixel position.
@@ -324,21 +368,46 @@ def _measure(patch, own, free, ox, oy, background, noise, thr, sat_level, full, 
     plateau = 0.0
     tau = (thr - background) / (top - background) if top > background else 1.0
     if 0.0 < tau < 0.75:
-        frac = cv2.countNonZero(cv2.compare(p, float(background + 0.8 * (top - background)), cv2.CMP_GE) & own8) / area
+        frac = mhigh[0] / area
         gauss = math.log(1 / 0.8) / math.log(1 / tau)
         # Pixel counts of small blobs are coarse: only a clear plateau counts.
         plateau = min(max(((frac - gauss) / (1 - gauss) - 0.25) / 0.5, 0.0), 1.0)
+    ph, pw = c.labels.shape
     return Blob(
         centroid=np.array([uc + ox, vc + oy]),
         area_px=area,
         flux=flux / full,
-        peak=float(top) / full,
-        saturated_fraction=float(n_sat) / area,
+        peak=top / full,
+        saturated_fraction=n_sat / area,
         sigma_px=math.sqrt((noise**2 * 0.5 * spread) / flux**2 + plateau * _EDGE_VAR / (math.pi * r_eq)),
-        background=float(background) / full,
+        background=background / full,
         elongation=elong,
-        bbox=(int(ox), int(oy), int(p.shape[1]), int(p.shape[0])),
+        bbox=(ox, oy, pw, ph),
     )
+
+
+def _central(m: list[float]) -> tuple[float, float, float]:
+    """Central second moments (mu20, mu02, mu11) from raw moments (m00, m10, m01, m20, m02,
+    m11), formed as ``cv2.moments`` forms them (bit for bit for pixel counts)."""
+    inv = 1.0 / m[0]
+    cx, cy = m[1] * inv, m[2] * inv
+    return m[3] - m[1] * cx, m[4] - m[2] * cy, m[5] - m[1] * cy
+
+
+def _moments(stack: np.ndarray) -> np.ndarray:
+    """Raw image moments (m00, m10, m01, m20, m02, m11) of each image of ``stack`` (..., H, W),
+    in float64 and in the image's own pixel coordinates (x right, y down)."""
+    h, w = stack.shape[-2:]
+    return (stack.reshape(-1, h * w) @ _monomials(h, w)).reshape(stack.shape[:-2] + (6,))
+
+
+@functools.lru_cache(maxsize=64)
+def _monomials(h: int, w: int) -> np.ndarray:
+    """(h * w, 6): 1, x, y, x**2, y**2, x y at every pixel of an h x w image, row-major."""
+    y, x = np.mgrid[:h, :w].reshape(2, -1).astype(np.float64)
+    m = np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=1)
+    m.flags.writeable = False
+    return m
 
 
 def lower_median(x: np.ndarray) -> float:
