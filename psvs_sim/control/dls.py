@@ -6,6 +6,13 @@ The camera is rigid on the flange (``T_flange_cam``, the hand-eye transform). A 
 Jacobian ``J_f = [J_v; J_w]`` by moving the reference point to the camera origin:
 ``J_c = [J_v - [p_c - p_f]x J_w; J_w]``.
 
+The solve itself works in the camera's own axes, where the twist is given: with the
+flange's Jacobian in flange axes ``J_f^local`` (Pinocchio's ``LOCAL``), the camera-frame
+Jacobian is the constant adjoint ``Ad(T_cam_flange) = [R, [p]x R; 0, R]`` times it (one
+product per cycle, no pose needed). World-aligned and camera axes differ by the rotation
+``diag(R_wc, R_wc)``, which leaves ``J J^T``'s determinant and the damped least-squares
+solution unchanged: both give the same joint velocities (tested).
+
 Joint velocities come from damped least squares ``qd = J^T (J J^T + mu^2 I)^-1 x`` with
 Nakamura's manipulability-based damping: ``mu^2 = mu_max^2 (1 - w / w0)^2`` when the
 manipulability ``w = sqrt(det(J J^T))`` drops below ``w0``, zero otherwise, so the
@@ -29,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg.lapack import dposv
 
-from psvs_sim.geometry import skew
+from psvs_sim.geometry import invert_pose, skew
 from psvs_sim.validation import finite_vector
 
 
@@ -42,10 +49,14 @@ def camera_jacobian(T_world_flange: np.ndarray, J_flange: np.ndarray, T_flange_c
     return T_wc, J
 
 
-def camera_twist_to_world(T_world_cam: np.ndarray, twist_cam: np.ndarray) -> np.ndarray:
-    """A camera-frame twist ``(v, w)`` in world-aligned axes at the camera origin."""
-    R = T_world_cam[:3, :3]
-    return np.concatenate([R @ twist_cam[:3], R @ twist_cam[3:]])
+def twist_adjoint(T_a_b: np.ndarray) -> np.ndarray:
+    """The 6x6 matrix taking a twist ``(v, w)`` in frame ``b`` to frame ``a``:
+    ``v_a = R v_b + p x (R w_b)``, ``w_a = R w_b`` with ``T_a_b = (R, p)``."""
+    R, p = T_a_b[:3, :3], T_a_b[:3, 3]
+    Ad = np.zeros((6, 6))
+    Ad[:3, :3] = Ad[3:, 3:] = R
+    Ad[:3, 3:] = skew(p) @ R
+    return Ad
 
 
 def manipulability(J: np.ndarray) -> float:
@@ -75,8 +86,9 @@ def limit_avoidance(q: np.ndarray, qd: np.ndarray, lower: np.ndarray, upper: np.
 class CameraTwistResolver:
     """Camera twist -> joint velocities for one robot: kinematics, hand-eye, DLS, limit zone.
 
-    ``kinematics`` provides ``frame_id(frame)`` and ``pose_and_jacobian_unchecked(q,
-    frame_id) -> (T_world_frame, J)`` with a world-aligned ``[v; w]`` Jacobian
+    ``kinematics`` provides ``frame_id(frame)``, ``pose_and_jacobian_unchecked(q,
+    frame_id) -> (T_world_frame, J)`` with a world-aligned ``[v; w]`` Jacobian and
+    ``local_jacobian_unchecked(q, frame_id)`` with the frame's own axes
     (psvs_sim.robot.Kinematics).
     """
 
@@ -88,6 +100,7 @@ class CameraTwistResolver:
         self.upper = np.asarray(upper, dtype=float)
         self.frame = frame
         self._frame_id = kinematics.frame_id(frame)
+        self._Ad_cam_flange = twist_adjoint(invert_pose(self.T_flange_cam))
         self.w0, self.mu_max, self.zone = w0, mu_max, limit_zone
 
     def _q(self, q) -> np.ndarray:
@@ -108,6 +121,6 @@ class CameraTwistResolver:
     def joint_velocities_unchecked(self, q: np.ndarray, twist_cam: np.ndarray) -> np.ndarray:
         """:meth:`joint_velocities` for per-cycle callers whose ``q`` is a finite float array of
         the robot's length (the simulated joint state) and ``twist_cam`` a float (6,) array."""
-        T_wc, J = self._camera_pose_and_jacobian(q)
-        qd = dls_solve(J, camera_twist_to_world(T_wc, twist_cam), self.w0, self.mu_max)
+        J_cam = self._Ad_cam_flange @ self.kin.local_jacobian_unchecked(q, self._frame_id)
+        qd = dls_solve(J_cam, twist_cam, self.w0, self.mu_max)
         return limit_avoidance(q, qd, self.lower, self.upper, self.zone)

@@ -57,19 +57,25 @@ class AdaptiveGain:
         return a * float(np.exp(-self.slope0 * error_norm / a)) + self.linf
 
 
-def gain_value(gain, error_norm: float) -> float:
-    """The scalar gain for a constant (float) or adaptive gain."""
-    if isinstance(gain, AdaptiveGain):
-        return gain(error_norm)
+def gain_value(gain, e: np.ndarray) -> float:
+    """The scalar gain for the error ``e``: a constant (float), or adaptive on ``|e|_inf``."""
     if isinstance(gain, float) and 0.0 < gain < np.inf:  # the per-cycle path: skip the full check
         return gain
+    if isinstance(gain, AdaptiveGain):
+        return gain(float(np.abs(e).max()))
     return positive(gain, "gain")
 
 
 def pbvs_error(T_cam_tob: np.ndarray, T_cam_tob_desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The PBVS error ``e = (c*t_c, theta*u(c*R_c))`` and the pose ``c*M_c`` it comes from."""
     T_cd_c = T_cam_tob_desired @ invert_pose(T_cam_tob)
-    return np.concatenate([T_cd_c[:3, 3], theta_u(T_cd_c[:3, :3])]), T_cd_c
+    return error_of_pose(T_cd_c), T_cd_c
+
+
+def error_of_pose(T_cd_c: np.ndarray) -> np.ndarray:
+    """The PBVS error ``e = (c*t_c, theta*u(c*R_c))`` of ``c*M_c``, the pose of the current
+    camera frame in the desired one."""
+    return np.concatenate([T_cd_c[:3, 3], theta_u(T_cd_c[:3, :3])])
 
 
 def _sinc(x: float) -> float:
@@ -118,7 +124,7 @@ def twist_from_error(e, gain) -> np.ndarray:
 
 
 def _twist(e: np.ndarray, R_cd_c: np.ndarray, gain) -> np.ndarray:
-    lam = gain_value(gain, float(np.max(np.abs(e))))
+    lam = gain_value(gain, e)
     out = np.empty(6)
     out[:3] = -lam * (R_cd_c.T @ e[:3])
     out[3:] = -lam * e[3:]
@@ -127,5 +133,5 @@ def _twist(e: np.ndarray, R_cd_c: np.ndarray, gain) -> np.ndarray:
 
 def saturate_twist(twist: np.ndarray, limits: np.ndarray) -> np.ndarray:
     """Scale a twist as a whole (direction kept) so that no axis exceeds its limit."""
-    peak = float(np.max(np.abs(twist) / limits))
+    peak = float((np.abs(twist) / limits).max())
     return twist / peak if peak > 1.0 else twist

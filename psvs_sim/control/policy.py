@@ -43,7 +43,7 @@ class PBVSPolicy:
             return np.stack([self(row) for row in o])
         if o.ndim != 1 or o.shape[0] < 7:
             raise InvalidInputError(f"PBVSPolicy needs a 'pose' observation of shape (20,), got {o.shape}")
-        if o[_TRACKED] < 0.5 or not np.all(np.isfinite(o[_ERROR])):
+        if o[_TRACKED] < 0.5 or not np.isfinite(o[_ERROR]).all():
             return np.zeros(6, dtype=np.float32)
         twist = saturate_twist(twist_from_error(o[_ERROR], self.gain), self.twist_scale)
         return (twist / self.twist_scale).astype(np.float32)

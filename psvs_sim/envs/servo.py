@@ -78,22 +78,29 @@ tolerances and scales above, ``timing`` (:class:`psvs_sim.sim.loop.Timing`).
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from psvs_sim.control.dls import manipulability
-from psvs_sim.control.pbvs import pbvs_error
+from psvs_sim.control.pbvs import error_of_pose, pbvs_error
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import invert_pose, make_pose, matrix_to_quat_wxyz, rotation_from_theta_u, state_to_pose
 from psvs_sim.sim.servo import PAPER_INITIAL_STATE, T_CAM_TOB_DESIRED, USABLE, paradigm1_setup
 from psvs_sim.sim.actions import apply_action
-from psvs_sim.sim.sensing import true_T_cam_tob
+from psvs_sim.sim.sensing import TobPoseCache
 
 OBS_MODES = ("pose", "features", "image", "state")
 ACTION_MODES = ("twist", "joint")
 RENDER_CAMERAS = ("psvs", "overview")
 _VIEW_MARGIN_PX = 30.0
+
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm of a 1-D float array (``np.linalg.norm``'s result, without its checks)."""
+    return math.sqrt(v @ v)
 
 
 class ServoEnv(gym.Env):
@@ -152,6 +159,10 @@ class ServoEnv(gym.Env):
             self.observation_space = spaces.Box(-np.inf, np.inf, (32,), np.float64)
         self._q_goal = None
         self._last_e = np.zeros(6)
+        self._true_e = np.zeros(6)
+        # the camera's goal pose seen from the world, c*M_w = T_cam_tob_desired (T_world_tob)^-1,
+        # so that c*M_c = c*M_w T_world_cam
+        self._T_goal_world = TobPoseCache(lambda T_world_tob: T_CAM_TOB_DESIRED @ invert_pose(T_world_tob))
         self._inside_since = None
         self._lost_since = None
 
@@ -185,7 +196,7 @@ class ServoEnv(gym.Env):
         self._inside_since = None
         self._lost_since = None
         self._update_estimate()
-        return self._observation(), self._info(self._true_errors(), False, False)
+        return self._observation(), self._info(self._update_truth(), False, False)
 
     def _random_start(self) -> np.ndarray:
         from psvs_sim.optics.projection import project_pinhole
@@ -220,7 +231,7 @@ class ServoEnv(gym.Env):
         self._loop.run_cycle()
         tracked = self._update_estimate()
         t = self._loop.time
-        errors = pos, rot = self._true_errors()
+        errors = pos, rot = self._update_truth()
         inside = pos < self.success_tol_m and rot < self.success_tol_rad
         if inside and self._inside_since is None:
             self._inside_since = t
@@ -246,12 +257,11 @@ class ServoEnv(gym.Env):
             self._tracked = False
         return self._tracked
 
-    def _true_e(self) -> np.ndarray:
-        return pbvs_error(true_T_cam_tob(self._world), T_CAM_TOB_DESIRED)[0]
-
-    def _true_errors(self) -> tuple[float, float]:
-        e = self._true_e()
-        return float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+    def _update_truth(self) -> tuple[float, float]:
+        """The true PBVS error of the present state (for the reward, info and the state
+        observation, once per step); returns its position (m) and rotation (rad) norms."""
+        self._true_e = e = error_of_pose(self._T_goal_world(self._world) @ self._world.T_world_cam())
+        return _norm(e[:3]), _norm(e[3:])
 
     def _observation(self):
         w, loop = self._world, self._loop
@@ -265,18 +275,18 @@ class ServoEnv(gym.Env):
         if self.obs_mode == "image":
             return loop.frame.image.copy()
         T_tob, T_f = w.T_world_tob, w.T_world_flange()
-        return np.concatenate([self._true_e(), w.q, w.qd, T_tob[:3, 3], matrix_to_quat_wxyz(T_tob[:3, :3]),
+        return np.concatenate([self._true_e, w.q, w.qd, T_tob[:3, 3], matrix_to_quat_wxyz(T_tob[:3, :3]),
                                T_f[:3, 3], matrix_to_quat_wxyz(T_f[:3, :3])])
 
     def _info(self, errors: tuple[float, float], success: bool, nonfinite: bool) -> dict:
         pos, rot = errors
         if self._tracked:
-            est_pos, est_rot = float(np.linalg.norm(self._last_e[:3])) * 1e3, float(np.degrees(np.linalg.norm(self._last_e[3:])))
+            est_pos, est_rot = _norm(self._last_e[:3]) * 1e3, math.degrees(_norm(self._last_e[3:]))
         else:
             est_pos = est_rot = float("nan")
         return {
             "true_position_error_mm": pos * 1e3,
-            "true_orientation_error_deg": float(np.degrees(rot)),
+            "true_orientation_error_deg": math.degrees(rot),
             "estimated_position_error_mm": est_pos,
             "estimated_orientation_error_deg": est_rot,
             "is_success": bool(success),

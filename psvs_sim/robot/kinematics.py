@@ -20,6 +20,7 @@ from psvs_sim.robot.model import DEFAULT_ROBOT, ROBOTS, JointLimits, load_limits
 from psvs_sim.validation import finite_vector, pose_matrix
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_LOCAL = pin.ReferenceFrame.LOCAL
 _FRAME_TYPES = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
 
 
@@ -107,6 +108,11 @@ class Kinematics:
         # both are new arrays (Pinocchio returns them by value), not views of self.data
         T = pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous
         return T, pin.getFrameJacobian(self.model, self.data, frame_id, _WORLD_ALIGNED)
+
+    def local_jacobian_unchecked(self, q: np.ndarray, frame_id: int) -> np.ndarray:
+        """(6, nq) Jacobian [linear; angular] of the frame in its own axes (Pinocchio's
+        ``LOCAL``), without input checks (``q`` as for :meth:`pose_and_jacobian_unchecked`)."""
+        return pin.computeFrameJacobian(self.model, self.data, q, frame_id, _LOCAL)
 
     # --- dynamics -----------------------------------------------------------------------
     def mass_matrix(self, q) -> np.ndarray:

@@ -19,10 +19,10 @@ def apply_action(loop, resolver, action, action_mode: str, twist_scale: np.ndarr
     a = np.asarray(action, dtype=np.float64)
     if a.shape != (6,):
         raise InvalidInputError(f"action must have shape (6,), got {a.shape}")
-    if not bool(np.all(np.isfinite(a))):
+    if not np.isfinite(a).all():
         loop.stop()
         return np.zeros(6), True
-    a = np.clip(a, -1.0, 1.0)
+    a = np.minimum(np.maximum(a, -1.0), 1.0)
     if action_mode == "twist":
         loop.command(resolver.joint_velocities_unchecked(loop.world.q, a * twist_scale))
     else:

@@ -38,6 +38,21 @@ def true_T_cam_tob(world) -> np.ndarray:
     return invert_pose(world.T_world_cam()) @ world.T_world_tob
 
 
+class TobPoseCache:
+    """``derive(T_world_tob)``, recomputed only when the TOB has moved in the simulation
+    (its mocap position or orientation changed): ``cache(world)``."""
+
+    def __init__(self, derive):
+        self._derive, self._key, self._value = derive, None, None
+
+    def __call__(self, world):
+        d, i = world.data, world.mocap_id
+        key = d.mocap_pos[i].tobytes() + d.mocap_quat[i].tobytes()
+        if key != self._key:
+            self._key, self._value = key, self._derive(world.T_world_tob)
+        return self._value
+
+
 class FastSensor:
     """Exact LED projection + centroid noise + perception from the centroids on."""
 
@@ -46,14 +61,21 @@ class FastSensor:
     def __init__(self, config, target, rng: np.random.Generator, sigma_px: float = DEFAULT_CENTROID_SIGMA_PX):
         self.config, self.target, self.rng, self.sigma_px = config, target, rng, float(sigma_px)
         self._leds = target.led_positions()
+        self._leds_world = TobPoseCache(lambda T_world_tob: transform_points(T_world_tob, self._leds))
         self.last_pixels = None
+
+    def leds_cam(self, world) -> np.ndarray:
+        """(3, 3) LED centres in the real camera frame from the simulated state."""
+        T_wc = world.T_world_cam()
+        return (self._leds_world(world) - T_wc[:3, 3]) @ T_wc[:3, :3]
 
     def pixels(self, world) -> np.ndarray:
         """(2, 3, 2) noisy LED centroids [view, LED], NaN where an LED is not on the sensor."""
-        from psvs_sim.optics.projection import project_pinhole
+        from psvs_sim.optics.projection import project_pinhole_unchecked
 
-        proj = project_pinhole(self.config, transform_points(true_T_cam_tob(world), self._leds))
-        uv = np.array(proj.uv, dtype=float)
+        # simulated poses: finite points, no input checks needed
+        proj = project_pinhole_unchecked(self.config, self.leds_cam(world))
+        uv = proj.uv  # a new array of this projection's own
         uv[~proj.visible] = np.nan
         if self.sigma_px > 0:
             uv += self.rng.normal(0.0, self.sigma_px, uv.shape)

@@ -21,6 +21,9 @@ class SampleKinematics:
         J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
         return self.data.oMf[fid].homogeneous.copy(), J.copy()
 
+    def local_jacobian_unchecked(self, q, fid):
+        return pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL).copy()
+
 
 T_FLANGE_CAM = make_pose(rot_x(0.2) @ rot_z(0.4), [0.05, -0.03, 0.12])
 Q0 = np.array([0.3, -0.6, 0.9, 0.4, 0.7, -0.2])
@@ -41,6 +44,22 @@ def test_joint_velocities_move_the_camera_with_the_twist():
     D = invert_pose(T0) @ T1  # displacement in the camera frame
     measured = np.concatenate([D[:3, 3], theta_u(D[:3, :3])]) / h
     np.testing.assert_allclose(measured, twist, atol=1e-5)
+
+
+def test_camera_frame_solve_equals_the_world_aligned_one():
+    """The resolver solves in camera axes (adjoint of the local flange Jacobian); the same
+    damped solution from the world-aligned camera Jacobian with the twist in world axes."""
+    res = resolver()
+    twist = np.array([0.02, -0.01, 0.03, 0.1, -0.05, 0.2])
+    damped = []
+    for q in (Q0, np.array([1.0, -0.5, -1.2, 2.0, -1.0, 0.8])):
+        T_wc, J = res.camera_pose_and_jacobian(q)
+        R = T_wc[:3, :3]
+        x = np.concatenate([R @ twist[:3], R @ twist[3:]])
+        expect = limit_avoidance(q, dls_solve(J, x), res.lower, res.upper, res.zone)
+        np.testing.assert_allclose(res.joint_velocities(q, twist), expect, rtol=1e-10, atol=1e-13)
+        damped.append(manipulability(J) < res.w0)
+    assert damped == [False, True]
 
 
 def test_dls_is_exact_away_from_singularities_and_bounded_at_them():
