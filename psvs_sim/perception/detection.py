@@ -268,28 +268,28 @@ def _label(binary: np.ndarray):
 
 def _measure(gray, components, origin, background, noise, thr, sat_level, full, settings: DetectorSettings) -> list[Blob | None]:
     """:func:`_measure_batch` over patches of similar size (one padded stack each)."""
-    wing = settings.wing_px
     batches: dict[tuple[int, int], list[int]] = {}
     for i, c in enumerate(components):
         h, w = c.labels.shape
-        # room right of each patch for the dilation (it must not reach the next patch)
-        batches.setdefault((-(-h // _CELL) * _CELL, -(-(w + wing) // _CELL) * _CELL), []).append(i)
+        batches.setdefault((h // _CELL, w // _CELL), []).append(i)
+    if len(batches) == 1:
+        return _measure_batch(gray, components, origin, background, noise, thr, sat_level, full, settings)
     out: list[Blob | None] = [None] * len(components)
-    for shape, idx in batches.items():
-        batch = [components[i] for i in idx]
-        for i, blob in zip(idx, _measure_batch(gray, batch, shape, origin, background, noise, thr, sat_level, full, settings)):
+    for idx in batches.values():
+        for i, blob in zip(idx, _measure_batch(gray, [components[i] for i in idx], origin, background, noise, thr, sat_level, full, settings)):
             out[i] = blob
     return out
 
 
-def _measure_batch(gray, batch: list[_Component], shape, origin, background, noise, thr, sat_level, full, settings: DetectorSettings) -> list[Blob | None]:
+def _measure_batch(gray, batch: list[_Component], origin, background, noise, thr, sat_level, full, settings: DetectorSettings) -> list[Blob | None]:
     """Centroid, flux, shape and noise of each component, or None if it cannot be an LED.
 
     The patches are stacked in one zero-padded array (n, h, w), so each step below is one
     NumPy/OpenCV call for the whole batch, and every sum is an image moment.
     """
     n = len(batch)
-    h, w = shape
+    h = max(c.labels.shape[0] for c in batch)
+    w = max(c.labels.shape[1] for c in batch) + settings.wing_px  # room for the dilation right of each patch
     p = np.zeros((n, h, w), np.float32)
     labels = np.full((n, h, w), -1, np.int32)  # -1: padding, neither free nor the blob's own
     for k, c in enumerate(batch):
@@ -303,28 +303,27 @@ def _measure_batch(gray, batch: list[_Component], shape, origin, background, noi
     # Dilate the patches side by side (OpenCV's morphology is cheaper on wide rows than on tall ones).
     wide = np.ascontiguousarray(own.transpose(1, 0, 2)).view(np.uint8).reshape(h, n * w)
     grown = cv2.dilate(wide, _disc(settings.wing_px)).view(bool).reshape(h, n, w).transpose(1, 0, 2)
-    stage = np.empty((4, n, h, w))  # own, support, ring, intensity on the ring
-    stage[0] = own
-    support = np.logical_and(grown, free, out=stage[1])
+    support = np.logical_and(grown, free)
     # Local background from the patch's free pixels outside the support (ambient light varies).
-    np.not_equal(free, support, out=stage[2])
-    np.multiply(p, stage[2], out=stage[3])
-    m_own, m_sup, m_ring, m_pring = _moments(stage)
-    top = np.where(own, p, -np.inf).max(axis=(1, 2))
-    n_ring = m_ring[:, 0]
-    bg = np.where(n_ring >= 8, m_pring[:, 0] * (1.0 / np.maximum(n_ring, 1.0)), background)
+    ring = np.empty((2, n, h, w))  # the ring's pixels and their intensities
+    np.not_equal(free, support, out=ring[0])
+    np.multiply(p, ring[0], out=ring[1])
+    n_ring, ring_sum = ring.reshape(2, n, -1).sum(axis=2)
+    bg = np.where(n_ring >= 8, ring_sum * (1.0 / np.maximum(n_ring, 1.0)), background)
+    p_own = np.where(own, p, -np.inf)
+    top = p_own.max(axis=(1, 2))
     # background-subtracted weights on the support (in float32, as OpenCV subtracts), zero elsewhere
     weight = p - bg.astype(np.float32)[:, None, None]
     np.maximum(weight, 0.0, out=weight)
-    stage = stage[:3]  # weights, saturated pixels, pixels above 80 % of the peak
-    np.multiply(weight, support, out=stage[0])
-    np.logical_and(own, p >= np.float32(sat_level), out=stage[1])
-    np.logical_and(own, p >= (bg + 0.8 * (top - bg)).astype(np.float32)[:, None, None], out=stage[2])
-    m_w, m_sat, m_high = _moments(stage)
+    weight *= support
+    stage = np.empty((5, n, h, w))
+    stage[0], stage[1], stage[2] = own, support, weight
+    np.greater_equal(p_own, np.float32(sat_level), out=stage[3])  # saturated pixels
+    np.greater_equal(p_own, (bg + 0.8 * (top - bg)).astype(np.float32)[:, None, None], out=stage[4])  # above 80 % of the peak
     ox0, oy0 = origin
     return [
-        _blob(c, c.x0 + ox0, c.y0 + oy0, *sums, noise, thr, sat_level, full, settings)
-        for c, *sums in zip(batch, m_own.tolist(), m_sup.tolist(), m_w.tolist(), m_sat.tolist(), m_high.tolist(), top.tolist(), bg.tolist())
+        _blob(c, c.x0 + ox0, c.y0 + oy0, mo, msup, mw, msat, mhigh, t, b, noise, thr, sat_level, full, settings)
+        for c, (mo, msup, mw, msat, mhigh), t, b in zip(batch, _moments(stage).transpose(1, 0, 2).tolist(), top.tolist(), bg.tolist())
     ]
 
 
