@@ -304,26 +304,25 @@ def _measure_batch(gray, batch: list[_Component], origin, background, noise, thr
     wide = np.ascontiguousarray(own.transpose(1, 0, 2)).view(np.uint8).reshape(h, n * w)
     grown = cv2.dilate(wide, _disc(settings.wing_px)).view(bool).reshape(h, n, w).transpose(1, 0, 2)
     support = np.logical_and(grown, free)
+    stage = np.empty((7, n, h, w))  # ring, intensity on the ring; own, support, weights, saturated, high
     # Local background from the patch's free pixels outside the support (ambient light varies).
-    ring = np.empty((2, n, h, w))  # the ring's pixels and their intensities
-    np.not_equal(free, support, out=ring[0])
-    np.multiply(p, ring[0], out=ring[1])
-    n_ring, ring_sum = ring.reshape(2, n, -1).sum(axis=2)
-    bg = np.where(n_ring >= 8, ring_sum * (1.0 / np.maximum(n_ring, 1.0)), background)
+    np.not_equal(free, support, out=stage[0])
+    np.multiply(p, stage[0], out=stage[1])
+    bg = [s * (1.0 / c) if c >= 8 else background for c, s in zip(*stage[:2].reshape(2, n, -1).sum(axis=2).tolist())]
     p_own = np.where(own, p, -np.inf)
-    top = p_own.max(axis=(1, 2))
+    top = p_own.max(axis=(1, 2)).tolist()
+    stage[2], stage[3] = own, support
     # background-subtracted weights on the support (in float32, as OpenCV subtracts), zero elsewhere
-    weight = p - bg.astype(np.float32)[:, None, None]
+    weight = p - np.array(bg, np.float32)[:, None, None]
     np.maximum(weight, 0.0, out=weight)
-    weight *= support
-    stage = np.empty((5, n, h, w))
-    stage[0], stage[1], stage[2] = own, support, weight
-    np.greater_equal(p_own, np.float32(sat_level), out=stage[3])  # saturated pixels
-    np.greater_equal(p_own, (bg + 0.8 * (top - bg)).astype(np.float32)[:, None, None], out=stage[4])  # above 80 % of the peak
+    np.multiply(weight, support, out=stage[4])
+    np.greater_equal(p_own, np.float32(sat_level), out=stage[5])
+    # pixels above 80 % of the blob's height
+    np.greater_equal(p_own, np.array([b + 0.8 * (t - b) for b, t in zip(bg, top)], np.float32)[:, None, None], out=stage[6])
     ox0, oy0 = origin
     return [
         _blob(c, c.x0 + ox0, c.y0 + oy0, mo, msup, mw, msat, mhigh, t, b, noise, thr, sat_level, full, settings)
-        for c, (mo, msup, mw, msat, mhigh), t, b in zip(batch, _moments(stage).transpose(1, 0, 2).tolist(), top.tolist(), bg.tolist())
+        for c, (mo, msup, mw, msat, mhigh), t, b in zip(batch, _moments(stage[2:]).transpose(1, 0, 2).tolist(), top, bg)
     ]
 
 
