@@ -113,21 +113,26 @@ def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings:
     Returns (ii, jj, disparity, points (M, 3), covariances (M, 3, 3), epipolar residuals).
     """
     c = np.asarray(centroids, dtype=float).reshape(-1, 2)
-    sig = np.broadcast_to(np.asarray(sigmas, dtype=float), (len(c),))
-    n = len(c)
+    return _candidates(config, c, np.broadcast_to(np.asarray(sigmas, dtype=float), (len(c),)), settings)
+
+
+def _candidates(config, c: np.ndarray, sig: np.ndarray, settings: MatchSettings):
+    """:func:`candidate_pairs` of (N, 2) centroids and (N,) sigmas already as float arrays."""
     d_min, d_max = stereo.disparity_range(config, settings.z_min_m, settings.z_max_m)
-    ii, jj = _ordered_pairs(n)
+    ii, jj = _ordered_pairs(len(c))
     d = c[ii, 0] - c[jj, 0]
-    dv = np.abs(c[ii, 1] - c[jj, 1])
     pair_sig = np.hypot(sig[ii], sig[jj])
     # Cheap prefilter on rows and disparity before reconstructing anything.
-    row_tol = settings.epipolar_tol_px + settings.k_sigma * pair_sig + 0.02 * d_max
-    keep = (d > 0.8 * d_min) & (d < 1.25 * d_max) & (dv < row_tol)
-    ii, jj, d, pair_sig = ii[keep], jj[keep], d[keep], pair_sig[keep]
-    if ii.size == 0:
-        return ii, jj, d, np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0)
+    tol = settings.epipolar_tol_px + settings.k_sigma * pair_sig
+    keep = (d > 0.8 * d_min) & (d < 1.25 * d_max) & (np.abs(c[ii, 1] - c[jj, 1]) < tol + 0.02 * d_max)
+    if not keep.any():
+        return ii[keep], jj[keep], d[keep], np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0)
+    ii, jj, d, tol = ii[keep], jj[keep], d[keep], tol[keep]
     P, resid, cov = stereo.pair_points(config, c[ii], c[jj], sig[ii], sig[jj])
-    ok = (resid <= settings.epipolar_tol_px + settings.k_sigma * pair_sig) & (P[:, 2] > settings.z_min_m) & (P[:, 2] < settings.z_max_m)
+    z = P[:, 2]
+    ok = (resid <= tol) & (z > settings.z_min_m) & (z < settings.z_max_m)
+    if ok.all():
+        return ii, jj, d, P, cov, resid
     return ii[ok], jj[ok], d[ok], P[ok], cov[ok], resid[ok]
 
 
@@ -185,7 +190,7 @@ def match(
         return Match("lost", f"{n} blob(s): nothing to pair")
     merged = _merged_blobs(flux, area, settings.merge_ratio)
 
-    ii, jj, d, P, cov, resid = candidate_pairs(config, c, sig, settings)
+    ii, jj, d, P, cov, resid = _candidates(config, c, sig, settings)
     if ii.size == 0:
         if merged:
             return Match("ambiguous", f"blob(s) {merged} look like merged LEDs and nothing pairs")

@@ -260,17 +260,21 @@ _EYE6 = np.eye(6)
 _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
 _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
+#: ([q]_x)_ab = -eps_abd q_d as one product: [q]_x = (q @ _SKEW).reshape(3, 3)
+_SKEW = -_EPS.transpose(2, 0, 1).reshape(3, 9)
 
 
 def _exp_so3(w: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula, batched: exp([w]_x) = I + sin(a)/a W + (1 - cos a) / a^2 W^2."""
-    a = np.sqrt((w * w).sum(axis=-1))[..., None, None]
+    """Rodrigues' formula, batched: exp([w]_x) = I + sin(a)/a W + 2 (sin(a/2) / a)^2 W^2.
+
+    The half-angle form of (1 - cos a) / a^2 has no cancellation, so both coefficients are
+    exact to rounding for any a > 0 however small; a = 0 (W = 0) only needs a finite
+    stand-in for a.
+    """
+    a = np.maximum(np.sqrt((w * w).sum(axis=-1)), 1e-300)[..., None, None]
     W = _skew_batch(w)
-    small = a < 1e-6  # series to a^2: exact to rounding there
-    a_safe = np.where(small, 1.0, a)
-    A = np.where(small, 1.0 - a * a / 6.0, np.sin(a_safe) / a_safe)
-    B = np.where(small, 0.5 - a * a / 24.0, 2.0 * (np.sin(0.5 * a_safe) / a_safe) ** 2)
-    return _EYE3 + A * W + B * (W @ W)
+    h = np.sin(0.5 * a) / a
+    return _EYE3 + np.sin(a) / a * W + 2.0 * h * h * (W @ W)
 
 
 def fit_covariance(T_cam_tob: np.ndarray, point_cov: np.ndarray, target: LedTarget) -> np.ndarray:
@@ -300,11 +304,8 @@ def _whitened(T, p, Linv, target):
 
 
 def _skew_batch(q: np.ndarray) -> np.ndarray:
-    S = np.zeros(q.shape + (3,))
-    S[..., 0, 1], S[..., 0, 2] = -q[..., 2], q[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = q[..., 2], -q[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -q[..., 1], q[..., 0]
-    return S
+    """[q]_x for (..., 3) vectors: (..., 3, 3)."""
+    return (q @ _SKEW).reshape(q.shape + (3,))
 
 
 def fit_pose(points: np.ndarray, target: LedTarget) -> np.ndarray:
