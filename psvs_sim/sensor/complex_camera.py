@@ -7,8 +7,9 @@ virtual camera (its own pose and frustum, from ``mjv_updateCamera``), so one
 ``mjv_updateScene``, one render pass and one ``mjr_readPixels`` of a 2W x H buffer give
 both views (tested pixel-identical to two plain renders; with a skybox, MuJoCo centres
 the sky at the mean of the two eyes, which moves sky pixels by up to 1 DN). Infinite
-planes (a world's floor) are drawn after the other geoms, so that the depth test skips
-their covered fragments: same picture, less texturing (``_draw_planes_last``). Each view
+planes (a world's floor) are drawn after the geoms in front of them, so that the depth
+test skips their covered fragments, and the skybox is skipped when the floor hides it:
+same picture, less texturing (``_draw_planes_late``, ``_sky_hidden``). Each view
 is a pinhole: the right one is fitted to the exact projection through the plate
 (``plate_pinhole``). Grayscale (the paper's monochrome camera) is the luminance of the
 rendered RGB (ITU-R BT.601 weights, OpenCV's ``COLOR_RGB2GRAY``); the blend is OpenCV's
@@ -55,20 +56,30 @@ _GLCAMERA_FIELDS = ("pos", "forward", "up", "frustum_center", "frustum_width", "
 _GEOM_FIELDS = tuple(f for f in dir(mujoco.MjvGeom()) if not f.startswith("_"))
 
 
-def _draw_planes_last(geoms, ngeom: int) -> None:
-    """Move the scene's non-reflective planes behind its other geoms (which keep their order).
+def _draw_planes_late(geoms, ngeom: int) -> None:
+    """Move each non-reflective plane behind the geoms that follow it and stand clear of it.
 
     ``mjr_render`` draws opaque geoms in list order, and a model lists the world body's
-    floor first: every floor fragment is then textured, even where the table or a target
-    drawn later covers it. Drawn last, the depth test rejects the covered fragments before
-    texturing (llvmpipe: about 2 ms a frame with the robot scene's floor behind the table).
-    The picture stays the same: each pixel still shows the nearest surface (tested against
-    plain renders); only exactly equal depths, i.e. coplanar surfaces, which z-fight in any
-    order, could resolve the other way. Reflective planes stay put: MuJoCo lets only the first
-    reflective geom in the list reflect.
+    floor first: every floor fragment is then textured, even where the table drawn next
+    covers it. Drawn later, the depth test rejects the covered fragments before texturing
+    (llvmpipe: about 2 ms a frame in paradigm 1's robot world). The picture stays the same:
+    where depths differ the nearest surface wins in any order, and exactly equal depths
+    (MuJoCo's depth test lets the later geom win those) only occur where surfaces touch,
+    so a plane never moves past a geom that comes within ``_CLEARANCE_M`` of it (the legs
+    of a table standing on the floor), nor past another plane; the other geoms keep their
+    order. Reflective planes stay put: MuJoCo lets only the first reflective geom in the
+    list reflect.
     """
-    planes = [i for i in range(ngeom) if geoms[i].type == mujoco.mjtGeom.mjGEOM_PLANE and geoms[i].reflectance == 0]
-    order = [i for i in range(ngeom) if i not in planes] + planes
+    order = list(range(ngeom))
+    planes = [i for i in order if geoms[i].type == mujoco.mjtGeom.mjGEOM_PLANE and geoms[i].reflectance == 0]
+    for plane in planes:
+        normal = geoms[plane].mat.reshape(3, 3)[:, 2]
+        origin = geoms[plane].pos
+        at = order.index(plane)
+        stop = at + 1
+        while stop < ngeom and _clear_of_plane(geoms[order[stop]], normal, origin):
+            stop += 1
+        order.insert(stop - 1, order.pop(at))
     first = next((slot for slot, i in enumerate(order) if slot != i), ngeom)
     moved = [copy.copy(geoms[i]) for i in order[first:]]
     for slot, src in enumerate(moved, start=first):
@@ -79,6 +90,77 @@ def _draw_planes_last(geoms, ngeom: int) -> None:
                 getattr(dst, field)[...] = value
             else:
                 setattr(dst, field, value)
+
+
+#: A geom that stays this far from a plane cannot tie with it in depth (the 32-bit float
+#: depth buffer resolves about 1e-6 of the distance).
+_CLEARANCE_M = 1e-3
+
+
+def _clear_of_plane(geom, normal, origin) -> bool:
+    """The geom lies wholly on one side of the plane, ``_CLEARANCE_M`` or more away."""
+    G = mujoco.mjtGeom
+    axes = geom.mat.reshape(3, 3).T  # rows: the geom's x, y, z axes
+    along = np.abs(axes @ normal)  # |cos| between each axis and the plane normal
+    size = geom.size
+    # support of the geom along the normal: its half-extent in that direction
+    if geom.type == G.mjGEOM_BOX:
+        extent = size @ along
+    elif geom.type in (G.mjGEOM_SPHERE, G.mjGEOM_ELLIPSOID):
+        extent = np.linalg.norm(size * along)
+    elif geom.type == G.mjGEOM_CAPSULE:
+        extent = size[0] + size[2] * along[2]
+    elif geom.type == G.mjGEOM_CYLINDER:
+        extent = size[0] * np.sqrt(max(0.0, 1.0 - along[2] ** 2)) + size[2] * along[2]
+    elif geom.type != G.mjGEOM_PLANE and geom.modelrbound > 0:
+        extent = geom.modelrbound  # meshes etc.: their bounding sphere
+    else:  # planes, decorations without a model bound: assume they touch
+        return False
+    return abs(float(normal @ (geom.pos - origin))) > extent + _CLEARANCE_M
+
+
+def _sky_hidden(geoms, ngeom: int, eyes, aspect: float, haze: float) -> bool:
+    """True if an opaque infinite plane (the floor) fills both eyes' views nearer than any
+    point of MuJoCo's skybox and horizon haze, which then draw nothing visible.
+
+    ``mjr_render`` draws the skybox after the opaque geoms, centred at the mean eye
+    (``head``): a cylinder of radius and half-height ``0.7 * frustum_far``, and the haze a
+    band at ``(1 - vis.map.haze)`` times that radius or more. Skipping both saves about
+    1.5 ms a frame on llvmpipe (their covered fragments still cost). Along a pixel ray the
+    floor's hit distance is quasi-convex over the image rectangle, so the four frustum
+    corners bound every pixel (and the floor's grid reaches beyond the skybox).
+    ``aspect``: width / height of one eye's viewport.
+    """
+    head = 0.5 * (np.asarray(eyes[0].pos) + np.asarray(eyes[1].pos))
+    reach = 0.99 * (1.0 - haze) * 0.7 * 0.5 * (eyes[0].frustum_far + eyes[1].frustum_far)
+    for i in range(ngeom):
+        g = geoms[i]
+        if g.type != mujoco.mjtGeom.mjGEOM_PLANE or g.size[0] or g.size[1] or g.rgba[3] < 0.995:
+            continue
+        normal, origin = g.mat.reshape(3, 3)[:, 2].astype(float), np.asarray(g.pos, float)
+        if all(_plane_fills_view(eye, normal, origin, aspect, reach - np.linalg.norm(eye.pos - head)) for eye in eyes):
+            return True
+    return False
+
+
+def _plane_fills_view(eye, normal, origin, aspect: float, reach: float) -> bool:
+    """The plane is in front of the eye (not seen from behind) and every pixel ray hits it
+    beyond the near plane and within ``reach`` of the eye."""
+    pos = np.asarray(eye.pos, float)
+    height = normal @ (pos - origin)
+    if height <= 0:
+        return False
+    forward, up = np.asarray(eye.forward, float), np.asarray(eye.up, float)
+    right = np.cross(forward, up)
+    near = eye.frustum_near
+    half = eye.frustum_width or 0.5 * aspect * (eye.frustum_top - eye.frustum_bottom)
+    for x in (eye.frustum_center - half, eye.frustum_center + half):
+        for y in (eye.frustum_bottom, eye.frustum_top):
+            ray = forward + (x / near) * right + (y / near) * up  # unit depth along the axis
+            approach = -(normal @ ray)
+            if approach <= 0 or height / approach <= near or height / approach * np.linalg.norm(ray) >= reach:
+                return False
+    return True
 
 
 @dataclass(frozen=True)
@@ -118,6 +200,7 @@ class ComplexCamera:
                 raise ModelError(f"the model has no camera named {name!r}: add the PSVS with psvs_rig.add_psvs(body, config, prefix={prefix!r})")
             self._cam_ids[view] = cid
         self._T_left_cam = invert_pose(config.virtual_camera_poses()["left"])
+        self._has_sky = bool(np.any(model.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX))
         self._gl = self._ctx = self._pid = None
 
     # -- lazy GL state -------------------------------------------------------------------
@@ -193,7 +276,7 @@ class ComplexCamera:
         cam = self._mjcam
         cam.fixedcamid = self._cam_ids["left"]
         mujoco.mjv_updateScene(self.model, data, self._option, None, cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
-        _draw_planes_last(self._geoms, scn.ngeom)
+        _draw_planes_late(self._geoms, scn.ngeom)
         left_eye = copy.copy(scn.camera[0])
         # The right view has its own pose and intrinsics (its fitted pinhole): update only
         # the cameras for it, then give the left eye back its own.
@@ -202,6 +285,9 @@ class ComplexCamera:
         eye = scn.camera[0]
         for field in _GLCAMERA_FIELDS:
             setattr(eye, field, getattr(left_eye, field))
+        scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = not (
+            self._has_sky and _sky_hidden(self._geoms, scn.ngeom, scn.camera, self.width / self.height,
+                                          self.model.vis.map.haze))
         mujoco.mjr_render(self._rect, scn, self._ctx)
         mujoco.mjr_readPixels(self._rgb_gl, None, self._rect, self._ctx)
         if self.rgb:

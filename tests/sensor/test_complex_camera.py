@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from psvs_sim.errors import InvalidInputError, ModelError
-from psvs_sim.geometry import invert_pose, state_to_pose
+from psvs_sim.geometry import invert_pose, make_pose, rot_x, rot_z, state_to_pose
 from psvs_sim.optics.complex_image import blend
 from psvs_sim.sensor import complex_camera
 from psvs_sim.sensor.bench_scene import BenchScene, build_bench_spec
@@ -151,10 +151,14 @@ def test_float_path_with_effects_agrees_with_the_exact_path(scene_with_targets, 
 
 @pytest.fixture(scope="module")
 def floor_bench(config):
-    """The bench on a textured floor under a sky, with a crate on the floor in front of it.
+    return floor_bench_scene(config)
 
-    +Y is down in the bench world: the floor lies 0.25 m below the camera, facing it. As in
-    a robot world, the model lists the floor (a world-body geom) before everything else.
+
+def floor_bench_scene(config):
+    """The bench on a textured floor under a sky: a crate standing on the floor, a shelf
+    hovering above it. +Y is down in the bench world: the floor lies 0.25 m below the
+    camera, facing it. As in a robot world, the model lists the floor (a world-body geom)
+    before everything else.
     """
     spec = build_bench_spec(config)
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
@@ -166,41 +170,57 @@ def floor_bench(config):
     grid.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], pos=[0, 0.25, 0],
                             quat=[np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0], material="grid")
+    spec.worldbody.add_geom(name="shelf", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.2, 0.02, 0.2], pos=[-0.25, 0.15, 0.9],
+                            rgba=[0.3, 0.5, 0.3, 1])  # 8 cm clear of the floor
     spec.worldbody.add_geom(name="crate", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.1, 0.1], pos=[0.1, 0.15, 0.8],
-                            rgba=[0.6, 0.5, 0.4, 1])
+                            rgba=[0.6, 0.5, 0.4, 1])  # its bottom face on the floor
     spec.worldbody.add_light(type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, dir=[0, 1, 0.3], diffuse=[0.5, 0.5, 0.5])
     bench = BenchScene(config, spec=spec)
     bench.place("tob", state_to_pose([10, -20, 600, 5, -10, 15]))
     return bench
 
 
-def test_planes_move_behind_the_other_geoms_with_every_field(floor_bench):
+def _look_down(bench, config, deg):
+    """Tilt the rig down by ``deg`` (and pan a third of it) about the real camera's centre."""
+    T_world_cam = make_pose(rot_x(np.radians(-deg)) @ rot_z(np.radians(deg / 3)))
+    bench.set_rig_pose(T_world_cam @ invert_pose(config.T_flange_cam))
+
+
+def test_a_plane_moves_behind_the_geoms_clear_of_it_with_every_field(floor_bench):
     model, data = floor_bench.model, floor_bench.data
     scn = mujoco.MjvScene(model, maxgeom=1000)
-    opt = mujoco.MjvOption()
-    mujoco.mjv_updateScene(model, data, opt, None, mujoco.MjvCamera(), mujoco.mjtCatBit.mjCAT_ALL, scn)
+    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), None, mujoco.MjvCamera(), mujoco.mjtCatBit.mjCAT_ALL, scn)
     n = scn.ngeom
     before = [copy.copy(g) for g in scn.geoms[:n]]
-    is_plane = [g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in before]
-    assert is_plane[0] and sum(is_plane) == 1  # MuJoCo's order: the floor first
-    complex_camera._draw_planes_last(scn.geoms, n)
-    expected = [g for g, p in zip(before, is_plane) if not p] + [g for g, p in zip(before, is_plane) if p]
+    names = [model.geom(g.objid).name for g in before]
+    assert names[:3] == ["floor", "shelf", "crate"]  # MuJoCo's order: the floor first
+    complex_camera._draw_planes_late(scn.geoms, n)
+    # The floor moves behind the hovering shelf, not behind the crate that stands on it.
+    expected = [before[1], before[0]] + before[2:]
     fields = [f for f in dir(mujoco.MjvGeom()) if not f.startswith("_")]
     for got, want in zip(scn.geoms[:n], expected):
         for field in fields:
             assert np.array_equal(getattr(got, field), getattr(want, field)), field
 
 
-@pytest.mark.parametrize("rgb", [False, True])
-def test_drawing_planes_last_leaves_the_picture_unchanged(floor_bench, config, monkeypatch, rgb):
-    with ComplexCamera(floor_bench.model, config, effects=SensorEffects.noiseless(), rgb=rgb) as cam:
-        fast = cam.render(floor_bench.data, views=True)
-        # Truth: the same renderer drawing the geoms in MuJoCo's own order.
-        monkeypatch.setattr(complex_camera, "_draw_planes_last", lambda geoms, ngeom: None)
-        truth = cam.render(floor_bench.data, views=True)
-    assert np.array_equal(fast.left, truth.left) and np.array_equal(fast.right, truth.right)
-    assert np.array_equal(fast.image, truth.image)
-    # Not a trivial scene: the floor, the crate, the TOB (with saturated LEDs) and the sky are all in view.
-    gray = fast.left if not rgb else cv2.cvtColor(fast.left, cv2.COLOR_RGB2GRAY)
-    assert len(np.unique(gray[-60:, :200])) > 5  # textured floor, bottom left
-    assert np.count_nonzero(gray == 255) > 20 and np.ptp(gray[:20]) < 30  # LEDs; the sky's top rows
+def test_late_planes_and_a_hidden_sky_leave_the_picture_unchanged(floor_bench, config, monkeypatch):
+    skipped = []
+    with ComplexCamera(floor_bench.model, config, effects=SensorEffects.noiseless(), rgb=True) as cam:
+        for deg in (0, 9, 12, 21, 45, 80):  # from the horizon in view to the floor filling it
+            _look_down(floor_bench, config, deg)
+            fast = cam.render(floor_bench.data, views=True)
+            skipped.append(cam._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] == 0)
+            # Truth: the same renderer drawing MuJoCo's own order and always the skybox.
+            with monkeypatch.context() as m:
+                m.setattr(complex_camera, "_draw_planes_late", lambda geoms, ngeom: None)
+                m.setattr(complex_camera, "_sky_hidden", lambda *args: False)
+                truth = cam.render(floor_bench.data, views=True)
+            assert np.array_equal(fast.left, truth.left) and np.array_equal(fast.right, truth.right), deg
+        _look_down(floor_bench, config, 0)
+        level = cam.render(floor_bench.data, views=True).left
+    assert not skipped[0] and skipped[-1]  # the sky is drawn while in view, skipped once hidden
+    # Not a trivial scene: textured floor, the TOB's saturated LEDs, the sky's gradient.
+    gray = cv2.cvtColor(level, cv2.COLOR_RGB2GRAY)
+    assert len(np.unique(gray[-60:, :200])) > 5
+    assert np.count_nonzero(gray == 255) > 20
+    assert gray[:20].min() > 50 and np.ptp(gray[:20]) < 30
