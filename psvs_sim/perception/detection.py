@@ -8,7 +8,7 @@ LED appears twice (once per view), each copy carrying about half of its light
 2. estimates the background level and the noise from a sparse sample of the search
    region (median, and the rms of neighbour differences within 5 MAD: robust to the
    spots themselves and to smooth ambient light); each blob's centroid subtracts its own local
-   background (median of the pixels around it),
+   background (mean of the free pixels around it),
 3. thresholds at ``background + max(k_sigma * noise, min_contrast * full_scale)`` and
    labels connected components with OpenCV,
 4. rejects components that cannot be LEDs: too small or too large, not compact
@@ -19,6 +19,11 @@ LED appears twice (once per view), each copy carrying about half of its light
    centroid noise ``var(u) = sigma^2 sum (u_i - u_c)^2 / (sum w_i)^2``, plus, for a
    flat-topped blob (saturated, or a hard-edged rendered disc), the jitter of its
    pixelated edge ``plateau_fraction / (12 pi r)``.
+
+Speed (it runs on every frame): the mask is grouped into 8x8-pixel cells read as 8-byte
+words, only the groups' boxes are labelled at full resolution, and all blobs of a frame
+are measured together, their patches stacked into one zero-padded array whose image
+moments come from one matrix product.
 
 Pure NumPy + OpenCV: no MuJoCo, so it runs on complex images from a real PSVS.
 """

@@ -114,3 +114,56 @@ def test_bad_settings_raise():
         DetectorSettings(min_area_px=10, max_area_px=5)
     with pytest.raises(InvalidInputError):
         detect_blobs(spot_image(PTS), roi=(700, 500, 800, 600))
+
+
+def _same_blob(a, b):
+    return (np.array_equal(a.centroid, b.centroid) and a.area_px == b.area_px and a.bbox == b.bbox
+            and (a.flux, a.peak, a.saturated_fraction, a.background, a.elongation)
+            == (b.flux, b.peak, b.saturated_fraction, b.background, b.elongation))
+
+
+def test_a_blob_is_measured_the_same_whatever_else_is_in_the_frame():
+    """Blobs are measured together (one padded stack per patch size): a blob's numbers must
+    depend on its own neighbourhood only, not on the other blobs of the frame."""
+    rng = np.random.default_rng(5)
+    base = spot_image(PTS[:1], noise=0.008, rng=rng).astype(float)
+    alone = detect_blobs(base.astype(np.uint8))
+    assert len(alone.blobs) == 1
+    busy = base.copy()
+    cv2.circle(busy, (450, 300), 20, 180, -1)  # a lamp: a patch of another size
+    busy += spot_image(PTS[2:], amplitude=0.6, sigma_px=2.5, background=0.0).astype(float)
+    busy[0:3, 637:640] = 200  # a spot clipped by the image corner
+    det = detect_blobs(np.clip(busy, 0, 255).astype(np.uint8))
+    # the same threshold (the contrast floor) ...
+    assert det.threshold == alone.threshold
+    # ... and the LED alone or among the others: identical blob (its centroid noise scales
+    # with the frame's noise estimate, which the extra spots move a little)
+    match = [b for b in det.blobs if np.linalg.norm(b.centroid - PTS[0]) < 1]
+    assert len(match) == 1 and _same_blob(match[0], alone.blobs[0])
+    assert match[0].sigma_px / det.noise_sigma == pytest.approx(alone.blobs[0].sigma_px / alone.noise_sigma, rel=1e-12)
+    assert det.n_components >= 6
+
+
+def test_roi_search_equals_search_of_the_cropped_image():
+    img = spot_image(PTS, noise=0.01, rng=np.random.default_rng(6))
+    x0, y0, x1, y1 = 93, 75, 411, 309  # sizes that are not whole 8-pixel cells
+    det = detect_blobs(img, roi=(x0, y0, x1, y1))
+    crop = detect_blobs(img[y0:y1, x0:x1].copy())
+    assert len(det.blobs) == len(crop.blobs) == 3
+    assert (det.background, det.noise_sigma, det.threshold) == (crop.background, crop.noise_sigma, crop.threshold)
+    for a, b in zip(det.blobs, crop.blobs):
+        assert np.allclose(a.centroid, b.centroid + [x0, y0], rtol=0, atol=1e-9)
+        assert a.bbox == (b.bbox[0] + x0, b.bbox[1] + y0, *b.bbox[2:]) and a.flux == b.flux and a.sigma_px == b.sigma_px
+
+
+def test_tiny_blobs_without_wings():
+    """wing_px=0: a blob's support is its own pixels; a single pixel, a pair and a 2x2 square
+    have their centroids where the pixel weights put them."""
+    img = np.full((120, 160), 10, np.uint8)
+    img[20, 30] = 200
+    img[60, 80:82] = (150, 250)
+    img[90:92, 120:122] = 220
+    det = detect_blobs(img, DetectorSettings(wing_px=0, min_area_px=1))
+    got = sorted((b.area_px, *b.centroid, b.flux) for b in det.blobs)
+    want = [(1, 30.0, 20.0, 190 / 255), (2, 80 + 240 / (140 + 240), 60.0, 380 / 255), (4, 120.5, 90.5, 4 * 210 / 255)]
+    assert np.allclose(got, want, rtol=0, atol=1e-12), got
