@@ -7,6 +7,10 @@
 * ``servo_realtime_factor``: simulated time / wall time of the paradigm-1 loop on rendered
   images (``psvs-sim servo --mode image`` without the file output).
 * ``servo_step_perception_fraction``: share of a pose-mode step spent in perception.
+* ``servo_pose_step_outside_sensor_us``: CPU time of a pose-mode step (policy and
+  ``env.step``) outside ``sensor.measure`` (the fast sensor and perception): physics, the
+  Ruckig limiter, kinematics, control, observation, reward and the Gymnasium wrappers (median
+  over repetitions of 100 steps).
 * ``..._cpu_s`` / ``servo_realtime_factor_cpu``: the same per CPU second of the process
   (``time.process_time``: independent of the load of a shared machine; includes the
   threads of a software GL renderer).
@@ -35,31 +39,38 @@ def _steps_per_s(env, policy, steps: int, repeats: int) -> tuple[float, float]:
     return float(np.median(rates)), float(np.median(cpu_rates))
 
 
-def _perception_fraction(env, policy, steps: int) -> float:
+def _sensor_share(env, policy, steps: int, repeats: int) -> tuple[float, float]:
+    """Share of the wall time spent in ``sensor.measure``, and the median CPU time (us) per
+    step outside it (policy included)."""
     base = env.unwrapped
     sensor = base._setup.sensor
-    spent = [0.0]
+    wall, cpu = [0.0], [0.0]
     inner = sensor.measure
 
     def timed(world):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             return inner(world)
         finally:
-            spent[0] += time.perf_counter() - t0
+            wall[0] += time.perf_counter() - t0
+            cpu[0] += time.process_time() - c0
 
     sensor.measure = timed
+    fractions, outside_us = [], []
     try:
         obs, _ = env.reset(seed=0)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            obs, _, term, trunc, _ = env.step(policy(obs))
-            if term or trunc:
-                obs, _ = env.reset(seed=1)
-        total = time.perf_counter() - t0
+        for r in range(repeats):
+            wall[0] = cpu[0] = 0.0
+            t0, c0 = time.perf_counter(), time.process_time()
+            for _ in range(steps):
+                obs, _, term, trunc, _ = env.step(policy(obs))
+                if term or trunc:
+                    obs, _ = env.reset(seed=r + 1)
+            fractions.append(wall[0] / (time.perf_counter() - t0))
+            outside_us.append((time.process_time() - c0 - cpu[0]) / steps * 1e6)
     finally:
         sensor.measure = inner
-    return float(spent[0] / total)
+    return float(np.median(fractions)), float(np.median(outside_us))
 
 
 def run(quick: bool) -> dict:
@@ -75,7 +86,7 @@ def run(quick: bool) -> dict:
         env = gym.make("psvs_sim/Servo-v0")
         policy = psvs_sim.PBVSPolicy.for_env(env)
         pose, pose_cpu = _steps_per_s(env, policy, 100, 3 if quick else 10)
-        fraction = _perception_fraction(env, policy, 100 if quick else 300)
+        fraction, outside_us = _sensor_share(env, policy, 100, 3 if quick else 10)
         env.close()
         env = gym.make("psvs_sim/Servo-v0", obs_mode="image")
         base = env.unwrapped
@@ -99,4 +110,5 @@ def run(quick: bool) -> dict:
         "servo_realtime_factor": run_.summary["realtime_factor"],
         "servo_realtime_factor_cpu": rt_cpu,
         "servo_step_perception_fraction": fraction,
+        "servo_pose_step_outside_sensor_us": outside_us,
     }

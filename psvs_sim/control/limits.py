@@ -96,6 +96,8 @@ class JointLimiter:
         self._margin = v * (self.hold_time + self.dt)
         self._c = a * a / (2.0 * j)
         self._cc, self._2a = self._c * self._c, 2.0 * a
+        # (2, n) rows [+direction; -direction]: the room to the limit is sign * (q - limit)
+        self._limits2, self._sign2 = np.stack((self.upper, self.lower)), np.array([[-1.0], [1.0]])
         self._guard_distance = _stopping_distance(v, a, a, j) + self._margin
         self._step_margin2 = np.tile(v * self.dt, 2)
         self._a_max2, self._j_max2 = np.tile(a, 2), np.tile(j, 2)
@@ -143,16 +145,14 @@ class JointLimiter:
         t = np.minimum(np.maximum(t, -self.v_max), self.v_max)
         # Brake-before-the-limit bound, with the travel at full speed while this target holds
         # as a margin: the target speed from which a joint at zero acceleration can stop.
-        q = np.array(self._p)
-        up = np.maximum(self.upper - q - self._margin, 0.0)
-        down = np.maximum(q - self.lower - self._margin, 0.0)
+        room = np.maximum(self._sign2 * (np.array(self._p) - self._limits2) - self._margin, 0.0)
+        speed = np.sqrt(self._cc + self._2a * room)  # minus c: the largest speed toward each limit
         c = self._c
-        t = np.minimum(t, -c + np.sqrt(self._cc + self._2a * up))
-        t = np.maximum(t, c - np.sqrt(self._cc + self._2a * down))
+        t = np.maximum(np.minimum(t, speed[0] - c), c - speed[1])
         self._set_velocity_target(t, None)
         # Joints that could reach a limit within this hold, even from full speed and full
         # acceleration, are re-checked every step (see _guard_limits).
-        self._guarded = bool((np.minimum(up, down) <= self._guard_distance).any())
+        self._guarded = bool((room.min(axis=0) <= self._guard_distance).any())
         self._guard_limits()
         return self._target
 
@@ -217,7 +217,10 @@ class JointLimiter:
         :meth:`set_target` keeps it inside the position limits.
         """
         if self._guarded:
-            self._guard_limits()
+            if self._clear_steps > 0:  # as _guard_limits would (no call per physics step)
+                self._clear_steps -= 1
+            else:
+                self._guard_limits()
         if self._recalculate:
             inp = self._inp
             inp.current_position, inp.current_velocity, inp.current_acceleration = self._p, self._v, self._a

@@ -172,18 +172,20 @@ class ServoLoop:
     def run_cycle(self) -> None:
         """Advance one control period: physics substeps, exposures, frames that became available."""
         m, d = self.world.model, self.world.data
-        dt = self.timing.physics_dt
+        dt, n0 = self.timing.physics_dt, self.step_count
         ctrl, step, qvel, dof = d.ctrl, self.limiter.step, self._qvel, self.world.dof_adr
-        track = self.track_peaks
-        for i in range(self.timing.substeps):
+        track, mj_step = self.track_peaks, mujoco.mj_step
+        for i in range(1, self.timing.substeps + 1):
             ctrl[:] = step()
-            mujoco.mj_step(m, d)
-            self.step_count += 1
-            self.time = self.step_count * dt
+            mj_step(m, d)
             if track:
-                qvel[i + 1] = d.qvel[dof]
-            if self._next_exposure_s <= self.time:
+                qvel[i] = d.qvel[dof]
+            if self._next_exposure_s <= (n0 + i) * dt:
+                self.step_count = n0 + i
+                self.time = self.step_count * dt
                 self._expose_due_frames()
+        self.step_count = n0 + self.timing.substeps
+        self.time = self.step_count * dt
         mujoco.mj_kinematics(m, d)
         self.cycle += 1
         if track:
