@@ -170,7 +170,10 @@ class ServoLoop:
             self.frame = self._pending.popleft()
 
     def run_cycle(self) -> None:
-        """Advance one control period: physics substeps, exposures, frames that became available."""
+        """Advance one control period: physics substeps, exposures, frames that became available.
+
+        ``time`` and ``step_count`` are the exposure's while the sensor measures, and the end
+        of the cycle's afterwards."""
         m, d = self.world.model, self.world.data
         dt, n0 = self.timing.physics_dt, self.step_count
         ctrl, step, qvel, dof = d.ctrl, self.limiter.step, self._qvel, self.world.dof_adr

@@ -114,3 +114,35 @@ def test_camera_pose_matches_the_rendered_camera(setup):
     cam = ComplexCamera(loop.world.model, loop.world.config)
     np.testing.assert_allclose(cam.camera_pose_world(loop.world.data), loop.world.T_world_cam(), atol=1e-9)
     np.testing.assert_allclose(cam.tob_pose_cam(loop.world.data), true_T_cam_tob(loop.world), atol=1e-9)
+
+
+def test_peak_ratios_are_the_per_physics_step_maxima(setup):
+    """The loop's peak |qd| / limit and |qdd| / limit (finite differences over one physics
+    step) against a brute-force record of the joint velocity after every physics step."""
+    loop, _ = make_loop(setup)
+    world, dt = loop.world, loop.timing.physics_dt
+    record = []  # qd before every physics step, then after the last one
+    inner = loop.limiter
+
+    class Recording:  # the loop steps its limiter once before every physics step
+        def __getattr__(self, name):
+            return getattr(inner, name)
+
+        def step(self):
+            record.append(world.qd.copy())
+            return inner.step()
+
+    loop.limiter = Recording()
+    ctl = setup.controller
+    for _ in range(60):
+        ctl.act(loop)
+        loop.run_cycle()
+    record.append(world.qd.copy())
+    qd = np.array(record)
+    assert len(qd) == loop.step_count + 1
+    lim = setup.loop.limits
+    v_ratio = np.max(np.abs(qd[1:]) / np.asarray(lim.velocity))
+    a_ratio = np.max(np.abs(np.diff(qd, axis=0)) / (dt * np.asarray(lim.acceleration)))
+    assert v_ratio > 0.01 and a_ratio > 0.01  # the arm did move
+    assert loop.peak_velocity_ratio == v_ratio
+    assert loop.peak_acceleration_ratio == a_ratio
