@@ -404,13 +404,20 @@ def _moments(stack: np.ndarray) -> np.ndarray:
     return (stack.reshape(-1, h * w) @ _monomials(h, w)).reshape(stack.shape[:-2] + (6,))
 
 
-@functools.lru_cache(maxsize=64)
 def _monomials(h: int, w: int) -> np.ndarray:
-    """(h * w, 6): 1, x, y, x**2, y**2, x y at every pixel of an h x w image, row-major."""
+    """(h * w, 6): 1, x, y, x**2, y**2, x y at every pixel of an h x w image, row-major;
+    cached for LED-sized patches, built afresh for the rare large ones (bounded memory)."""
+    return _cached_monomials(h, w) if h * w <= 4096 else _build_monomials(h, w)
+
+
+def _build_monomials(h: int, w: int) -> np.ndarray:
     y, x = np.mgrid[:h, :w].reshape(2, -1).astype(np.float64)
     m = np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=1)
     m.flags.writeable = False
     return m
+
+
+_cached_monomials = functools.lru_cache(maxsize=64)(_build_monomials)
 
 
 def lower_median(x: np.ndarray) -> float:
