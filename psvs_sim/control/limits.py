@@ -152,7 +152,7 @@ class JointLimiter:
         self._set_velocity_target(t, None)
         # Joints that could reach a limit within this hold, even from full speed and full
         # acceleration, are re-checked every step (see _guard_limits).
-        self._guarded = bool((room.min(axis=0) <= self._guard_distance).any())
+        self._guarded = bool((room <= self._guard_distance).any())
         self._guard_limits()
         return self._target
 
