@@ -268,7 +268,7 @@ def _label(binary: np.ndarray):
     32-bit labels."""
     h, w = binary.shape
     ltype = cv2.CV_16U if ((h + 1) // 2) * ((w + 1) // 2) <= 65535 else cv2.CV_32S
-    return cv2.connectedComponentsWithStats(binary, connectivity=8, ltype=ltype)
+    return cv2.connectedComponentsWithStats(binary, None, None, None, 8, ltype)  # (positional: cheaper binding)
 
 
 def _measure(gray, components, origin, background, noise, thr, sat_level, full, settings: DetectorSettings) -> list[Blob | None]:
