@@ -124,11 +124,7 @@ def twist_from_error(e, gain) -> np.ndarray:
 
 
 def _twist(e: np.ndarray, R_cd_c: np.ndarray, gain) -> np.ndarray:
-    lam = gain_value(gain, e)
-    out = np.empty(6)
-    out[:3] = -lam * (R_cd_c.T @ e[:3])
-    out[3:] = -lam * e[3:]
-    return out
+    return np.concatenate((R_cd_c.T @ e[:3], e[3:])) * -gain_value(gain, e)
 
 
 def saturate_twist(twist: np.ndarray, limits: np.ndarray) -> np.ndarray:
