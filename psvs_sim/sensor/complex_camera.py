@@ -148,7 +148,7 @@ def _plane_fills_view(eye, normal, origin, aspect: float, reach: float) -> bool:
     beyond the near plane and within ``reach`` of the eye."""
     pos = np.asarray(eye.pos, float)
     height = normal @ (pos - origin)
-    if height <= 0:
+    if height <= 0 or eye.orthographic:  # the corner rays below are a perspective camera's
         return False
     forward, up = np.asarray(eye.forward, float), np.asarray(eye.up, float)
     right = np.cross(forward, up)
