@@ -232,21 +232,22 @@ def _components(gray: np.ndarray, thr: float, wing: int) -> list[_Component]:
     margin of ``wing`` pixels so the centroid can include the faint wings.
     """
     h, w = gray.shape
-    # The mask padded to whole cells, so that each 8-byte word of a row is one cell's row.
-    mask = np.empty((-(-h // _CELL) * _CELL, -(-w // _CELL) * _CELL), np.uint8)
-    mask[h:], mask[:h, w:] = 0, 0
-    if gray.dtype == np.uint8:
-        cv2.threshold(gray, thr, 255, cv2.THRESH_BINARY, dst=mask[:h, :w])
-    else:  # OpenCV thresholds into the image's own type
-        mask[:h, :w] = cv2.threshold(gray, thr, 255, cv2.THRESH_BINARY)[1]
-    words = mask.view(np.uint64).reshape(mask.shape[0] // _CELL, _CELL, -1)
-    cells = (words.max(axis=1) != 0).view(np.uint8)
+    # Occupied cells from the maximum of each cell (one pass over the image, no full-size
+    # mask), thresholded into rows padded to whole cells so that 8 bytes are one cell.
+    full_rows = h // _CELL * _CELL
+    peak = np.empty((-(-h // _CELL), w), gray.dtype)
+    gray[:full_rows].reshape(-1, _CELL, w).max(axis=1, out=peak[: h // _CELL])
+    if full_rows < h:
+        gray[full_rows:].max(axis=0, out=peak[-1])
+    cell_mask = np.zeros((peak.shape[0], -(-w // _CELL) * _CELL), np.uint8)
+    cell_mask[:, :w] = _above(peak, thr)
+    cells = (cell_mask.view(np.uint64) != 0).view(np.uint8)
     n, cell_labels, stats, _ = _label(cells)
     out = []
     for lab, (cx, cy, cw, ch, _) in enumerate(stats.tolist()[1:], 1):
         px0, py0 = max(cx * _CELL - wing, 0), max(cy * _CELL - wing, 0)
         px1, py1 = min((cx + cw) * _CELL + wing, w), min((cy + ch) * _CELL + wing, h)
-        m, fine, fstats, _ = _label(mask[py0:py1, px0:px1])
+        m, fine, fstats, _ = _label(_above(gray[py0:py1, px0:px1], thr))
         sh, sw = fine.shape
         for flab, (bx, by, bw, bh, area) in enumerate(fstats.tolist()[1:], 1):
             # Patches of neighbouring groups overlap: keep a component in its own group only
@@ -259,6 +260,12 @@ def _components(gray: np.ndarray, thr: float, wing: int) -> list[_Component]:
             qx1, qy1 = min(bx + bw + wing, sw), min(by + bh + wing, sh)
             out.append(_Component(fine[qy0:qy1, qx0:qx1], flab, area, px0 + qx0, py0 + qy0))
     return out
+
+
+def _above(image: np.ndarray, thr: float) -> np.ndarray:
+    """uint8 mask, 255 where ``image > thr`` (OpenCV's binary threshold, any image type)."""
+    mask = cv2.threshold(image, thr, 255, cv2.THRESH_BINARY)[1]
+    return mask if mask.dtype == np.uint8 else mask.astype(np.uint8)
 
 
 def _label(binary: np.ndarray):
