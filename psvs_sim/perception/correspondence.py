@@ -107,6 +107,14 @@ def _ordered_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return ii, jj
 
 
+@functools.lru_cache(maxsize=64)
+def _triples(m: int) -> np.ndarray:
+    """(C(m, 3), 3) every choice of three of m candidate pairs, read-only (shared by calls)."""
+    trip = np.array(list(combinations(range(m), 3)), dtype=int).reshape(-1, 3)
+    trip.setflags(write=False)
+    return trip
+
+
 def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings()):
     """Step 1: every (left i, right j) on a common epipolar line at a plausible depth.
 
@@ -254,10 +262,10 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     m = len(ii)
     if m < 3:
         return []
-    trip = np.array(list(combinations(range(m), 3)), dtype=int)
+    trip = _triples(m)
     blobs = np.concatenate([ii[trip], jj[trip]], axis=1)
     s = np.sort(blobs, axis=1)
-    distinct = np.all(s[:, 1:] != s[:, :-1], axis=1)
+    distinct = (s[:, 1:] != s[:, :-1]).all(axis=1)
     trip = trip[distinct]
     if trip.size == 0:
         return []
@@ -267,7 +275,7 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     rank = np.lexsort((chi2, -pop[trip].sum(axis=1)))
     out = []
     for t in rank:
-        tr = [int(x) for x in trip[t]]
+        tr = trip[t].tolist()
         ident = pose.identify_leds(P[tr], cov[tr], target, settings.model_sigma_m, settings.fit_gate_chi2, settings.apex_margin_chi2)
         if ident.ok or ident.chi2.min() <= settings.fit_gate_chi2:
             out.append((tr, ident))

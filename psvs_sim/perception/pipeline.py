@@ -92,7 +92,7 @@ def _from_blobs(config, blobs: list[Blob], target, settings: MatchSettings, timi
     sig = np.array([b.sigma_px for b in blobs])
     flux = np.array([b.flux for b in blobs])
     area = np.array([b.area_px for b in blobs], dtype=float)
-    detected = len(blobs) > 0 and np.all(np.isfinite(flux)) and np.all(area > 0)
+    detected = len(blobs) > 0 and np.isfinite(flux).all() and (area > 0).all()
     return _from_arrays(config, blobs, c, sig, target, settings, timing, flux if detected else None, area if detected else None)
 
 

@@ -230,7 +230,7 @@ def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarg
         delta = -np.linalg.solve(H * (1.0 + lam[..., None, None] * _EYE6), g[..., None])[..., 0]
         # -g.delta is (twice) the decrease a quadratic model predicts: converged when tiny
         # (absolutely for a chi^2 the tests look at, relatively for a hopeless labelling).
-        if np.all(-(g * delta).sum(axis=-1) < tol + 1e-3 * chi2):
+        if (-(g * delta).sum(axis=-1) < tol + 1e-3 * chi2).all():
             break  # H was evaluated at the pose returned
         Rn, tn = _exp_so3(delta[..., 3:]) @ R, t + delta[..., :3]
         qn, rn = residual(Rn, tn)

@@ -34,7 +34,7 @@ def check_config(config) -> None:
         size = (int(config.width_px), int(config.height_px))
     except (AttributeError, TypeError, ValueError) as exc:
         raise ConfigError(f"config must be a PSVSConfig (K, f_px, baseline_m, width_px, height_px): {exc}") from None
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+    if K.shape != (3, 3) or not np.isfinite(K).all():
         raise ConfigError("config.K must be a finite 3x3 intrinsic matrix")
     for name, v in vals.items():
         if not np.isfinite(v) or v <= 0:
