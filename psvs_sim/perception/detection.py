@@ -30,6 +30,7 @@ Pure NumPy + OpenCV: no MuJoCo, so it runs on complex images from a real PSVS.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass, field
@@ -228,8 +229,8 @@ def _components(gray: np.ndarray, thr: float, wing: int) -> list[_Component]:
 
     Labelling a whole 640x480 frame costs about a millisecond, but LED pixels are few:
     group the above-threshold pixels into coarse cells, label the tiny cell grid, and
-    label full-resolution pixels only inside each group's bounding box. Each patch has a
-    margin of ``wing`` pixels so the centroid can include the faint wings.
+    label full-resolution pixels only inside each group's box. Each patch has a margin of
+    ``wing`` pixels so the centroid can include the faint wings.
     """
     h, w = gray.shape
     # Occupied cells from the maximum of each cell (one pass over the image, no full-size
@@ -240,32 +241,50 @@ def _components(gray: np.ndarray, thr: float, wing: int) -> list[_Component]:
     if full_rows < h:
         gray[full_rows:].max(axis=0, out=peak[-1])
     cell_mask = np.zeros((peak.shape[0], -(-w // _CELL) * _CELL), np.uint8)
-    cell_mask[:, :w] = _above(peak, thr)
-    cells = (cell_mask.view(np.uint64) != 0).view(np.uint8)
-    n, cell_labels, stats, _ = _label(cells)
-    out = []
-    for lab, (cx, cy, cw, ch, _) in enumerate(stats.tolist()[1:], 1):
+    _above(peak, thr, cell_mask[:, :w])
+    n, cell_labels, stats, _ = _label((cell_mask.view(np.uint64) != 0).view(np.uint8))
+    if n == 1:
+        return []
+    # The groups' boxes (cells plus margin) thresholded side by side into one mosaic, at
+    # least one zero column apart, and labelled in one call. Boxes start at even columns:
+    # OpenCV numbers components in the scan order of 2x2 blocks, so each box keeps the
+    # label order it has alone.
+    boxes = []  # (mosaic column, x0, y0, width, height)
+    mx = 0
+    for cx, cy, cw, ch, _ in stats.tolist()[1:]:
         px0, py0 = max(cx * _CELL - wing, 0), max(cy * _CELL - wing, 0)
         px1, py1 = min((cx + cw) * _CELL + wing, w), min((cy + ch) * _CELL + wing, h)
-        m, fine, fstats, _ = _label(_above(gray[py0:py1, px0:px1], thr))
-        sh, sw = fine.shape
-        for flab, (bx, by, bw, bh, area) in enumerate(fstats.tolist()[1:], 1):
-            # Patches of neighbouring groups overlap: keep a component in its own group only
-            # (a lone component in the patch is this group's: the group's pixels are in it).
-            if m > 2:
-                fx = bx + int(np.argmax(fine[by, bx : bx + bw] == flab))  # a pixel of the component's top row
-                if cell_labels[(by + py0) // _CELL, (fx + px0) // _CELL] != lab:
+        boxes.append((mx, px0, py0, px1 - px0, py1 - py0))
+        mx += (px1 - px0 + 2) // 2 * 2
+    mosaic = np.zeros((max(b[4] for b in boxes), mx), np.uint8)
+    for mx, px0, py0, bw, bh in boxes:
+        _above(gray[py0 : py0 + bh, px0 : px0 + bw], thr, mosaic[:bh, mx : mx + bw])
+    _, labels, fstats, _ = _label(mosaic)
+    starts = [b[0] for b in boxes]
+    in_box: list[list[tuple]] = [[] for _ in boxes]
+    for lab, st in enumerate(fstats.tolist()[1:], 1):
+        in_box[bisect.bisect_right(starts, st[0]) - 1].append((lab, *st))
+    out = []
+    for group, ((mx, px0, py0, sw, sh), comps) in enumerate(zip(boxes, in_box), 1):
+        for lab, bx, by, bw, bh, area in comps:
+            # Boxes of neighbouring groups overlap: keep a component in its own group only
+            # (a lone component in the box is this group's: the group's pixels are in it).
+            if len(comps) > 1:
+                fx = bx - mx + int(np.argmax(labels[by, bx : bx + bw] == lab))  # a pixel of the component's top row
+                if cell_labels[(by + py0) // _CELL, (fx + px0) // _CELL] != group:
                     continue
-            qx0, qy0 = max(bx - wing, 0), max(by - wing, 0)
-            qx1, qy1 = min(bx + bw + wing, sw), min(by + bh + wing, sh)
-            out.append(_Component(fine[qy0:qy1, qx0:qx1], flab, area, px0 + qx0, py0 + qy0))
+            qx0, qy0 = max(bx - wing, mx), max(by - wing, 0)
+            qx1, qy1 = min(bx + bw + wing, mx + sw), min(by + bh + wing, sh)
+            out.append(_Component(labels[qy0:qy1, qx0:qx1], lab, area, px0 + qx0 - mx, py0 + qy0))
     return out
 
 
-def _above(image: np.ndarray, thr: float) -> np.ndarray:
-    """uint8 mask, 255 where ``image > thr`` (OpenCV's binary threshold, any image type)."""
-    mask = cv2.threshold(image, thr, 255, cv2.THRESH_BINARY)[1]
-    return mask if mask.dtype == np.uint8 else mask.astype(np.uint8)
+def _above(image: np.ndarray, thr: float, out: np.ndarray) -> None:
+    """``out`` (uint8) = 255 where ``image > thr``, else 0: OpenCV's binary threshold."""
+    if image.dtype == np.uint8:
+        cv2.threshold(image, thr, 255, cv2.THRESH_BINARY, dst=out)
+    else:  # OpenCV thresholds into the image's own type
+        out[...] = cv2.threshold(image, thr, 255, cv2.THRESH_BINARY)[1]
 
 
 def _label(binary: np.ndarray):
