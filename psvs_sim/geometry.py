@@ -13,6 +13,8 @@ Conventions (see README, "Conventions"):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from psvs_sim.validation import finite_array, finite_vector
@@ -49,8 +51,12 @@ def make_pose(R=None, t=None) -> np.ndarray:
 
 def invert_pose(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid transform without a general matrix inverse."""
-    R, t = T[:3, :3], T[:3, 3]
-    return make_pose(R.T, -R.T @ t)
+    Rt = T[:3, :3].T
+    inv = np.empty((4, 4))
+    inv[:3, :3] = Rt
+    inv[:3, 3] = -(Rt @ T[:3, 3])
+    inv[3] = (0.0, 0.0, 0.0, 1.0)
+    return inv
 
 
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -98,30 +104,37 @@ def skew(w) -> np.ndarray:
 
 def theta_u(R: np.ndarray) -> np.ndarray:
     """Rotation vector (axis * angle, angle in [0, pi]) of a rotation matrix (log map of SO(3))."""
-    cos_t = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos_t)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    # Scalar arithmetic: this runs several times per control cycle on one 3x3 matrix.
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(R, dtype=float)[:3, :3].tolist()
+    angle = math.acos(min(max((r00 + r11 + r22 - 1.0) / 2.0, -1.0), 1.0))
+    wx, wy, wz = r21 - r12, r02 - r20, r10 - r01
     if angle < 1e-6:
-        return 0.5 * w  # first order: sin(t)/t -> 1
-    if np.pi - angle > 1e-4:
-        return angle / (2.0 * np.sin(angle)) * w
+        return np.array([0.5 * wx, 0.5 * wy, 0.5 * wz])  # first order: sin(t)/t -> 1
+    if math.pi - angle > 1e-4:
+        k = angle / (2.0 * math.sin(angle))
+        return np.array([k * wx, k * wy, k * wz])
     # Near pi the antisymmetric part vanishes: take the axis from the symmetric part.
-    B = (R + np.eye(3)) / 2.0
+    B = (np.asarray(R, dtype=float)[:3, :3] + np.eye(3)) / 2.0
     i = int(np.argmax(np.diag(B)))
     axis = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
-    if axis @ w < 0:
+    if axis @ np.array([wx, wy, wz]) < 0:
         axis = -axis
     return angle * axis / np.linalg.norm(axis)
 
 
 def rotation_from_theta_u(tu) -> np.ndarray:
-    """Rodrigues' formula: the exp map of SO(3)."""
-    tu = np.asarray(tu, dtype=float)
-    angle = np.linalg.norm(tu)
+    """Rodrigues' formula: the exp map of SO(3), R = I + sin(a) K + (1 - cos a) (k k^T - I)."""
+    x, y, z = np.asarray(tu, dtype=float).reshape(3).tolist()
+    angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-12:
-        return np.eye(3) + skew(tu)
-    K = skew(tu / angle)
-    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
+        return np.array([[1.0, -z, y], [z, 1.0, -x], [-y, x, 1.0]])  # I + [tu]_x
+    kx, ky, kz = x / angle, y / angle, z / angle
+    s, c = math.sin(angle), 1.0 - math.cos(angle)
+    return np.array([
+        [1.0 + c * (kx * kx - 1.0), c * kx * ky - s * kz, c * kx * kz + s * ky],
+        [c * kx * ky + s * kz, 1.0 + c * (ky * ky - 1.0), c * ky * kz - s * kx],
+        [c * kx * kz - s * ky, c * ky * kz + s * kx, 1.0 + c * (kz * kz - 1.0)],
+    ])
 
 
 def rotation_angle(R: np.ndarray) -> float:
