@@ -15,6 +15,8 @@ Non-positive disparity (a point at or behind infinity) has no reconstruction:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
@@ -60,16 +62,7 @@ def reconstruct_case1(uv_left, uv_right, f_px: float, principal_point, b: float,
     The mean of eq. 14's two forms halves the noise of y. Returns (N, 3) in metres.
     """
     L, R = _pair(uv_left, uv_right)
-    return _case1(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, m, l)
-
-
-def _case1(L, R, disp, f_px, principal_point, b, m, l) -> np.ndarray:
-    cx, cy = principal_point
-    xr = R[:, 0] - cx
-    z = (f_px * (b + m) - xr * l) / disp - b / 2
-    x = (L[:, 0] - cx) / f_px * (z + b / 2) - b / 2
-    y = 0.5 * ((L[:, 1] - cy) * (z + b / 2) + (R[:, 1] - cy) * (z + b / 2 - l)) / f_px
-    return np.column_stack([x, y, z])
+    return _solve(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, b + m, l)[0]
 
 
 def reconstruct_case2(uv_left, uv_right, f_px: float, principal_point, b: float, m_plus_l: float, invalid: str = "raise") -> np.ndarray:
@@ -82,15 +75,23 @@ def reconstruct_case2(uv_left, uv_right, f_px: float, principal_point, b: float,
     Returns (N, 3) in metres.
     """
     L, R = _pair(uv_left, uv_right)
-    return _case2(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, m_plus_l)
+    return _solve(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, b + m_plus_l, 0.0)[0]
 
 
-def _case2(L, R, disp, f_px, principal_point, b, m_plus_l) -> np.ndarray:
+def _solve(L, R, disp, f_px, principal_point, b, B, l):
+    """Both cases in one form, with the depth Z' = z + b/2 from the virtual centres' plane:
+
+        Z' = (f B - x_r l) / (x_l - x_r),  x = x_l Z' / f - b/2,  y = (y_l Z' + y_r (Z' - l)) / (2 f)
+
+    case 1: B = b + m and the right view's shift l (eqs. 12-14); case 2: B = b + m + l and
+    l = 0 (eqs. 17-19). Returns the (N, 3) points and (x_l, x_r, y_l, y_r, Z') for the
+    derivatives of :func:`reconstruct_pairs_jacobian`.
+    """
     cx, cy = principal_point
-    z = f_px * (b + m_plus_l) / disp - b / 2
-    x = (L[:, 0] - cx) / f_px * (z + b / 2) - b / 2
-    y = 0.5 * (L[:, 1] + R[:, 1] - 2 * cy) / f_px * (z + b / 2)
-    return np.column_stack([x, y, z])
+    xl, xr, yl, yr = L[:, 0] - cx, R[:, 0] - cx, L[:, 1] - cy, R[:, 1] - cy
+    zp = (f_px * B - xr * l) / disp
+    P = np.column_stack([xl * zp / f_px - b / 2, 0.5 * (yl * zp + yr * (zp - l)) / f_px, zp - b / 2])
+    return P, (xl, xr, yl, yr, zp)
 
 
 def _pair(uv_left, uv_right) -> tuple[np.ndarray, np.ndarray]:
@@ -113,11 +114,51 @@ def reconstruct_pairs(config: PSVSConfig, L: np.ndarray, R: np.ndarray, disparit
     ``L``, ``R`` finite (N, 2) float arrays; ``disparity`` (default ``L[:, 0] - R[:, 0]``)
     must be positive (a non-positive one gives a point at z <= -b/2 or inf, not an error)."""
     disp = L[:, 0] - R[:, 0] if disparity is None else disparity
+    return _solve(L, R, disp, config.f_px, config.principal_point, *_case_terms(config))[0]
+
+
+def _case_terms(config: PSVSConfig) -> tuple[float, float, float]:
+    """(b, B, l) of :func:`_solve` for ``config.case`` and its virtual centres."""
     b = config.baseline_m
     if config.case == 1:
         o2 = config.centres_m["right"]
-        return _case1(L, R, disp, config.f_px, config.principal_point, b, o2[0] - b / 2, o2[2] + b / 2)
-    return _case2(L, R, disp, config.f_px, config.principal_point, b, config.effective_baseline_m - b)
+        return b, o2[0] + b / 2, o2[2] + b / 2
+    return b, config.effective_baseline_m, 0.0
+
+
+class PairGeometry(NamedTuple):
+    points: np.ndarray  # (N, 3) metres, as reconstruct_pairs
+    jacobian: np.ndarray  # (N, 3, 4): d point / d (u_left, v_left, u_right, v_right), m/px
+    epipolar_px: np.ndarray  # (N,) larger distance of the two pixels from their reprojections
+
+
+def reconstruct_pairs_jacobian(config: PSVSConfig, L: np.ndarray, R: np.ndarray) -> PairGeometry:
+    """:func:`reconstruct_pairs` (unchecked, positive disparities) with the analytic
+    derivatives of eqs. 12-19 and each pair's epipolar residual.
+
+    With d = x_l - x_r: dZ'/dx_l = -Z'/d, dZ'/dx_r = (Z' - l)/d, Z' independent of the rows.
+    Residual: reprojecting the point into the virtual pinholes (O1 = (-b/2, 0, -b/2), O2 at
+    x = B - b/2, z = l - b/2) gives back both columns exactly (the columns fix Z' and x), so
+    only the rows move: v_left' - cy = f y / Z' and v_right' - cy = f y / (Z' - l), i.e.
+    residuals |y_l - y_r (Z' - l) / Z'| / 2 and |y_l Z' / (Z' - l) - y_r| / 2 (both
+    |y_l - y_r| / 2 in case 2; case 1's eq. 16 vertical disparity is what l brings in).
+    """
+    f = config.f_px
+    disp = L[:, 0] - R[:, 0]
+    b, B, l = _case_terms(config)
+    P, (xl, xr, yl, yr, zp) = _solve(L, R, disp, f, config.principal_point, b, B, l)
+    zr = zp - l  # depth from the right view's centre
+    dzl, dzr = -zp / disp, zr / disp
+    ym = 0.5 * (yl + yr) / f
+    J = np.zeros((len(P), 3, 4))
+    J[:, 0, 0] = (zp + xl * dzl) / f
+    J[:, 0, 2] = xl * dzr / f
+    J[:, 1, 0], J[:, 1, 1], J[:, 1, 2], J[:, 1, 3] = ym * dzl, 0.5 * zp / f, ym * dzr, 0.5 * zr / f
+    J[:, 2, 0], J[:, 2, 2] = dzl, dzr
+    ratio = zr / zp
+    e_left = np.abs(yl - yr * ratio)
+    resid = 0.5 * np.maximum(e_left, e_left / np.abs(ratio))
+    return PairGeometry(P, J, resid)
 
 
 def vertical_disparity(config: PSVSConfig, points_cam) -> np.ndarray:

@@ -4,9 +4,10 @@ epipolar (reprojection) residuals and covariances, all through the optics packag
 The PSVS's two virtual cameras share the real camera's rotation, so the epipolar lines
 are the image rows, up to case 1's small vertical disparity (eq. 16). Rather than
 re-deriving a tolerance per case, a candidate pair is reconstructed with the paper's
-equations for the configured case (``optics.reconstruct``, eqs. 12-19) and reprojected
-into both views with the pinhole model (``optics.project_pinhole``): the residual is
-the pair's distance from its epipolar line, exact for both cases.
+equations for the configured case (eqs. 12-19) and its residual is the distance of its
+pixels from the point's pinhole reprojections, in closed form
+(``optics.reconstruction.reconstruct_pairs_jacobian``): the pair's distance from its
+epipolar line, exact for both cases.
 """
 
 from __future__ import annotations
@@ -14,17 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from psvs_sim.errors import ConfigError
-from psvs_sim.optics.projection import project_pinhole, project_pinhole_unchecked
-from psvs_sim.optics.reconstruction import reconstruct, reconstruct_pairs
-
-#: pixel step of the numeric Jacobian of the reconstruction
-_STEP_PX = 1e-3
-#: (9, 1, 4) offsets of (uL, vL, uR, vR): none, then +step and -step of each coordinate
-_PERTURB = np.zeros((9, 1, 4))
-for _k in range(4):
-    _PERTURB[1 + 2 * _k, 0, _k], _PERTURB[2 + 2 * _k, 0, _k] = _STEP_PX, -_STEP_PX
-del _k
-
+from psvs_sim.optics.projection import project_pinhole
+from psvs_sim.optics.reconstruction import reconstruct, reconstruct_pairs_jacobian
 
 def check_config(config) -> None:
     """Refuse a configuration perception cannot use (NaN intrinsics, zero baseline...)."""
@@ -69,22 +61,17 @@ def pair_points(config, uv_left: np.ndarray, uv_right: np.ndarray, sigma_left, s
     """3-D points, epipolar residuals (px) and (N, 3, 3) covariances of N candidate pairs.
 
     The covariance propagates independent isotropic centroid noise (``sigma_*`` per pair,
-    pixels) through a central-difference Jacobian of the reconstruction, all N pairs and
-    their 8 perturbations in a single vectorised call. The pixels must be finite with
-    positive disparities (as :func:`psvs_sim.perception.correspondence.candidate_pairs`
-    guarantees before calling this): they are not checked again here.
+    pixels) through the analytic Jacobian of the reconstruction
+    (:func:`psvs_sim.optics.reconstruction.reconstruct_pairs_jacobian`, which also gives the
+    residual). The pixels must be finite with positive disparities (as
+    :func:`psvs_sim.perception.correspondence.candidate_pairs` guarantees before calling
+    this): they are not checked again here.
     """
     uvl = np.asarray(uv_left, dtype=float).reshape(-1, 2)
     uvr = np.asarray(uv_right, dtype=float).reshape(-1, 2)
-    n = len(uvl)
-    LR = (np.concatenate([uvl, uvr], axis=1) + _PERTURB).reshape(-1, 4)  # (9 n, 4)
-    P = reconstruct_pairs(config, LR[:, :2], LR[:, 2:]).reshape(9, n, 3)
-    points = P[0]
-    J = (P[1::2] - P[2::2]) / (2 * _STEP_PX)  # (4, n, 3): d point / d (uL, vL, uR, vR)
-    var = np.empty((4, n))  # variances of (uL, vL, uR, vR); the sigmas are scalars or (n,)
-    var[:2] = np.asarray(sigma_left, dtype=float) ** 2
-    var[2:] = np.asarray(sigma_right, dtype=float) ** 2
-    cov = np.einsum("kni,kn,knj->nij", J, var, J)
-    e = project_pinhole_unchecked(config, points).uv - np.stack([uvl, uvr])  # (2 views, n, 2)
-    resid = np.sqrt((e * e).sum(axis=-1)).max(axis=0)
-    return points, resid, cov
+    g = reconstruct_pairs_jacobian(config, uvl, uvr)
+    var = np.empty((len(uvl), 1, 4))  # variances of (uL, vL, uR, vR); the sigmas are scalars or (n,)
+    var[:, 0, :2] = (np.asarray(sigma_left, dtype=float) ** 2)[..., None]
+    var[:, 0, 2:] = (np.asarray(sigma_right, dtype=float) ** 2)[..., None]
+    cov = (g.jacobian * var) @ np.swapaxes(g.jacobian, -1, -2)
+    return g.points, g.epipolar_px, cov

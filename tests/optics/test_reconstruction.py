@@ -7,7 +7,7 @@ import pytest
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics import PSVSConfig, depth_error, project_exact, project_pinhole, reconstruct, vertical_disparity
 from psvs_sim.optics.model_error import common_view_grid
-from psvs_sim.optics.reconstruction import magnification_ratio
+from psvs_sim.optics.reconstruction import magnification_ratio, reconstruct_pairs_jacobian
 
 CONFIGS = [(case, model) for case in (1, 2) for model in ("fit", "eq11")]
 
@@ -120,3 +120,26 @@ def test_depth_error_is_the_first_order_derivative(case):
         assert depth_error(c, z, dd)[()] == pytest.approx(dz, rel=1e-5 if case == 2 else 1e-2)
     # paper-sized figure: 0.1 px of disparity at 550 mm
     assert depth_error(PSVSConfig(), 0.55, 0.1)[()] == pytest.approx(0.6**2 * 0.1 / (1627.6 * PSVSConfig().effective_baseline_m), rel=1e-12)
+
+
+@pytest.mark.parametrize("case, model", CONFIGS)
+def test_pair_jacobian_and_epipolar_residual(case, model):
+    """reconstruct_pairs_jacobian against independent truths: its points are
+    reconstruct's, its Jacobian the central difference of reconstruct (1e-3 px steps), its
+    residual the distance to the pinhole reprojections (noisy pixels, rows moved apart)."""
+    c = PSVSConfig(case=case, centre_model=model)
+    pts = working_volume(c, depths=(0.25, 0.55, 1.3))
+    uv = project_pinhole(c, pts).uv + np.random.default_rng(3).normal(0, 0.7, (2, len(pts), 2))
+    L, R = uv[0], uv[1]
+    g = reconstruct_pairs_jacobian(c, L, R)
+    assert np.array_equal(g.points, reconstruct(c, L, R))
+    h = 1e-3
+    for k in range(4):
+        dL, dR = np.zeros((2, 2)), np.zeros((2, 2))
+        (dL if k < 2 else dR)[0, k % 2] = h
+        num = (reconstruct(c, L + dL[0], R + dR[0]) - reconstruct(c, L - dL[0], R - dR[0])) / (2 * h)
+        assert np.abs(g.jacobian[:, :, k] - num).max() <= 1e-8 * np.abs(num).max() + 1e-15
+    e = project_pinhole(c, g.points).uv - uv
+    want = np.sqrt((e * e).sum(axis=-1)).max(axis=0)
+    assert want.max() > 0.5  # the noise moved the pixels off their epipolar lines
+    assert np.abs(g.epipolar_px - want).max() < 1e-9
