@@ -37,6 +37,8 @@ from psvs_sim.targets import LedTarget
 FIT_GATE_CHI2 = 21.0
 #: chi^2 lead the best apex choice needs over the second (about a 4-sigma separation).
 APEX_MARGIN_CHI2 = 16.0
+#: Levenberg-Marquardt limits of :func:`fit_pose_weighted` (iterations, predicted chi^2 decrease)
+ITERATIONS, TOL = 30, 1e-4
 
 
 def side_lengths(points: np.ndarray) -> np.ndarray:
@@ -130,25 +132,26 @@ def identify_leds(
     # too: each labelling's chi^2 is its minimum under the pixel noise plus the model term.
     # The pose and its covariance are the pixel noise's (the model term only widens the tests).
     C = np.stack([point_cov + model_sigma_m**2 / 2 * _EYE3, point_cov])
-    w = 1.0 / np.linalg.eigvalsh(C[0])[:, -1]  # a measured point's weight, whatever its label
+    F, e = _whitening(C)
+    w = 1.0 / e[0, :, -1]  # a measured point's weight, whatever its label
     bound, T_bound = _weighted_kabsch(P, w[orders], target.led_positions())
     first = int(np.argmin(bound))
     o = orders[first]
     # both fits of this labelling started from the bound's fit, near their optima
-    T2, chi2_2, cov2 = fit_pose_weighted(P[(first, first),], C[:, o], target, T0=T_bound[(first, first),], covariance=True)
+    T2, chi2_2, cov2 = _fit_whitened(P[(first, first),], F[:, o], target, ITERATIONS, TOL, T_bound[(first, first),], True)
     test = float(chi2_2[0])
     if test <= gate and all(lb - test >= margin for k, lb in enumerate(bound.tolist()) if k != first):
         chi2 = bound.copy()
         chi2[first] = test
         return Identity(tuple(o.tolist()), chi2, T2[1], cov2[1])
-    T, chi2 = fit_pose_weighted(P, C[0][orders], target)
+    T, chi2 = _fit_whitened(P, F[0][orders], target, ITERATIONS, TOL, fit_pose(P, target), False)
     ranked = np.argsort(chi2)
     best, second = int(ranked[0]), int(ranked[1])
     if chi2[best] > gate:
         return Identity(None, chi2, reason=f"the triangle does not match the target (chi2 {chi2[best]:.1f} > {gate})")
     if chi2[second] - chi2[best] < margin:
         return Identity(None, chi2, reason=f"apex ambiguous: chi2 {chi2[best]:.1f} vs {chi2[second]:.1f} for another apex")
-    T_best, _, cov = fit_pose_weighted(P[best], C[1][orders[best]], target, T0=T[best], covariance=True)
+    T_best, _, cov = _fit_whitened(P[best], F[1][orders[best]], target, ITERATIONS, TOL, T[best], True)
     return Identity(tuple(orders[best].tolist()), chi2, T_best, cov)
 
 
@@ -185,8 +188,8 @@ def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
     return bound, T
 
 
-def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, iterations: int = 30,
-                      tol: float = 1e-4, T0: np.ndarray | None = None, covariance: bool = False):
+def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, iterations: int = ITERATIONS,
+                      tol: float = TOL, T0: np.ndarray | None = None, covariance: bool = False):
     """Maximum-likelihood rigid fit of the model LEDs to measured ones with per-point
     covariances; batched over leading dimensions.
 
@@ -205,13 +208,15 @@ def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarg
     matrix of the last iteration when that was evaluated at the returned pose).
     """
     p = np.asarray(points, dtype=float)
-    T0 = fit_pose(p, target) if T0 is None else T0
+    return _fit_whitened(p, _whitening(point_cov)[0], target, iterations, tol, fit_pose(p, target) if T0 is None else T0, covariance)
+
+
+def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
+    """:func:`fit_pose_weighted` for points ``p`` with whitening matrices ``Linv``
+    (:func:`_whitening`) and a start ``T0``."""
     R, t = T0[..., :3, :3], T0[..., :3, 3]
     m = target.led_positions()
-    Linv = _whitening(point_cov)
-    # Whitened Jacobian rows: [-L^-1, L^-1 [R m_k]_x]; the second block is linear in R m_k
-    # through the Levi-Civita symbol, precomputed once: (L^-1 [q]_x)_ab = -LE_abd q_d.
-    LE = np.einsum("...kac,cbd->...kabd", Linv, _EPS)
+    # Whitened Jacobian rows: [-L^-1, L^-1 [R m_k]_x]
     Jw = np.empty(p.shape[:-2] + (3, 3, 6))
     Jw[..., :3] = -Linv
 
@@ -223,7 +228,7 @@ def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarg
     chi2 = (rw**2).sum(axis=-1)
     lam = np.full(chi2.shape, 1e-4)
     for _ in range(iterations):
-        Jw[..., 3:] = -np.einsum("...kabd,...kd->...kab", LE, q)
+        Jw[..., 3:] = Linv @ _skew_batch(q)
         J = Jw.reshape(p.shape[:-2] + (9, 6))
         H = np.swapaxes(J, -1, -2) @ J
         g = np.einsum("...ji,...j->...i", J, rw)
@@ -253,7 +258,7 @@ def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarg
     T[..., :3, :3], T[..., :3, 3], T[..., 3, 3] = R, t, 1.0
     if not covariance:
         return T, chi2
-    return T, chi2, np.linalg.inv(H) if H is not None else fit_covariance(T, point_cov, target)
+    return T, chi2, np.linalg.inv(H) if H is not None else _covariance(T, Linv, target)
 
 
 _EYE6 = np.eye(6)
@@ -280,14 +285,20 @@ def _exp_so3(w: np.ndarray) -> np.ndarray:
 def fit_covariance(T_cam_tob: np.ndarray, point_cov: np.ndarray, target: LedTarget) -> np.ndarray:
     """6x6 first-order covariance (J^T C^-1 J)^-1 of :func:`fit_pose_weighted` at its
     optimum, for LED covariances ``point_cov`` (3, 3, 3) in LED order; batched like it."""
-    T = np.asarray(T_cam_tob, dtype=float)
-    Jw, _ = _whitened(T, np.zeros(T.shape[:-2] + (3, 3)), _whitening(point_cov), target)  # residuals unused
+    return _covariance(np.asarray(T_cam_tob, dtype=float), _whitening(point_cov)[0], target)
+
+
+def _covariance(T, Linv, target):
+    Jw, _ = _whitened(T, np.zeros(T.shape[:-2] + (3, 3)), Linv, target)  # residuals unused
     return np.linalg.inv(np.swapaxes(Jw, -1, -2) @ Jw)
 
 
-def _whitening(point_cov: np.ndarray) -> np.ndarray:
-    """L^-1 with C = L L^T, so that L^-1 r has unit covariance."""
-    return np.linalg.inv(np.linalg.cholesky(point_cov))
+def _whitening(point_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F, eigenvalues of C ascending): F = diag(e)^-1/2 V^T from C = V diag(e) V^T, so that
+    F^T F = C^-1 and F r has unit covariance (one decomposition gives the whitening and
+    the largest variance the chi^2 bound needs)."""
+    e, V = np.linalg.eigh(point_cov)
+    return np.swapaxes(V, -1, -2) / np.sqrt(e)[..., None], e
 
 
 def _whitened(T, p, Linv, target):
