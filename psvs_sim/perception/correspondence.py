@@ -192,8 +192,10 @@ def match(
     """Pair and identify LED blobs (see the module docstring). ``centroids`` (N, 2) pixels,
     ``sigmas`` (N,) centroid noise in pixels; ``flux``/``area`` (N,) enable the merged-blob test."""
     c = np.asarray(centroids, dtype=float).reshape(-1, 2)
-    sig = np.broadcast_to(np.asarray(sigmas, dtype=float), (len(c),))
     n = len(c)
+    sig = np.asarray(sigmas, dtype=float)
+    if sig.shape != (n,):
+        sig = np.broadcast_to(sig, (n,))
     if n < 2:
         return Match("lost", f"{n} blob(s): nothing to pair")
     merged = _merged_blobs(flux, area, settings.merge_ratio)

@@ -36,10 +36,11 @@ def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
     if p.ndim != 2 or p.shape[1] != 2:
         raise InvalidInputError(f"pixels must have shape (N, 2) or (2, 3, 2), got {p.shape}")
     try:
-        sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), (len(p),))
+        sig = np.asarray(sigma_px, dtype=float)
+        sig = np.full(len(p), float(sig)) if sig.ndim == 0 else np.broadcast_to(sig, (len(p),))
     except (TypeError, ValueError):
         raise InvalidInputError(f"sigma_px must be a positive number or one per point, got {sigma_px!r}") from None
-    if not (sig > 0).all() or not np.isfinite(sig).all():
+    if not ((sig > 0) & (sig < np.inf)).all():  # NaN fails both
         raise InvalidInputError("sigma_px must be positive and finite")
     finite = np.isfinite(p)
     rows = finite.all(axis=1)
@@ -57,7 +58,7 @@ def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
 def _result(m: Match, blobs: list[Blob], timing: dict) -> PerceptionResult:
     view: list[str | None] = [None] * len(blobs)
     led: list[int | None] = [None] * len(blobs)
-    uvl, uvr = np.full((3, 2), np.nan), np.full((3, 2), np.nan)
+    uvl, uvr = np.full((2, 3, 2), np.nan)
     for k in range(3):
         if m.left[k] is not None:
             view[m.left[k]], led[m.left[k]] = "left", k

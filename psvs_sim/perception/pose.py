@@ -43,12 +43,11 @@ ITERATIONS, TOL = 30, 1e-4
 
 def side_lengths(points: np.ndarray) -> np.ndarray:
     """(..., 3) side lengths opposite each vertex of (..., 3, 3) triangles."""
-    p = np.asarray(points, dtype=float)
-    e = p[..., _SIDE_FROM, :] - p[..., _SIDE_TO, :]  # side a joins the other two vertices
+    e = _SIDES @ np.asarray(points, dtype=float)  # side a: P_(a+1) - P_(a+2)
     return np.sqrt((e * e).sum(axis=-1))
 
 
-_SIDE_FROM, _SIDE_TO = [1, 2, 0], [2, 0, 1]
+_SIDES = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])
 _EYE3 = np.eye(3)
 
 
@@ -61,7 +60,7 @@ def gate_chi2(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, mode
     this bound never rejects a true triangle for that reason.
     """
     s = side_lengths(points)
-    tr = np.trace(point_cov, axis1=-2, axis2=-1)
+    tr = point_cov.reshape(point_cov.shape[:-2] + (9,))[..., ::4].sum(axis=-1)  # traces
     var = tr.sum(axis=-1, keepdims=True) - tr + model_sigma_m**2  # side a: its endpoints' traces
     leg = np.hypot(target.height_m, target.base_m / 2)
     models = np.where(_EYE3 > 0, target.base_m, leg)  # row a: the base opposite vertex a

@@ -15,11 +15,17 @@ from __future__ import annotations
 import numpy as np
 
 from psvs_sim.errors import ConfigError
+from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_pinhole
 from psvs_sim.optics.reconstruction import reconstruct, reconstruct_pairs_jacobian
 
 def check_config(config) -> None:
-    """Refuse a configuration perception cannot use (NaN intrinsics, zero baseline...)."""
+    """Refuse a configuration perception cannot use (NaN intrinsics, zero baseline...).
+    A :class:`PSVSConfig` that passed is marked on the object (it is frozen), so per-frame
+    callers pay for the checks once."""
+    frozen = isinstance(config, PSVSConfig)
+    if frozen and config.__dict__.get("_perception_checked"):
+        return
     try:
         K = np.asarray(config.K, dtype=float)
         vals = {"f_px": float(config.f_px), "baseline_m": float(config.baseline_m)}
@@ -33,6 +39,8 @@ def check_config(config) -> None:
             raise ConfigError(f"config.{name} must be positive and finite, got {v}")
     if min(size) < 8:
         raise ConfigError(f"config image size {size} is too small")
+    if frozen:
+        config.__dict__["_perception_checked"] = True
 
 
 def triangulate(config, uv_left: np.ndarray, uv_right: np.ndarray) -> np.ndarray:
