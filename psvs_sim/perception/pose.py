@@ -27,6 +27,7 @@ is the first-order (J^T C^-1 J)^-1 of the weighted fit.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,14 @@ def side_lengths(points: np.ndarray) -> np.ndarray:
     return np.sqrt((e * e).sum(axis=-1))
 
 
+@functools.lru_cache(maxsize=16)
+def _model(target: LedTarget) -> np.ndarray:
+    """The target's (3, 3) model LEDs, read-only (a frozen target: computed once)."""
+    m = target.led_positions()
+    m.setflags(write=False)
+    return m
+
+
 _SIDES = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])
 _EYE3 = np.eye(3)
 
@@ -60,11 +69,19 @@ def gate_chi2(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, mode
     this bound never rejects a true triangle for that reason.
     """
     s = side_lengths(points)
-    tr = point_cov.reshape(point_cov.shape[:-2] + (9,))[..., ::4].sum(axis=-1)  # traces
+    cov = np.asarray(point_cov, dtype=float)
+    tr = cov.reshape(cov.shape[:-2] + (9,))[..., ::4].sum(axis=-1)  # traces
     var = tr.sum(axis=-1, keepdims=True) - tr + model_sigma_m**2  # side a: its endpoints' traces
+    return (((s[..., None, :] - _side_models(target)) ** 2) / var[..., None, :]).sum(axis=-1).min(axis=-1)
+
+
+@functools.lru_cache(maxsize=16)
+def _side_models(target: LedTarget) -> np.ndarray:
+    """(3, 3) the target's side lengths for apex = vertex a (row a: the base opposite a)."""
     leg = np.hypot(target.height_m, target.base_m / 2)
-    models = np.where(_EYE3 > 0, target.base_m, leg)  # row a: the base opposite vertex a
-    return (((s[..., None, :] - models) ** 2) / var[..., None, :]).sum(axis=-1).min(axis=-1)
+    models = np.where(_EYE3 > 0, target.base_m, leg)
+    models.setflags(write=False)
+    return models
 
 
 @dataclass(frozen=True)
@@ -125,15 +142,18 @@ def identify_leds(
     (their ``chi2`` entries are then those bounds). Otherwise all three labellings are fitted.
     """
     p = np.asarray(points, dtype=float)
+    point_cov = np.asarray(point_cov, dtype=float)
     orders = _labellings(p)
     P = p[orders]  # (3 apex choices, 3, 3)
     # [test, pose] covariances per measured point. The test allows for the model's error
     # too: each labelling's chi^2 is its minimum under the pixel noise plus the model term.
     # The pose and its covariance are the pixel noise's (the model term only widens the tests).
-    C = np.stack([point_cov + model_sigma_m**2 / 2 * _EYE3, point_cov])
+    C = np.empty((2,) + point_cov.shape)
+    C[1] = point_cov
+    np.add(point_cov, model_sigma_m**2 / 2 * _EYE3, out=C[0])
     F, e = _whitening(C)
     w = 1.0 / e[0, :, -1]  # a measured point's weight, whatever its label
-    bound, T_bound = _weighted_kabsch(P, w[orders], target.led_positions())
+    bound, T_bound = _weighted_kabsch(P, w[orders], _model(target))
     first = int(np.argmin(bound))
     o = orders[first]
     # both fits of this labelling started from the bound's fit, near their optima
@@ -163,7 +183,7 @@ def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarge
     returns that fit's ``T_cam_tob`` (..., 4, 4).
     """
     w = 1.0 / np.linalg.eigvalsh(point_cov)[..., -1]
-    bound, T = _weighted_kabsch(np.asarray(points, dtype=float), w, target.led_positions())
+    bound, T = _weighted_kabsch(np.asarray(points, dtype=float), w, _model(target))
     return (bound, T) if pose else bound
 
 
@@ -214,7 +234,7 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
     """:func:`fit_pose_weighted` for points ``p`` with whitening matrices ``Linv``
     (:func:`_whitening`) and a start ``T0``."""
     R, t = T0[..., :3, :3], T0[..., :3, 3]
-    m = target.led_positions()
+    m = _model(target)
     # Whitened Jacobian rows: [-L^-1, L^-1 [R m_k]_x]
     Jw = np.empty(p.shape[:-2] + (3, 3, 6))
     Jw[..., :3] = -Linv
@@ -230,7 +250,7 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
         Jw[..., 3:] = Linv @ _skew_batch(q)
         J = Jw.reshape(p.shape[:-2] + (9, 6))
         H = np.swapaxes(J, -1, -2) @ J
-        g = np.einsum("...ji,...j->...i", J, rw)
+        g = (rw[..., None, :] @ J)[..., 0, :]
         delta = -np.linalg.solve(H * (1.0 + lam[..., None, None] * _EYE6), g[..., None])[..., 0]
         # -g.delta is (twice) the decrease a quadratic model predicts: converged when tiny
         # (absolutely for a chi^2 the tests look at, relatively for a hopeless labelling).
@@ -303,7 +323,7 @@ def _whitening(point_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _whitened(T, p, Linv, target):
     """Whitened Jacobian (..., 9, 6) and residuals (..., 9) of P_k - R m_k - t for the
     perturbation t += dt, R <- exp([dw]) R."""
-    q = np.einsum("...ij,kj->...ki", T[..., :3, :3], target.led_positions())  # R m_k
+    q = np.einsum("...ij,kj->...ki", T[..., :3, :3], _model(target))  # R m_k
     r = p - q - T[..., None, :3, 3]
     J = np.zeros(q.shape + (6,))
     J[..., :3] = -np.eye(3)
@@ -322,4 +342,4 @@ def fit_pose(points: np.ndarray, target: LedTarget) -> np.ndarray:
     """``T_cam_tob`` (4x4) fitting the model LEDs to measured ones in LED order (the
     unweighted Kabsch/Horn fit); (..., 3, 3) batches allowed."""
     p = np.asarray(points, dtype=float)
-    return _weighted_kabsch(p, np.ones(p.shape[:-1]), target.led_positions())[1]
+    return _weighted_kabsch(p, np.ones(p.shape[:-1]), _model(target))[1]
