@@ -189,22 +189,47 @@ def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarge
 
 def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
     """Minimum over rigid motions of sum_k w_k |p_k - R m_k - t|^2 and its T (..., 4, 4), for
-    points ``p`` (..., 3, 3), weights ``w`` (..., 3) and model points ``m`` (3, 3)."""
+    points ``p`` (..., 3, 3), weights ``w`` (..., 3) and PLANAR model points ``m`` (3, 3)
+    (z = 0, as :class:`LedTarget`'s), in closed form.
+
+    With centred points p'_k, m'_k (weighted centroids; t maps one onto the other) the
+    model's z = 0 leaves only R's first two columns A (3x2, orthonormal) in play: A
+    maximises tr(A^T B), B = sum_k w_k p'_k m'_k^T (3x2), so A is B's polar factor
+    B (B^T B)^-1/2 and the maximum is B's nuclear norm sqrt(tr S + 2 sqrt(det S)),
+    S = B^T B (the 2x2 square root (S + sqrt(det S) I) / that norm); R = [A, a_1 x a_2]
+    is a rotation whatever B, so no reflection case. A (near-)collinear measured triangle
+    has a singular S: its bound is still exact and finite, and its rotation comes from
+    B's SVD (any polar factor is optimal there).
+    """
     wn = (w / w.sum(axis=-1, keepdims=True))[..., None, :]  # (..., 1, 3)
-    p_bar, m_bar = wn @ p, wn @ m  # weighted centroids (..., 1, 3)
-    pc, mc = p - p_bar, m - m_bar
-    U, _, Vt = np.linalg.svd(np.swapaxes(mc * w[..., None], -1, -2) @ pc)
-    V, Ut = np.swapaxes(Vt, -1, -2), np.swapaxes(U, -1, -2)
-    D = np.ones(w.shape)
-    D[..., 2] = np.sign(np.linalg.det(V @ Ut))  # a rotation, not a reflection
-    R = (V * D[..., None, :]) @ Ut
-    Rt = np.swapaxes(R, -1, -2)
-    r = pc - mc @ Rt
-    bound = (w * (r * r).sum(axis=-1)).sum(axis=-1)
+    m2 = m[:, :2]
+    p_bar, m_bar = wn @ p, wn @ m2  # weighted centroids (..., 1, 3), (..., 1, 2)
+    pc, mc = p - p_bar, m2 - m_bar
+    pw = pc * w[..., None]
+    B = np.swapaxes(pw, -1, -2) @ mc  # (..., 3, 2)
+    S = np.swapaxes(B, -1, -2) @ B
+    c = _skew_batch(B[..., 0]) @ B[..., 1:]  # b_0 x b_1 (..., 3, 1)
+    sq = np.sqrt((c * c).sum(axis=(-1, -2)))  # sqrt(det S) = sigma_1 sigma_2 = |b_0 x b_1|: no cancellation
+    tr = S[..., 0, 0] + S[..., 1, 1]
+    nuc = np.sqrt(tr + 2.0 * sq)  # sigma_1 + sigma_2
+    bound = np.maximum((pw * pc).sum(axis=(-1, -2)) + (mc * mc * w[..., None]).sum(axis=(-1, -2)) - 2.0 * nuc, 0.0)
+    # A = B (S + sq I)^-1 nuc = B adj(S + sq I) / (sq nuc), adj(S + sq I) = (tr + sq) I - S;
+    # det of that 2x2 factor is 1 / sq, so a_0 x a_1 = (b_0 x b_1) / sq
     T = np.zeros(w.shape[:-1] + (4, 4))
-    T[..., :3, :3], T[..., 3, 3] = R, 1.0
-    T[..., :3, 3] = (p_bar - m_bar @ Rt)[..., 0, :]  # maps the model's centroid onto the measured one
+    R = T[..., :3, :3]
+    R[..., :2] = B @ ((tr + sq)[..., None, None] * _EYE2 - S) / np.maximum(sq * nuc, 1e-300)[..., None, None]
+    R[..., 2:] = c / np.maximum(sq, 1e-300)[..., None, None]
+    singular = ~(sq > 1e-6 * tr)  # sigma_2 / sigma_1 below ~1e-6
+    if singular.any():
+        U, _, Vt = np.linalg.svd(B[singular], full_matrices=False)
+        A = U @ Vt
+        R[singular] = np.concatenate([A, np.cross(A[..., 0], A[..., 1])[..., None]], axis=-1)
+    T[..., :3, 3] = p_bar[..., 0, :] - (R[..., :2] @ m_bar[..., 0, :, None])[..., 0]  # model centroid onto the measured one
+    T[..., 3, 3] = 1.0
     return bound, T
+
+
+_EYE2 = np.eye(2)
 
 
 def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, iterations: int = ITERATIONS,

@@ -61,3 +61,36 @@ def test_shortcut_decides_as_the_full_fit(sigma_m):
         if ok:
             assert [perm[k] for k in ident.order] == [0, 1, 2]
             assert ident.chi2.min() == pytest.approx(r[0], abs=1e-3)
+
+
+def _svd_kabsch(p, w, m):
+    """Reference weighted Kabsch/Horn by the 3x3 SVD with the reflection fix."""
+    wn = w / w.sum()
+    pc, mc = p - wn @ p, m - wn @ m
+    U, _, Vt = np.linalg.svd((mc * w[:, None]).T @ pc)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    r = pc - mc @ R.T
+    return (w * (r * r).sum(axis=1)).sum(), R, wn @ p - R @ (wn @ m)
+
+
+def test_planar_kabsch_equals_the_svd_solution_and_survives_collinear_triangles():
+    """The closed-form (planar-model) weighted Kabsch of the bound against the SVD one, on
+    random triangles, nearly collinear and exactly collinear ones (finite bound equal to
+    the SVD's, a proper rotation; the rotation itself is not unique when collinear)."""
+    rng = np.random.default_rng(5)
+    m = TARGET.led_positions()
+    for k in range(800):
+        p = rng.normal(0, 0.05, (3, 3)) + [0, 0, 0.6]
+        if k % 4:  # off the line by 1e-4, 1e-9 or 0 m
+            p[2] = p[0] + (p[1] - p[0]) * rng.uniform(-2, 2) + rng.normal(0, (0.0, 1e-4, 1e-9, 0.0)[k % 4], 3)
+        w = rng.uniform(1e4, 1e7, 3)
+        bound, T = pose._weighted_kabsch(p, w, m)
+        ref, R, t = _svd_kabsch(p, w, m)
+        assert np.isfinite(bound) and bound == pytest.approx(ref, rel=1e-9, abs=1e-9 * w.sum() * 1e-4)
+        Rn = T[:3, :3]
+        assert np.abs(Rn @ Rn.T - np.eye(3)).max() < 1e-10 and np.linalg.det(Rn) == pytest.approx(1.0, abs=1e-10)
+        r = p - m @ Rn.T - T[:3, 3]
+        assert (w * (r * r).sum(axis=1)).sum() == pytest.approx(ref, rel=1e-9, abs=1e-9)  # T attains the bound
+        if k % 4 < 2:
+            assert np.abs(Rn - R).max() < 1e-9 and np.abs(T[:3, 3] - t).max() < 1e-12
