@@ -87,10 +87,13 @@ def _solve(L, R, disp, f_px, principal_point, b, B, l):
     l = 0 (eqs. 17-19). Returns the (N, 3) points and (x_l, x_r, y_l, y_r, Z') for the
     derivatives of :func:`reconstruct_pairs_jacobian`.
     """
-    cx, cy = principal_point
-    xl, xr, yl, yr = L[:, 0] - cx, R[:, 0] - cx, L[:, 1] - cy, R[:, 1] - cy
+    xl, yl = (L - principal_point).T
+    xr, yr = (R - principal_point).T
     zp = (f_px * B - xr * l) / disp
-    P = np.column_stack([xl * zp / f_px - b / 2, 0.5 * (yl * zp + yr * (zp - l)) / f_px, zp - b / 2])
+    P = np.empty((len(zp), 3))
+    P[:, 0] = xl * zp / f_px - b / 2
+    P[:, 1] = 0.5 * (yl * zp + yr * (zp - l)) / f_px
+    P[:, 2] = zp - b / 2
     return P, (xl, xr, yl, yr, zp)
 
 

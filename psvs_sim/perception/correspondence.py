@@ -211,23 +211,18 @@ def match(
     pop, mode = _disparity_counters(d, settings.disparity_bin_px)
 
     hyps = _consistent_triples(ii, jj, P, cov, pop, target, settings)
+    if len(hyps) == 1 and hyps[0][1].ok:
+        trip, ident = hyps[0]
+        order = [trip[k] for k in ident.order]
+        return Match("found", left=ii[order].tolist(), right=jj[order].tolist(), points=P[order], point_cov=cov[order],
+                     T_cam_tob=ident.T_cam_tob, covariance=ident.covariance, fit_chi2=float(ident.chi2.min()),
+                     disparity_mode_px=mode, n_hypotheses=1)
     out = Match("lost", disparity_mode_px=mode, n_hypotheses=len(hyps))
     if len(hyps) == 1:
+        # The pairing is known, the LED identity is not: report the pairs unlabelled.
         trip, ident = hyps[0]
-        if not ident.ok:
-            # The pairing is known, the LED identity is not: report the pairs unlabelled.
-            out.status, out.reason = "ambiguous", ident.reason
-            out.unlabelled = [(int(ii[p]), int(jj[p]), P[p]) for p in trip]
-            return out
-        order = [trip[k] for k in ident.order]
-        out.status = "found"
-        out.left = [int(ii[p]) for p in order]
-        out.right = [int(jj[p]) for p in order]
-        out.points = P[order]
-        out.point_cov = cov[order]
-        out.T_cam_tob = ident.T_cam_tob
-        out.covariance = ident.covariance
-        out.fit_chi2 = float(ident.chi2.min())
+        out.status, out.reason = "ambiguous", ident.reason
+        out.unlabelled = [(int(ii[p]), int(jj[p]), P[p]) for p in trip]
         return out
     if len(hyps) > 1:
         out.status, out.reason = "ambiguous", f"{len(hyps)} different pairings of the blobs all match the target"
