@@ -128,15 +128,16 @@ def _candidates(config, c: np.ndarray, sig: np.ndarray, settings: MatchSettings)
     """:func:`candidate_pairs` of (N, 2) centroids and (N,) sigmas already as float arrays."""
     d_min, d_max = stereo.disparity_range(config, settings.z_min_m, settings.z_max_m)
     ii, jj = _ordered_pairs(len(c))
-    d = c[ii, 0] - c[jj, 0]
-    pair_sig = np.hypot(sig[ii], sig[jj])
+    ci, cj, si, sj = c[ii], c[jj], sig[ii], sig[jj]
+    diff = ci - cj
+    d = diff[:, 0]
     # Cheap prefilter on rows and disparity before reconstructing anything.
-    tol = settings.epipolar_tol_px + settings.k_sigma * pair_sig
-    keep = (d > 0.8 * d_min) & (d < 1.25 * d_max) & (np.abs(c[ii, 1] - c[jj, 1]) < tol + 0.02 * d_max)
+    tol = settings.epipolar_tol_px + settings.k_sigma * np.hypot(si, sj)
+    keep = (d > 0.8 * d_min) & (d < 1.25 * d_max) & (np.abs(diff[:, 1]) < tol + 0.02 * d_max)
     if not keep.any():
         return ii[keep], jj[keep], d[keep], np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0)
     ii, jj, d, tol = ii[keep], jj[keep], d[keep], tol[keep]
-    P, resid, cov = stereo.pair_points(config, c[ii], c[jj], sig[ii], sig[jj])
+    P, resid, cov = stereo.pair_points(config, ci[keep], cj[keep], si[keep], sj[keep])
     z = P[:, 2]
     ok = (resid <= tol) & (z > settings.z_min_m) & (z < settings.z_max_m)
     if ok.all():

@@ -148,10 +148,7 @@ def identify_leds(
     # [test, pose] covariances per measured point. The test allows for the model's error
     # too: each labelling's chi^2 is its minimum under the pixel noise plus the model term.
     # The pose and its covariance are the pixel noise's (the model term only widens the tests).
-    C = np.empty((2,) + point_cov.shape)
-    C[1] = point_cov
-    np.add(point_cov, model_sigma_m**2 / 2 * _EYE3, out=C[0])
-    F, e = _whitening(C)
+    F, e = _whitening(point_cov, np.array([[[model_sigma_m**2 / 2]], [[0.0]]]))
     w = 1.0 / e[0, :, -1]  # a measured point's weight, whatever its label
     bound, T_bound = _weighted_kabsch(P, w[orders], _model(target))
     first = int(np.argmin(bound))
@@ -337,11 +334,14 @@ def _covariance(T, Linv, target):
     return np.linalg.inv(np.swapaxes(Jw, -1, -2) @ Jw)
 
 
-def _whitening(point_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _whitening(point_cov: np.ndarray, added_variance=0.0) -> tuple[np.ndarray, np.ndarray]:
     """(F, eigenvalues of C ascending): F = diag(e)^-1/2 V^T from C = V diag(e) V^T, so that
     F^T F = C^-1 and F r has unit covariance (one decomposition gives the whitening and
-    the largest variance the chi^2 bound needs)."""
+    the largest variance the chi^2 bound needs). ``added_variance`` (a scalar, or an array
+    that broadcasts against the eigenvalues and adds leading axes) whitens C + k I instead:
+    it has C's eigenvectors, so one decomposition serves several k."""
     e, V = np.linalg.eigh(point_cov)
+    e = e + added_variance
     return np.swapaxes(V, -1, -2) / np.sqrt(e)[..., None], e
 
 
