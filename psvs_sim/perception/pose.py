@@ -203,8 +203,8 @@ def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
     p_bar, m_bar = wn @ p, wn @ m2  # weighted centroids (..., 1, 3), (..., 1, 2)
     pc, mc = p - p_bar, m2 - m_bar
     pw = pc * w[..., None]
-    B = np.swapaxes(pw, -1, -2) @ mc  # (..., 3, 2)
-    S = np.swapaxes(B, -1, -2) @ B
+    B = pw.swapaxes(-1, -2) @ mc  # (..., 3, 2)
+    S = B.swapaxes(-1, -2) @ B
     c = _skew_batch(B[..., 0]) @ B[..., 1:]  # b_0 x b_1 (..., 3, 1)
     sq = np.sqrt((c * c).sum(axis=(-1, -2)))  # sqrt(det S) = sigma_1 sigma_2 = |b_0 x b_1|: no cancellation
     tr = S[..., 0, 0] + S[..., 1, 1]
@@ -262,22 +262,32 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
     Jw[..., :3] = -Linv
 
     def residual(R, t):
-        q = m @ np.swapaxes(R, -1, -2)  # rows R m_k
+        q = m @ R.swapaxes(-1, -2)  # rows R m_k
         return q, (Linv @ (p - q - t[..., None, :])[..., None]).reshape(p.shape[:-2] + (9,))
 
     q, rw = residual(R, t)
     chi2 = (rw**2).sum(axis=-1)
     lam = np.full(chi2.shape, 1e-4)
-    for _ in range(iterations):
+    H_inv = None
+    for it in range(iterations):
         Jw[..., 3:] = Linv @ _skew_batch(q)
         J = Jw.reshape(p.shape[:-2] + (9, 6))
-        H = np.swapaxes(J, -1, -2) @ J
+        H = J.swapaxes(-1, -2) @ J
         g = (rw[..., None, :] @ J)[..., 0, :]
+        # -g.delta = g^T (H (1 + lam I))^-1 g is (twice) the decrease a quadratic model
+        # predicts: converged when tiny (absolutely for a chi^2 the tests look at,
+        # relatively for a hopeless labelling). The undamped g^T H^-1 g bounds it from
+        # above, so when the covariance inv(H) is wanted anyway, it is tried first once a
+        # step has been taken (the usual last iteration): below the threshold, converged.
+        threshold = tol + 1e-3 * chi2
+        if covariance and it:
+            H_inv = np.linalg.inv(H)
+            if ((g[..., None, :] @ H_inv @ g[..., None])[..., 0, 0] < threshold).all():
+                break  # H was evaluated at the pose returned
         delta = -np.linalg.solve(H * (1.0 + lam[..., None, None] * _EYE6), g[..., None])[..., 0]
-        # -g.delta is (twice) the decrease a quadratic model predicts: converged when tiny
-        # (absolutely for a chi^2 the tests look at, relatively for a hopeless labelling).
-        if (-(g * delta).sum(axis=-1) < tol + 1e-3 * chi2).all():
-            break  # H was evaluated at the pose returned
+        if (-(g * delta).sum(axis=-1) < threshold).all():
+            break
+        H_inv = None
         Rn, tn = _exp_so3(delta[..., 3:]) @ R, t + delta[..., :3]
         qn, rn = residual(Rn, tn)
         chin = (rn**2).sum(axis=-1)
@@ -299,7 +309,9 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
     T[..., :3, :3], T[..., :3, 3], T[..., 3, 3] = R, t, 1.0
     if not covariance:
         return T, chi2
-    return T, chi2, np.linalg.inv(H) if H is not None else _covariance(T, Linv, target)
+    if H is None:
+        return T, chi2, _covariance(T, Linv, target)
+    return T, chi2, np.linalg.inv(H) if H_inv is None else H_inv
 
 
 _EYE6 = np.eye(6)
@@ -331,7 +343,7 @@ def fit_covariance(T_cam_tob: np.ndarray, point_cov: np.ndarray, target: LedTarg
 
 def _covariance(T, Linv, target):
     Jw, _ = _whitened(T, np.zeros(T.shape[:-2] + (3, 3)), Linv, target)  # residuals unused
-    return np.linalg.inv(np.swapaxes(Jw, -1, -2) @ Jw)
+    return np.linalg.inv(Jw.swapaxes(-1, -2) @ Jw)
 
 
 def _whitening(point_cov: np.ndarray, added_variance=0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -342,7 +354,7 @@ def _whitening(point_cov: np.ndarray, added_variance=0.0) -> tuple[np.ndarray, n
     it has C's eigenvectors, so one decomposition serves several k."""
     e, V = np.linalg.eigh(point_cov)
     e = e + added_variance
-    return np.swapaxes(V, -1, -2) / np.sqrt(e)[..., None], e
+    return V.swapaxes(-1, -2) / np.sqrt(e)[..., None], e
 
 
 def _whitened(T, p, Linv, target):

@@ -81,5 +81,5 @@ def pair_points(config, uv_left: np.ndarray, uv_right: np.ndarray, sigma_left, s
     var = np.empty((len(uvl), 1, 4))  # variances of (uL, vL, uR, vR); the sigmas are scalars or (n,)
     var[:, 0, :2] = (np.asarray(sigma_left, dtype=float) ** 2)[..., None]
     var[:, 0, 2:] = (np.asarray(sigma_right, dtype=float) ** 2)[..., None]
-    cov = (g.jacobian * var) @ np.swapaxes(g.jacobian, -1, -2)
+    cov = (g.jacobian * var) @ g.jacobian.swapaxes(-1, -2)
     return g.points, g.epipolar_px, cov
