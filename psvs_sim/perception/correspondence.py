@@ -87,14 +87,13 @@ def _disparity_counters(d: np.ndarray, bin_px: float) -> tuple[np.ndarray, float
     if d.size == 0:
         return np.zeros(0), None
     bins = np.floor(d / bin_px).astype(int)
-    lo = bins.min()
-    counts = np.bincount(bins - lo + 1, minlength=bins.max() - lo + 3)
+    k = bins - (bins.min() - 1)  # bin indices from 1, so each has two neighbours
+    counts = np.bincount(k, minlength=k.max() + 2)
     smooth = counts.copy()
     smooth[1:] += counts[:-1]
     smooth[:-1] += counts[1:]
-    pop = smooth[bins - lo + 1]
-    best = int(np.argmax(pop))
-    mode_bins = bins[pop == pop[best]]
+    pop = smooth[k]
+    mode_bins = bins[pop == pop.max()]
     return pop, float((lower_median(mode_bins) + 0.5) * bin_px)
 
 
@@ -270,7 +269,7 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     chi2 = pose.gate_chi2(P[trip], cov[trip], target, settings.model_sigma_m)
     good = chi2 <= settings.fit_gate_chi2
     trip, chi2 = trip[good], chi2[good]
-    rank = np.lexsort((chi2, -pop[trip].sum(axis=1)))
+    rank = np.lexsort((chi2, -pop[trip].sum(axis=1))) if len(trip) > 1 else range(len(trip))
     out = []
     for t in rank:
         tr = trip[t].tolist()

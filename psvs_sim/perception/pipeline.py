@@ -47,9 +47,10 @@ def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
     if not rows.all() and np.isinf(p).any():
         raise InvalidInputError("pixels have an infinite entry (use NaN for an unseen LED)")
     c, sig = p[rows], sig[rows]  # copies: the blobs own their centroids
+    nan = np.nan
     blobs = [
-        Blob(centroid=c[k], area_px=0, flux=np.nan, peak=np.nan, saturated_fraction=0.0, sigma_px=s,
-             background=np.nan, elongation=1.0, bbox=(0, 0, 0, 0))
+        Blob(centroid=c[k], area_px=0, flux=nan, peak=nan, saturated_fraction=0.0, sigma_px=s,
+             background=nan, elongation=1.0, bbox=(0, 0, 0, 0))
         for k, s in enumerate(sig.tolist())
     ]
     return blobs, c, sig
