@@ -267,7 +267,7 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
 
     q, rw = residual(R, t)
     chi2 = (rw**2).sum(axis=-1)
-    lam = np.full(chi2.shape, 1e-4)
+    lam = 1e-4  # damping: one number until the elements of a batch disagree
     H_inv = None
     for it in range(iterations):
         Jw[..., 3:] = Linv @ _skew_batch(q)
@@ -284,7 +284,7 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
             H_inv = np.linalg.inv(H)
             if ((g[..., None, :] @ H_inv @ g[..., None])[..., 0, 0] < threshold).all():
                 break  # H was evaluated at the pose returned
-        delta = -np.linalg.solve(H * (1.0 + lam[..., None, None] * _EYE6), g[..., None])[..., 0]
+        delta = -np.linalg.solve(H * (1.0 + np.multiply.outer(lam, _EYE6)), g[..., None])[..., 0]
         if (-(g * delta).sum(axis=-1) < threshold).all():
             break
         H_inv = None
