@@ -42,11 +42,13 @@ def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
         raise InvalidInputError(f"sigma_px must be a positive number or one per point, got {sigma_px!r}") from None
     if not ((sig > 0) & (sig < np.inf)).all():  # NaN fails both
         raise InvalidInputError("sigma_px must be positive and finite")
-    finite = np.isfinite(p)
-    rows = finite.all(axis=1)
-    if not rows.all() and np.isinf(p).any():
-        raise InvalidInputError("pixels have an infinite entry (use NaN for an unseen LED)")
-    c, sig = p[rows], sig[rows]  # copies: the blobs own their centroids
+    if np.isfinite(p).all():
+        c, sig = p.copy(), sig.copy()  # copies: the blobs own their centroids
+    else:
+        if np.isinf(p).any():
+            raise InvalidInputError("pixels have an infinite entry (use NaN for an unseen LED)")
+        rows = np.isfinite(p).all(axis=1)
+        c, sig = p[rows], sig[rows]
     nan = np.nan
     blobs = [
         Blob(centroid=c[k], area_px=0, flux=nan, peak=nan, saturated_fraction=0.0, sigma_px=s,
