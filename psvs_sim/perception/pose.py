@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from psvs_sim.errors import ModelError
 from psvs_sim.targets import LedTarget
 
 #: chi^2 (3 dof) above which the measured triangle is not the target (p ~ 1e-4).
@@ -50,8 +51,11 @@ def side_lengths(points: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=16)
 def _model(target: LedTarget) -> np.ndarray:
-    """The target's (3, 3) model LEDs, read-only (a frozen target: computed once)."""
-    m = target.led_positions()
+    """The target's (3, 3) model LEDs, read-only (a frozen target: computed once); planar
+    (z = 0 in the TOB frame), as the closed-form :func:`_weighted_kabsch` needs."""
+    m = np.array(target.led_positions(), dtype=float)
+    if m.shape != (3, 3) or (m[:, 2] != 0).any():
+        raise ModelError(f"the target's LEDs must be 3 points at z = 0 in its frame, got {m.tolist()}")
     m.setflags(write=False)
     return m
 

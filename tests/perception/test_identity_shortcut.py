@@ -94,3 +94,19 @@ def test_planar_kabsch_equals_the_svd_solution_and_survives_collinear_triangles(
         assert (w * (r * r).sum(axis=1)).sum() == pytest.approx(ref, rel=1e-9, abs=1e-9)  # T attains the bound
         if k % 4 < 2:
             assert np.abs(Rn - R).max() < 1e-9 and np.abs(T[:3, 3] - t).max() < 1e-12
+
+
+def test_a_non_planar_target_is_refused():
+    """The closed-form fit assumes the LEDs at z = 0 in the TOB frame: a target that breaks
+    it gets a clear error, not a silently wrong pose."""
+    from psvs_sim.errors import ModelError
+
+    class Bent(LedTarget):
+        def led_positions(self):
+            m = super().led_positions()
+            m[0, 2] = 0.01
+            return m
+
+    P = transform_points(make_pose(t=[0, 0, 0.5]), TARGET.led_positions())
+    with pytest.raises(ModelError, match="z = 0"):
+        pose.fit_pose(P, Bent())
