@@ -95,12 +95,16 @@ class FastSensor:
 
 
 class ImageSensor:
-    """Rendered complex image + the LED tracker. ``effects``: a ``SensorEffects``."""
+    """Rendered complex image + the LED tracker. ``effects``: a ``SensorEffects``;
+    ``lit_scene_gain``: the exposure set for the LEDs (``psvs_sim.sensor.exposure``; 1 = the
+    scene as lit)."""
 
     mode = "image"
 
-    def __init__(self, config, target, rng: np.random.Generator, effects=None, rgb: bool = False):
+    def __init__(self, config, target, rng: np.random.Generator, effects=None, rgb: bool = False,
+                 lit_scene_gain: float | None = None):
         self.config, self.target, self.rng, self.effects, self.rgb = config, target, rng, effects, rgb
+        self.lit_scene_gain = lit_scene_gain
         self._camera = None
         self._camera_model = None
         self._tracker = None
@@ -109,10 +113,14 @@ class ImageSensor:
     def camera(self, world):
         from psvs_sim.sensor.complex_camera import ComplexCamera
         from psvs_sim.sensor.effects import SensorEffects
+        from psvs_sim.sensor.exposure import LIT_SCENE_GAIN, led_exposure_model
 
         if self._camera is None or self._camera_model is not world.model:
             effects = SensorEffects() if self.effects is None else self.effects
-            self._camera = ComplexCamera(world.model, self.config, effects=effects, rgb=self.rgb, rng=self.rng)
+            gain = LIT_SCENE_GAIN if self.lit_scene_gain is None else self.lit_scene_gain
+            # The views render the world's state (data) with a dimmed copy of its model.
+            model = led_exposure_model(world.model, gain)
+            self._camera = ComplexCamera(model, self.config, effects=effects, rgb=self.rgb, rng=self.rng)
             self._camera_model = world.model
         return self._camera
 
