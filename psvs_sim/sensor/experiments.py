@@ -34,18 +34,31 @@ from psvs_sim.targets import IronPlate
 WORKING_DEPTH_MM = (400.0, 1300.0)
 
 
-def blob_centroids(image: np.ndarray, threshold: int = 40) -> np.ndarray:
+def blob_centroids(image: np.ndarray, threshold: int = 40, margin_px: int = 3) -> np.ndarray:
     """(N, 2) intensity-weighted centroids (u, v) of the connected blobs >= ``threshold``.
 
-    The low default threshold (the TOB plate renders near 10 DN) keeps the antialiased
-    edge pixels of a blob, whose partial coverage carries its sub-pixel position.
+    Each blob's weights are the image minus its local background (the median of a ring
+    ``margin_px`` to ``2 margin_px`` outside it), over the blob grown by ``margin_px``: the
+    faint rim of a smooth LED glow and the antialiased edge pixels of a disc carry its
+    sub-pixel position, and the plate under it must not.
     """
-    n, labels = cv2.connectedComponents((image >= threshold).astype(np.uint8), connectivity=8)
-    v, u = np.nonzero(labels)
-    lab = labels[v, u]
-    w = image[v, u].astype(np.float64)
-    sw = np.bincount(lab, w, n)[1:]
-    return np.column_stack([np.bincount(lab, w * u, n)[1:] / sw, np.bincount(lab, w * v, n)[1:] / sw])
+    n, labels, stats, _ = cv2.connectedComponentsWithStats((image >= threshold).astype(np.uint8), connectivity=8)
+    img = image.astype(np.float64)
+    m = margin_px
+    grow, ring = (cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1)) for k in (m, 2 * m))
+    out = np.empty((n - 1, 2))
+    for lab in range(1, n):
+        x, y, w, h, _ = stats[lab]
+        x0, y0 = max(x - 2 * m, 0), max(y - 2 * m, 0)
+        x1, y1 = min(x + w + 2 * m, image.shape[1]), min(y + h + 2 * m, image.shape[0])
+        own = (labels[y0:y1, x0:x1] == lab).astype(np.uint8)
+        support = cv2.dilate(own, grow).astype(bool)
+        outer = cv2.dilate(own, ring).astype(bool) & ~support & (labels[y0:y1, x0:x1] == 0)
+        patch = img[y0:y1, x0:x1]
+        wgt = np.where(support, np.maximum(patch - np.median(patch[outer]), 0.0), 0.0)
+        vv, uu = np.mgrid[y0:y1, x0:x1]
+        out[lab - 1] = (wgt * uu).sum() / wgt.sum(), (wgt * vv).sum() / wgt.sum()
+    return out
 
 
 def random_tob_poses(config, n: int, seed: int = 0, target=None, margin_px: float = 12.0) -> list[np.ndarray]:
@@ -74,11 +87,11 @@ def random_tob_poses(config, n: int, seed: int = 0, target=None, margin_px: floa
     return poses
 
 
-def led_residuals(config, n_poses: int = 60, seed: int = 0, msaa_samples: int = 4) -> dict:
+def led_residuals(config, n_poses: int = 60, seed: int = 0, msaa_samples: int = 0) -> dict:
     """Rendered LED centroids vs exact and pinhole projections (pixels), per view.
 
-    ``msaa_samples``: multisampling of the render (0 = the lean default, whose aliased
-    blob edges put the centroid up to ~0.3 px off for the 3 px blobs of far LEDs).
+    ``msaa_samples``: multisampling of the render (0 = the lean default; the LEDs' glows
+    have no hard edge, and multisampling leaves their centroids unchanged to 1e-3 px).
     Returns arrays of per-LED residual norms, shape (2 views, n_poses * 3):
     ``rendered_vs_exact``, ``rendered_vs_pinhole`` (the rendering error: rendered vs the
     pinhole the renderer draws, see ``psvs_rig.view_pinhole``), ``pinhole_vs_exact`` (that

@@ -25,10 +25,12 @@ from psvs_sim.geometry import invert_pose, transform_points
 
 #: Centroid noise (px, 1 sigma per axis) of the fast path with the default sensor noise: the
 #: frame-to-frame standard deviation of the six LED centroids detected in 60 complex images
-#: of the paradigm-1 goal rendered with ``SensorEffects()`` is 0.003-0.005 px (mean 0.0033);
-#: we take the upper end. (The rendered centroids also carry a fixed rasterisation offset
-#: of up to 0.13 px from the projected LED centres, which the fast path does not model.)
-DEFAULT_CENTROID_SIGMA_PX = 0.005
+#: of the paradigm-1 goal rendered with ``SensorEffects()`` is 0.009-0.011 px (mean 0.0094;
+#: the LEDs' glows stay below full scale, so their cores carry shot noise); we take 0.01.
+#: (The rendered centroids also carry a fixed rendering offset of about 0.01 px rms, and the
+#: right view the fitted plate pinhole's offset from the shared one, up to 0.07 px at the
+#: goal, which the fast path does not model.)
+DEFAULT_CENTROID_SIGMA_PX = 0.01
 #: Matching tolerance scale given to the pipeline when the centroids are exact.
 _MIN_MATCH_SIGMA_PX = 0.05
 

@@ -39,17 +39,32 @@ def test_side_by_side_views_equal_single_renders_of_each_camera(scene_with_targe
     frame = camera.render(scene_with_targets.data, views=True)
     for view, img in (("left", frame.left), ("right", frame.right)):
         truth = cv2.cvtColor(_single_view(scene_with_targets, f"psvs_{view}"), cv2.COLOR_RGB2GRAY)
-        assert np.array_equal(img, truth), view
+        # Identical but for rounding in the LEDs' textured, blended glows (the stereo pass
+        # filters their texture in its own half-viewport): 2 pixels by 1 DN, measured.
+        diff = np.abs(img.astype(int) - truth)
+        assert diff.max() <= 1 and np.count_nonzero(diff) <= 10, view
     # Both views see the TOB, at different places (the right one moved by the baseline).
     assert not np.array_equal(frame.left, frame.right)
 
 
 def test_complex_image_is_eq1_of_the_views_with_light_sources_saturated(scene_with_targets, camera):
+    # The TOB's LEDs stay below full scale (target_models.LED_PEAK): a light source that
+    # clips is made here by turning their material up tenfold and opaque (glowing squares).
+    model = scene_with_targets.model
+    mat = model.material("tob_led_mat").id
     frame = camera.render(scene_with_targets.data, views=True)
+    assert 100 < max(frame.left.max(), frame.right.max()) < 255  # the LEDs' glows do not clip ...
+    assert np.array_equal(frame.image, blend(frame.left, frame.right, camera.k))  # ... and blend per eq. 1
+    emission, rgba = model.mat_emission[mat].copy(), model.mat_rgba[mat].copy()
+    model.mat_emission[mat], model.mat_rgba[mat, 3] = 10 * emission, 1.0
+    try:
+        frame = camera.render(scene_with_targets.data, views=True)
+    finally:
+        model.mat_emission[mat], model.mat_rgba[mat] = emission, rgba
     expected = blend(frame.left, frame.right, camera.k)
     clipped = (frame.left == 255) | (frame.right == 255)
-    assert clipped.sum() > 20  # the LEDs clip in the views ...
-    assert np.all(frame.image[clipped] == 255)  # ... and saturate the complex image
+    assert clipped.sum() > 20  # a light source clips in the views ...
+    assert np.all(frame.image[clipped] == 255)  # ... and saturates the complex image
     assert np.array_equal(frame.image[~clipped], expected[~clipped])
     assert frame.image.dtype == np.uint8 and frame.image.shape == (480, 640)
 
@@ -73,8 +88,12 @@ def test_rgb_mode_returns_colour_and_red_leds(bench, config):
             frame = cam.render(bench.data, views=True)
         truth = _single_view(bench, "psvs_left")
         assert frame.image.shape == (480, 640, 3) and np.array_equal(frame.left, truth)
-        plate = frame.left[(frame.left.sum(-1) > 0) & (frame.left.max(-1) < 255)]
-        assert plate.size and plate.max() < 60  # the TOB plate is dark
+        lit = frame.left.sum(-1) > 0
+        plate = frame.left[lit & (frame.left.max(-1) < 60)]
+        leds = frame.left[frame.left.max(-1) >= 60]
+        assert plate.size > 100 * leds.size // 3 and leds.size  # a dark plate ...
+        peak = frame.left.reshape(-1, 3)[np.argmax(frame.left[..., 0])]
+        assert 200 < peak[0] < 255 and peak[0] > peak[1] > peak[2]  # ... and red LEDs, below full scale
     finally:
         bench.park("tob")
 

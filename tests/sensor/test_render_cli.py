@@ -40,7 +40,7 @@ def test_render_writes_images_and_a_document_that_round_trips(rendered):
         for uv in doc["leds_uv"][i]:
             assert np.min(np.linalg.norm(blobs - uv, axis=1)) < 0.5
     complex_img = cv2.imread(str(out / "complex.png"), cv2.IMREAD_UNCHANGED)
-    assert (complex_img == 255).sum() > 50  # saturated LEDs
+    assert 80 < complex_img.max() < 255  # the LEDs' glows, below full scale (half of a view's in eq. 1)
     d = doc["sensor"]["derived"]
     assert d["centres_m"]["left"] == pytest.approx([-0.05, 0.0, -0.05])
     assert doc["sensor"]["config"]["case"] == 1 and doc["sensor"]["config"]["baseline_m"] == 0.1

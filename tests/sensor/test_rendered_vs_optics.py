@@ -14,10 +14,14 @@ def test_rendered_led_centroids_match_exact_projection(case):
     assert r["rendered_vs_exact"].shape == (2, 150)
     split = {k: f"max {v.max(axis=1).round(3).tolist()} rms {np.sqrt((v ** 2).mean(axis=1)).round(3).tolist()}" for k, v in r.items()}
     print(f"case {case} residuals (left, right) px:", split)
-    assert r["rendered_vs_exact"].max() < 0.25
+    assert r["rendered_vs_exact"].max() < 0.2
     # The split: rendering (rendered vs the pinhole the renderer draws) and the plate's
     # pinhole approximation (exactly zero for the reflected view, a pure translation).
-    assert r["rendered_vs_pinhole"].max() < 0.15
+    # Rendering: the LEDs' smooth glows, 8-bit rounding and, for a glow tilted by theta,
+    # the perspective offset f (r/z)^2 tan(theta) (0.02 px at 400 mm and 20 deg); measured
+    # max 0.049 px, rms 0.010 px.
+    assert r["rendered_vs_pinhole"].max() < 0.06
+    assert np.sqrt((r["rendered_vs_pinhole"] ** 2).mean()) < 0.015
     assert r["pinhole_vs_exact"][0].max() < 1e-9
     assert 0.02 < r["pinhole_vs_exact"][1].max() < r["config_pinhole_vs_exact"][1].max()
 
