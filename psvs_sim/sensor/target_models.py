@@ -11,7 +11,7 @@ are in geom group 0 (scene objects), visible to the PSVS views, with no collisio
   emitted radiance falls smoothly from the centre to zero at the rim,
   ``(1 - rho^3)^2`` (a diffused LED dome, as the lens images it), blended over the plate.
   The exposure is a PSVS user's: the LED's peak stays below full scale
-  (``LED_PEAK`` of it in a view, about 100 DN of the complex image), so that every pixel
+  (``LED_PEAK`` of it in a view, about 110 DN of the complex image), so that every pixel
   carries its share of the LED's light and the intensity-weighted centroid of a blob is
   the LED centre's image to a few thousandths of a pixel at any sub-pixel position. A
   hard-edged or saturated spot cannot do that: its rasterised edge pixels are all in or
@@ -38,12 +38,14 @@ from psvs_sim.targets import CirclePattern, IronPlate, LedTarget
 TARGET_GROUP = 0
 _CIRCLE_THICKNESS_M = 0.0002
 #: Peak radiance of an LED's glow in a view, as a fraction of full scale (per colour channel).
-LED_PEAK = 0.9
-#: The LEDs' colour (a light red: the monochrome image, the luminance, keeps most of the light).
-LED_COLOUR = (1.0, 0.8, 0.75)
-# Emission = 20 x the material colour; the scene's lights (ambient plus diffuse, at most
-# ~1.6 on this face in the robot scene) add at most 8 % of the peak: the glow stays below full scale.
-_LED_EMISSION = 20.0
+LED_PEAK = 0.94
+#: The LEDs' colour (a light red: the monochrome image, the luminance, keeps most of the light:
+#: its 8-bit steps are what limits a noise-free centroid, ~0.003 px per axis).
+LED_COLOUR = (1.0, 0.9, 0.85)
+# Emission = 40 x the material colour; the scene's lights (ambient plus diffuse, at most
+# ~1.6 on this face in the robot scene) add at most 4 % of the peak: the glow stays below
+# full scale (and at the LED exposure, psvs_sim.sensor.exposure, they add nothing).
+_LED_EMISSION = 40.0
 # MuJoCo blends a geom over what is behind it only if its alpha is below 1 by enough
 # (measured: 0.999 is drawn opaque, 0.99 blended).
 _LED_ALPHA = 0.99

@@ -144,7 +144,8 @@ def test_render_rgb_array():
     e = ServoEnv(render_mode="rgb_array")
     e.reset(seed=0)
     img = e.render()
-    assert img.shape == (480, 640, 3) and img.dtype == np.uint8 and img.max() == 255  # LEDs saturate
+    # the LEDs' glows, below full scale (half a view's peak in eq. 1), on the dark scene of the LED exposure
+    assert img.shape == (480, 640, 3) and img.dtype == np.uint8 and 80 < img.max() < 255 and np.median(img) < 10
     e.close()
     e = ServoEnv(render_mode="rgb_array", render_camera="overview")
     e.reset(seed=0)
