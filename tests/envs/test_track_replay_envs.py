@@ -67,7 +67,8 @@ def test_track_image_observations_see_the_moving_target():
         for _ in range(3):
             obs, r, term, trunc, info = e.step(np.zeros(6, np.float32))
         assert obs.shape == e.observation_space.shape and obs.dtype == np.uint8
-        assert info["tracked"] and obs.max() > 200  # the LEDs are lit in the newest frame
+        # the LEDs' glows (below full scale) lit in the newest frame, on the dark scene of the LED exposure
+        assert info["tracked"] and obs.max() > 80 and np.median(obs) < 10
     finally:
         e.close()
 
