@@ -60,3 +60,16 @@ def test_led_exposure_dims_the_lights_not_the_leds(bench, config):
     for bad in (0.0, -1.0, 2.0, float("nan")):
         with pytest.raises(InvalidInputError, match="lit_scene_gain"):
             led_exposure_model(bench.model, bad)
+
+
+def test_led_exposure_dims_the_sky():
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    sky = spec.add_texture()
+    sky.name, sky.type, sky.builtin = "sky", mujoco.mjtTexture.mjTEXTURE_SKYBOX, mujoco.mjtBuiltin.mjBUILTIN_FLAT
+    sky.rgb1, sky.width, sky.height = [0.4, 0.6, 0.8], 8, 48
+    model = spec.compile()
+    dim = led_exposure_model(model, 0.1)
+    assert model.tex_data.max() > 150
+    np.testing.assert_array_equal(dim.tex_data, np.round(model.tex_data * 0.1).astype(np.uint8))
