@@ -236,10 +236,13 @@ def test_late_planes_and_a_hidden_sky_leave_the_picture_unchanged(floor_bench, c
                 truth = cam.render(floor_bench.data, views=True)
             assert np.array_equal(fast.left, truth.left) and np.array_equal(fast.right, truth.right), deg
         _look_down(floor_bench, config, 0)
-        level = cam.render(floor_bench.data, views=True).left
+        level_frame = cam.render(floor_bench.data, views=True, tob="tob")
+        level = level_frame.left
     assert not skipped[0] and skipped[-1]  # the sky is drawn while in view, skipped once hidden
-    # Not a trivial scene: textured floor, the TOB's saturated LEDs, the sky's gradient.
+    # Not a trivial scene: textured floor, the TOB's LED glows (blended), the sky's gradient.
     gray = cv2.cvtColor(level, cv2.COLOR_RGB2GRAY)
     assert len(np.unique(gray[-60:, :200])) > 5
-    assert np.count_nonzero(gray == 255) > 20
+    v, u = np.mgrid[: gray.shape[0], : gray.shape[1]]
+    at_leds = np.any([np.hypot(u - a, v - b) < 8 for a, b in level_frame.leds.uv[0]], axis=0)
+    assert np.count_nonzero(gray[at_leds] > 180) > 20
     assert gray[:20].min() > 50 and np.ptp(gray[:20]) < 30
