@@ -11,7 +11,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="image: rendered complex images (full fidelity); fast: exact LED projection + centroid noise (default)")
     parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
                         help="default sensor noise (--no-noise: noise-free images / centroids)")
-    parser.add_argument("--duration", type=float, default=12.0, help="simulated seconds at most (default 12)")
+    parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds at most (default 20: the noise-free rendered-image run needs about 16)")
     parser.add_argument("--gain", default=None,
                         help="PBVS gain: a number (constant) or l0,linf,slope0 (ViSP adaptive gain); default the paradigm's")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
@@ -42,7 +42,7 @@ def parse_gain(text):
     raise InvalidInputError(f"--gain must be a number or l0,linf,slope0, got {text!r}")
 
 
-def run_paradigm1(out, mode="fast", noise=True, duration=12.0, gain=None, seed=0, latency_ms=None,
+def run_paradigm1(out, mode="fast", noise=True, duration=20.0, gain=None, seed=0, latency_ms=None,
                   tol_mm=None, tol_deg=None) -> dict:
     """Run paradigm 1 and write its files into ``out``; returns the summary."""
     import sys

@@ -191,7 +191,7 @@ class ServoRun:
         return np.array([r[i] for r in self.rows], dtype=float)
 
 
-def run_servo(setup: ServoSetup, duration_s: float = 12.0, seed: int = 0, tol_mm: float = 0.5, tol_deg: float = 0.2,
+def run_servo(setup: ServoSetup, duration_s: float = 20.0, seed: int = 0, tol_mm: float = 0.5, tol_deg: float = 0.2,
               settle_s: float = 1.0, progress: bool = True, images: bool = True) -> ServoRun:
     """Run the PBVS servo until converged for ``settle_s`` (within tolerance) or ``duration_s``.
 
