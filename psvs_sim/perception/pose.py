@@ -261,9 +261,7 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
     (:func:`_whitening`) and a start ``T0``."""
     R, t = T0[..., :3, :3], T0[..., :3, 3]
     m = _model(target)
-    # Whitened Jacobian rows: [-L^-1, L^-1 [R m_k]_x]
     Jw = np.empty(p.shape[:-2] + (3, 3, 6))
-    Jw[..., :3] = -Linv
 
     def residual(R, t):
         q = m @ R.swapaxes(-1, -2)  # rows R m_k
@@ -274,8 +272,7 @@ def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
     lam = 1e-4  # damping: one number until the elements of a batch disagree
     H_inv = None
     for it in range(iterations):
-        Jw[..., 3:] = Linv @ _skew_batch(q)
-        J = Jw.reshape(p.shape[:-2] + (9, 6))
+        J = _whitened_jacobian(Linv, q, Jw)
         H = J.swapaxes(-1, -2) @ J
         g = (rw[..., None, :] @ J)[..., 0, :]
         # -g.delta = g^T (H (1 + lam I))^-1 g is (twice) the decrease a quadratic model
@@ -346,7 +343,8 @@ def fit_covariance(T_cam_tob: np.ndarray, point_cov: np.ndarray, target: LedTarg
 
 
 def _covariance(T, Linv, target):
-    Jw, _ = _whitened(T, np.zeros(T.shape[:-2] + (3, 3)), Linv, target)  # residuals unused
+    q = _model(target) @ T[..., :3, :3].swapaxes(-1, -2)  # rows R m_k
+    Jw = _whitened_jacobian(Linv, q, np.empty(q.shape + (6,)))
     return np.linalg.inv(Jw.swapaxes(-1, -2) @ Jw)
 
 
@@ -361,17 +359,13 @@ def _whitening(point_cov: np.ndarray, added_variance=0.0) -> tuple[np.ndarray, n
     return V.swapaxes(-1, -2) / np.sqrt(e)[..., None], e
 
 
-def _whitened(T, p, Linv, target):
-    """Whitened Jacobian (..., 9, 6) and residuals (..., 9) of P_k - R m_k - t for the
-    perturbation t += dt, R <- exp([dw]) R."""
-    q = np.einsum("...ij,kj->...ki", T[..., :3, :3], _model(target))  # R m_k
-    r = p - q - T[..., None, :3, 3]
-    J = np.zeros(q.shape + (6,))
-    J[..., :3] = -np.eye(3)
-    J[..., 3:] = _skew_batch(q)
-    Jw = (Linv @ J).reshape(q.shape[:-2] + (9, 6))
-    rw = np.einsum("...kij,...kj->...ki", Linv, r).reshape(q.shape[:-2] + (9,))
-    return Jw, rw
+def _whitened_jacobian(Linv, q, out):
+    """Whitened Jacobian (..., 9, 6) of the residuals P_k - R m_k - t (``q`` (..., 3, 3) rows
+    R m_k) for the perturbation t += dt, R <- exp([dw]) R: rows [-L^-1, L^-1 [R m_k]_x],
+    written into ``out`` (..., 3, 3, 6)."""
+    out[..., :3] = -Linv
+    out[..., 3:] = Linv @ _skew_batch(q)
+    return out.reshape(q.shape[:-2] + (9, 6))
 
 
 def _skew_batch(q: np.ndarray) -> np.ndarray:
