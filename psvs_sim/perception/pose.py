@@ -23,16 +23,23 @@ LEDs follow from the normal: with the right order, (P1 - P0) x (P2 - P0) points 
 Covariances: rotation errors are the rotation vector of ``R_est R_true^T`` expressed in
 the camera frame; the 6x6 pose covariance orders (tx, ty, tz [m], rx, ry, rz [rad]) and
 is the first-order (J^T C^-1 J)^-1 of the weighted fit.
+
+Numerics: a frame's pose is a few hundred flops on 3x3 blocks, so the cores are Numba
+kernels (:mod:`psvs_sim.jit`) written as loops, one per computation; the public functions
+check their input, flatten batches to (N, ...) C-contiguous float64 (one compiled
+specialisation each) and call them. ``identify_leds`` is one kernel call.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from psvs_sim.errors import ModelError
+from psvs_sim.errors import InvalidInputError, ModelError
+from psvs_sim.jit import njit
 from psvs_sim.targets import LedTarget
 
 #: chi^2 (3 dof) above which the measured triangle is not the target (p ~ 1e-4).
@@ -43,16 +50,21 @@ APEX_MARGIN_CHI2 = 16.0
 ITERATIONS, TOL = 30, 1e-4
 
 
+# ---------------------------------------------------------------------------------------
+# Public API: input checks and batching around the kernels below.
+
+
 def side_lengths(points: np.ndarray) -> np.ndarray:
     """(..., 3) side lengths opposite each vertex of (..., 3, 3) triangles."""
-    e = _SIDES @ np.asarray(points, dtype=float)  # side a: P_(a+1) - P_(a+2)
-    return np.sqrt((e * e).sum(axis=-1))
+    p, lead = _batch(points, "points", (3, 3))
+    return _unbatch(_sides(p), lead)
 
 
 @functools.lru_cache(maxsize=16)
 def _model(target: LedTarget) -> np.ndarray:
     """The target's (3, 3) model LEDs, read-only (a frozen target: computed once); planar
-    (z = 0 in the TOB frame), as the closed-form :func:`_weighted_kabsch` needs."""
+    (z = 0 in the TOB frame), as the closed-form :func:`_kabsch` needs. Every kernel gets
+    this array (read-only, C-contiguous float64), so each compiles once."""
     m = np.array(target.led_positions(), dtype=float)
     if m.shape != (3, 3) or (m[:, 2] != 0).any():
         raise ModelError(f"the target's LEDs must be 3 points at z = 0 in its frame, got {m.tolist()}")
@@ -60,30 +72,19 @@ def _model(target: LedTarget) -> np.ndarray:
     return m
 
 
-_SIDES = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])
-_EYE3 = np.eye(3)
-
-
 def gate_chi2(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, model_sigma_m: float) -> np.ndarray:
     """(...,) a cheap, deliberately loose side-length chi^2 (the best apex choice) to
-    discard pairings that are far from the target's triangle before the exact test.
-
-    Every side gets the variance of its endpoints' full covariance traces (not just along
-    the side): a side's direction is itself uncertain when the depth noise is large, and
-    this bound never rejects a true triangle for that reason.
-    """
-    s = side_lengths(points)
-    cov = np.asarray(point_cov, dtype=float)
-    tr = cov.reshape(cov.shape[:-2] + (9,))[..., ::4].sum(axis=-1)  # traces
-    var = tr.sum(axis=-1, keepdims=True) - tr + model_sigma_m**2  # side a: its endpoints' traces
-    return (((s[..., None, :] - _side_models(target)) ** 2) / var[..., None, :]).sum(axis=-1).min(axis=-1)
+    discard pairings that are far from the target's triangle before the exact test
+    (:func:`_gate`)."""
+    p, cov, lead = _batches(points, point_cov)
+    return _unbatch(_gate(p, cov, _side_models(target), float(model_sigma_m)), lead)
 
 
 @functools.lru_cache(maxsize=16)
 def _side_models(target: LedTarget) -> np.ndarray:
     """(3, 3) the target's side lengths for apex = vertex a (row a: the base opposite a)."""
     leg = np.hypot(target.height_m, target.base_m / 2)
-    models = np.where(_EYE3 > 0, target.base_m, leg)
+    models = np.where(np.eye(3) > 0, target.base_m, leg)
     models.setflags(write=False)
     return models
 
@@ -104,29 +105,9 @@ class Identity:
         return self.order is not None
 
 
-#: LED orders (rows: apex = vertex 0, 1, 2) by the sign of (P1 - P0) x (P2 - P0) . c, see
-#: :func:`_labellings`: index 0 for a negative sign, 1 for zero, 2 for positive.
-_ORDERS = np.array([
-    [[0, 2, 1], [1, 0, 2], [2, 1, 0]],
-    [[0, 1, 2], [1, 0, 2], [2, 0, 1]],
-    [[0, 1, 2], [1, 2, 0], [2, 0, 1]],
-])
-
-
 def _labellings(points: np.ndarray) -> np.ndarray:
-    """(3, 3) LED orders of one measured triangle (3, 3) for apex = vertex 0, 1, 2, the
-    base LEDs ordered by the normal rule.
-
-    The LEDs face the camera, so +z (= the normal with the right order) points away from
-    it: with apex a and base LEDs (i, j), (P_i - P_a) x (P_j - P_a) . c must be positive
-    (c the centroid), else i and j swap. For apex 1 that triple product is minus the one
-    of apex 0 (the same vertices in the opposite cyclic order), for apex 2 the same, so
-    one sign decides all three labellings.
-    """
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = np.asarray(points, dtype=float).tolist()
-    ux, uy, uz, vx, vy, vz = x1 - x0, y1 - y0, z1 - z0, x2 - x0, y2 - y0, z2 - z0
-    s = (uy * vz - uz * vy) * (x0 + x1 + x2) + (uz * vx - ux * vz) * (y0 + y1 + y2) + (ux * vy - uy * vx) * (z0 + z1 + z2)
-    return _ORDERS[(s > 0) - (s < 0) + 1]
+    """(3, 3) LED orders of one measured triangle (3, 3) for apex = vertex 0, 1, 2 (:func:`_orders`)."""
+    return _orders(_single(points, "points", (3, 3)))
 
 
 def identify_leds(
@@ -137,42 +118,19 @@ def identify_leds(
     gate: float = FIT_GATE_CHI2,
     margin: float = APEX_MARGIN_CHI2,
 ) -> Identity:
-    """Label three measured LED positions (any order) as apex, +y base, -y base (see module doc).
-
-    Shortcut, exact in its decision: the labelling with the smallest closed-form lower bound
-    of chi^2 (:func:`chi2_lower_bound`) is fitted alone (the test's fit and the pose's fit
-    of it in one batch); when every other labelling's bound already exceeds that test fit's
-    chi^2 by ``margin``, their weighted fits cannot change the outcome and are skipped
-    (their ``chi2`` entries are then those bounds). Otherwise all three labellings are fitted.
-    """
-    p = np.asarray(points, dtype=float)
-    point_cov = np.asarray(point_cov, dtype=float)
-    orders = _labellings(p)
-    P = p[orders]  # (3 apex choices, 3, 3)
-    # [test, pose] covariances per measured point. The test allows for the model's error
-    # too: each labelling's chi^2 is its minimum under the pixel noise plus the model term.
-    # The pose and its covariance are the pixel noise's (the model term only widens the tests).
-    F, e = _whitening(point_cov, np.array([[[model_sigma_m**2 / 2]], [[0.0]]]))
-    w = 1.0 / e[0, :, -1]  # a measured point's weight, whatever its label
-    bound, T_bound = _weighted_kabsch(P, w[orders], _model(target))
-    first = int(np.argmin(bound))
-    o = orders[first]
-    # both fits of this labelling started from the bound's fit, near their optima
-    T2, chi2_2, cov2 = _fit_whitened(P[(first, first),], F[:, o], target, ITERATIONS, TOL, T_bound[(first, first),], True)
-    test = float(chi2_2[0])
-    if test <= gate and all(lb - test >= margin for k, lb in enumerate(bound.tolist()) if k != first):
-        chi2 = bound.copy()
-        chi2[first] = test
-        return Identity(tuple(o.tolist()), chi2, T2[1], cov2[1])
-    T, chi2 = _fit_whitened(P, F[0][orders], target, ITERATIONS, TOL, fit_pose(P, target), False)
-    ranked = np.argsort(chi2)
-    best, second = int(ranked[0]), int(ranked[1])
-    if chi2[best] > gate:
+    """Label three measured LED positions (any order) as apex, +y base, -y base (see module
+    doc); ``points`` (3, 3), ``point_cov`` (3, 3, 3). The decision is :func:`_identify`'s."""
+    p = _single(points, "points", (3, 3))
+    cov = _single(point_cov, "point_cov", (3, 3, 3))
+    status, order, chi2, T, covariance, best, second = _identify(
+        p, cov, _model(target), float(model_sigma_m), float(gate), float(margin), ITERATIONS, TOL)
+    if status == _OK:
+        return Identity(tuple(order.tolist()), chi2, T, covariance)
+    if status == _NO_MATCH:
         return Identity(None, chi2, reason=f"the triangle does not match the target (chi2 {chi2[best]:.1f} > {gate})")
-    if chi2[second] - chi2[best] < margin:
+    if status == _AMBIGUOUS:
         return Identity(None, chi2, reason=f"apex ambiguous: chi2 {chi2[best]:.1f} vs {chi2[second]:.1f} for another apex")
-    T_best, _, cov = _fit_whitened(P[best], F[1][orders[best]], target, ITERATIONS, TOL, T[best], True)
-    return Identity(tuple(orders[best].tolist()), chi2, T_best, cov)
+    raise InvalidInputError("identify_leds: points and point_cov must be finite")
 
 
 def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, pose: bool = False):
@@ -180,18 +138,305 @@ def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarge
 
     ``C_k^-1 >= I / lambda_max(C_k)``, so chi^2 is at least the residual of the rigid fit
     with scalar weights ``w_k = 1 / lambda_max(C_k)``, whose minimum is the weighted
-    Kabsch/Horn solution (centroids and rotation in closed form). ``pose=True`` also
-    returns that fit's ``T_cam_tob`` (..., 4, 4).
+    Kabsch/Horn solution (:func:`_kabsch`). ``pose=True`` also returns that fit's
+    ``T_cam_tob`` (..., 4, 4).
     """
-    w = 1.0 / np.linalg.eigvalsh(point_cov)[..., -1]
-    bound, T = _weighted_kabsch(np.asarray(points, dtype=float), w, _model(target))
-    return (bound, T) if pose else bound
+    p, cov, lead = _batches(points, point_cov, finite=True)
+    _, e = _whitening(cov.reshape(-1, 3, 3), 0.0)
+    bound, T = _kabsch(p, np.ascontiguousarray(1.0 / e.reshape(-1, 3, 3)[..., -1]), _model(target))
+    return (_unbatch(bound, lead), _unbatch(T, lead)) if pose else _unbatch(bound, lead)
 
 
 def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
     """Minimum over rigid motions of sum_k w_k |p_k - R m_k - t|^2 and its T (..., 4, 4), for
     points ``p`` (..., 3, 3), weights ``w`` (..., 3) and PLANAR model points ``m`` (3, 3)
-    (z = 0, as :class:`LedTarget`'s), in closed form.
+    (:func:`_kabsch`)."""
+    p, lead = _batch(p, "p", (3, 3), finite=True)
+    w = _flat(_float(w, "w", (3,), finite=True), lead, (3,))
+    m = np.array(_float(m, "m", (3, 3)), order="C")
+    m.setflags(write=False)  # the type _model gives every kernel
+    bound, T = _kabsch(p, w, m)
+    return _unbatch(bound, lead), _unbatch(T, lead)
+
+
+def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, iterations: int = ITERATIONS,
+                      tol: float = TOL, T0: np.ndarray | None = None, covariance: bool = False):
+    """Maximum-likelihood rigid fit of the model LEDs to measured ones with per-point
+    covariances (the kernel :func:`_fit`); batched over leading dimensions.
+
+    Minimises chi^2 = sum_k (P_k - R m_k - t)^T C_k^-1 (P_k - R m_k - t) by
+    Levenberg-Marquardt from the Kabsch fit; all elements of a batch iterate together
+    until every one has converged.
+    ``T0`` starts the search (default: the Kabsch fit).
+    Returns (T_cam_tob, chi^2 at the optimum, 3 degrees of freedom), and with
+    ``covariance=True`` also the 6x6 covariance of :func:`fit_covariance` (from the normal
+    matrix of the last iteration when that was evaluated at the returned pose).
+    """
+    extra = () if T0 is None else (_float(T0, "T0", (4, 4), finite=True),)
+    p, cov, lead = _batches(points, point_cov, *extra, finite=True)
+    m = _model(target)
+    F, _ = _whitening(cov.reshape(-1, 3, 3), 0.0)
+    if T0 is None:
+        T0 = _kabsch(p, np.ones((len(p), 3)), m)[1]
+    else:
+        T0 = _flat(extra[0], lead, (4, 4))
+    cov6 = np.empty((len(p) if covariance else 0, 6, 6))
+    T, chi2 = _fit(p, F.reshape(-1, 3, 3, 3), m, int(iterations), float(tol), T0, cov6)
+    out = _unbatch(T, lead), _unbatch(chi2, lead)
+    return out + (_unbatch(cov6, lead),) if covariance else out
+
+
+def fit_covariance(T_cam_tob: np.ndarray, point_cov: np.ndarray, target: LedTarget) -> np.ndarray:
+    """6x6 first-order covariance (J^T C^-1 J)^-1 of :func:`fit_pose_weighted` at its
+    optimum, for LED covariances ``point_cov`` (3, 3, 3) in LED order; batched like it."""
+    T = _float(T_cam_tob, "T_cam_tob", (4, 4), finite=True)
+    cov = _float(point_cov, "point_cov", (3, 3, 3), finite=True)
+    lead = np.broadcast_shapes(T.shape[:-2], cov.shape[:-3])
+    F, _ = _whitening(_flat(cov, lead, (3, 3, 3)).reshape(-1, 3, 3), 0.0)
+    T = _flat(T, lead, (4, 4))
+    cov6 = np.empty((len(T), 6, 6))
+    _covariances(T, F.reshape(-1, 3, 3, 3), _model(target), cov6)
+    return _unbatch(cov6, lead)
+
+
+def fit_pose(points: np.ndarray, target: LedTarget) -> np.ndarray:
+    """``T_cam_tob`` (4x4) fitting the model LEDs to measured ones in LED order (the
+    unweighted Kabsch/Horn fit); (..., 3, 3) batches allowed."""
+    p, lead = _batch(points, "points", (3, 3), finite=True)
+    return _unbatch(_kabsch(p, np.ones((len(p), 3)), _model(target))[1], lead)
+
+
+def _float(x, name: str, tail: tuple[int, ...], finite: bool = False) -> np.ndarray:
+    """``x`` as C-contiguous float64 with trailing shape ``tail`` (and finite), else a clear error."""
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    if a.shape[-len(tail):] != tail:
+        raise InvalidInputError(f"{name} must have shape (..., {', '.join(map(str, tail))}), got {np.shape(x)}")
+    if finite and not np.isfinite(a).all():
+        raise InvalidInputError(f"{name} has a non-finite entry (NaN or inf)")
+    return a
+
+
+def _flat(a: np.ndarray, lead: tuple[int, ...], tail: tuple[int, ...]) -> np.ndarray:
+    """C-contiguous ``a`` broadcast to ``lead + tail`` as a writable (N, *tail) array: the
+    one argument type the kernels are compiled for (copies only when needed)."""
+    if a.shape != lead + tail:
+        a = np.array(np.broadcast_to(a, lead + tail), order="C")
+    elif not a.flags.writeable:
+        a = a.copy()
+    return a.reshape((-1,) + tail)
+
+
+def _batch(x, name, tail, finite=False):
+    """(``x`` as (N, *tail), its leading shape)."""
+    a = _float(x, name, tail, finite)
+    lead = a.shape[:a.ndim - len(tail)]
+    return _flat(a, lead, tail), lead
+
+
+def _batches(points, point_cov, *others, finite=False):
+    """Triangles (N, 3, 3) and their covariances (N, 3, 3, 3), leading shapes broadcast
+    (with those of ``others``, (..., 4, 4) start poses)."""
+    p = _float(points, "points", (3, 3), finite)
+    cov = _float(point_cov, "point_cov", (3, 3, 3), finite)
+    lead = p.shape[:-2]
+    if cov.shape[:-3] != lead or others:
+        lead = np.broadcast_shapes(lead, cov.shape[:-3], *(o.shape[:-2] for o in others))
+    return _flat(p, lead, (3, 3)), _flat(cov, lead, (3, 3, 3)), lead
+
+
+def _unbatch(a: np.ndarray, lead: tuple[int, ...]):
+    """A kernel's (N, ...) result with the caller's leading shape (a NumPy scalar for
+    one unbatched value, as the array code gave)."""
+    return a.reshape(lead + a.shape[1:])[()]
+
+
+def _single(x, name, shape):
+    """``x`` as the writable C-contiguous float64 array of exactly ``shape`` the kernels take."""
+    a = np.ascontiguousarray(x, dtype=np.float64)
+    if a.shape != shape:
+        raise InvalidInputError(f"{name} must have shape {shape}, got {np.shape(x)}")
+    return a if a.flags.writeable else a.copy()
+
+
+# ---------------------------------------------------------------------------------------
+# Kernels. Loops over 3-vectors and 3x3 / 6x6 blocks; every argument a C-contiguous float64
+# array (the model LEDs read-only) or a plain scalar. Non-finite values propagate as NaN,
+# nothing raises inside (the SVD, which would, only sees finite input).
+
+_OK, _NO_MATCH, _AMBIGUOUS, _NOT_FINITE = 0, 1, 2, 3
+
+#: LED orders (rows: apex = vertex 0, 1, 2) by the sign of (P1 - P0) x (P2 - P0) . c, see
+#: :func:`_orders`: index 0 for a negative sign, 1 for zero, 2 for positive.
+_ORDERS = np.array([
+    [[0, 2, 1], [1, 0, 2], [2, 1, 0]],
+    [[0, 1, 2], [1, 0, 2], [2, 0, 1]],
+    [[0, 1, 2], [1, 2, 0], [2, 0, 1]],
+], dtype=np.int64)
+
+
+@njit
+def _orders(p):
+    """(3, 3) LED orders of one measured triangle ``p`` (3, 3) for apex = vertex 0, 1, 2,
+    the base LEDs ordered by the normal rule.
+
+    The LEDs face the camera, so +z (= the normal with the right order) points away from
+    it: with apex a and base LEDs (i, j), (P_i - P_a) x (P_j - P_a) . c must be positive
+    (c the centroid), else i and j swap. For apex 1 that triple product is minus the one
+    of apex 0 (the same vertices in the opposite cyclic order), for apex 2 the same, so
+    one sign decides all three labellings.
+    """
+    ux, uy, uz = p[1, 0] - p[0, 0], p[1, 1] - p[0, 1], p[1, 2] - p[0, 2]
+    vx, vy, vz = p[2, 0] - p[0, 0], p[2, 1] - p[0, 1], p[2, 2] - p[0, 2]
+    s = ((uy * vz - uz * vy) * (p[0, 0] + p[1, 0] + p[2, 0]) + (uz * vx - ux * vz) * (p[0, 1] + p[1, 1] + p[2, 1])
+         + (ux * vy - uy * vx) * (p[0, 2] + p[1, 2] + p[2, 2]))
+    return _ORDERS[int(s > 0) - int(s < 0) + 1].copy()
+
+
+@njit
+def _sides(p):
+    """(N, 3) side lengths of (N, 3, 3) triangles: side a = |P_(a+1) - P_(a+2)|."""
+    out = np.empty((p.shape[0], 3))
+    for n in range(p.shape[0]):
+        for a in range(3):
+            i, j = (a + 1) % 3, (a + 2) % 3
+            s = 0.0
+            for c in range(3):
+                d = p[n, i, c] - p[n, j, c]
+                s += d * d
+            out[n, a] = math.sqrt(s)
+    return out
+
+
+@njit
+def _gate(p, cov, side_models, model_sigma_m):
+    """(N,) the gate chi^2 of :func:`gate_chi2`: min over the apex choice r of
+    sum_a (s_a - model_ra)^2 / var_a for the side lengths s of (N, 3, 3) triangles.
+
+    Every side gets the variance of its endpoints' full covariance traces (not just along
+    the side): a side's direction is itself uncertain when the depth noise is large, and
+    this bound never rejects a true triangle for that reason.
+    """
+    s = _sides(p)
+    out = np.empty(p.shape[0])
+    var = np.empty(3)
+    for n in range(p.shape[0]):
+        tr0 = cov[n, 0, 0, 0] + cov[n, 0, 1, 1] + cov[n, 0, 2, 2]
+        tr1 = cov[n, 1, 0, 0] + cov[n, 1, 1, 1] + cov[n, 1, 2, 2]
+        tr2 = cov[n, 2, 0, 0] + cov[n, 2, 1, 1] + cov[n, 2, 2, 2]
+        total = tr0 + tr1 + tr2
+        model_var = model_sigma_m * model_sigma_m
+        var[0], var[1], var[2] = total - tr0 + model_var, total - tr1 + model_var, total - tr2 + model_var
+        best = np.inf
+        for r in range(3):
+            c = 0.0
+            for a in range(3):
+                d = s[n, a] - side_models[r, a]
+                c += d * d / var[a]
+            if c < best or c != c:  # NaN wins, as in np.min
+                best = c
+                if c != c:
+                    break
+        out[n] = best
+    return out
+
+
+@njit
+def _eigh3(C, e, V):
+    """Eigen-decomposition of a symmetric 3x3 ``C`` (its lower triangle, as numpy.linalg.eigh
+    reads): eigenvalues ``e`` ascending and orthonormal eigenvectors in the columns of ``V``.
+
+    Cyclic Jacobi rotations (Golub & Van Loan, sym.schur2): each zeroes one off-diagonal
+    element of A <- J^T A J; convergence is quadratic (a 3x3 covariance needs 3-5 sweeps),
+    and Jacobi is at least as accurate as the QR algorithm, also for the small eigenvalues
+    of an elongated (depth-dominated) covariance. An element too small to change either
+    diagonal entry is dropped as zero; a fixed sweep limit bounds a NaN input.
+    """
+    a00, a11, a22 = C[0, 0], C[1, 1], C[2, 2]
+    a01, a02, a12 = C[1, 0], C[2, 0], C[2, 1]
+    A = np.empty((3, 3))
+    A[0, 0], A[1, 1], A[2, 2] = a00, a11, a22
+    A[0, 1] = A[1, 0] = a01
+    A[0, 2] = A[2, 0] = a02
+    A[1, 2] = A[2, 1] = a12
+    for i in range(3):
+        for j in range(3):
+            V[i, j] = 1.0 if i == j else 0.0
+    for _ in range(30):
+        if A[0, 1] == 0.0 and A[0, 2] == 0.0 and A[1, 2] == 0.0:
+            break
+        for k in range(3):
+            p, q, r = (0, 1, 2) if k == 0 else ((0, 2, 1) if k == 1 else (1, 2, 0))
+            apq, app, aqq = A[p, q], A[p, p], A[q, q]
+            g = 100.0 * abs(apq)
+            if abs(app) + g == abs(app) and abs(aqq) + g == abs(aqq):
+                A[p, q] = A[q, p] = 0.0  # below rounding of both diagonal entries
+                continue
+            theta = (aqq - app) / (2.0 * apq)
+            if abs(theta) > 1e150:  # theta^2 would overflow: t ~ 1 / (2 theta)
+                t = 0.5 / theta
+            else:
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+            c = 1.0 / math.sqrt(t * t + 1.0)
+            s = t * c
+            A[p, p] = app - t * apq
+            A[q, q] = aqq + t * apq
+            A[p, q] = A[q, p] = 0.0
+            arp, arq = A[r, p], A[r, q]
+            A[r, p] = A[p, r] = c * arp - s * arq
+            A[r, q] = A[q, r] = s * arp + c * arq
+            for i in range(3):
+                vip, viq = V[i, p], V[i, q]
+                V[i, p] = c * vip - s * viq
+                V[i, q] = s * vip + c * viq
+    # ascending order (a NaN input leaves NaN everywhere whatever the order)
+    i0, i1, i2 = 0, 1, 2
+    if A[i1, i1] < A[i0, i0]:
+        i0, i1 = i1, i0
+    if A[i2, i2] < A[i1, i1]:
+        i1, i2 = i2, i1
+        if A[i1, i1] < A[i0, i0]:
+            i0, i1 = i1, i0
+    d0, d1, d2 = A[i0, i0], A[i1, i1], A[i2, i2]
+    for i in range(3):
+        v0, v1, v2 = V[i, i0], V[i, i1], V[i, i2]
+        V[i, 0], V[i, 1], V[i, 2] = v0, v1, v2
+    e[0], e[1], e[2] = d0, d1, d2
+
+
+@njit
+def _whiten_rows(e, V, added_variance, F):
+    """F = diag(e + k)^-1/2 V^T (``k`` = ``added_variance``) from C = V diag(e) V^T: F^T F =
+    (C + k I)^-1, so F r has unit covariance; C + k I has C's eigenvectors, so one
+    decomposition serves several k (the test's and the pose's covariances)."""
+    for i in range(3):
+        s = math.sqrt(e[i] + added_variance)
+        for j in range(3):
+            F[i, j] = V[j, i] / s
+
+
+@njit
+def _whitening(cov, added_variance):
+    """(F (N, 3, 3) of :func:`_whiten_rows`, eigenvalues (N, 3) ascending of C + k I) for
+    covariances ``cov`` (N, 3, 3): one decomposition gives the whitening and the largest
+    variance the chi^2 bound needs."""
+    F = np.empty(cov.shape)
+    e = np.empty((cov.shape[0], 3))
+    V = np.empty((3, 3))
+    for n in range(cov.shape[0]):
+        _eigh3(cov[n], e[n], V)
+        _whiten_rows(e[n], V, added_variance, F[n])
+        for i in range(3):
+            e[n, i] += added_variance
+    return F, e
+
+
+@njit
+def _kabsch_into(p, w, m, T):
+    """Minimum over rigid motions of sum_k w_k |p_k - R m_k - t|^2 (returned) and its T
+    (written into ``T`` (4, 4)), for points ``p`` (3, 3), weights ``w`` (3,) and PLANAR model
+    points ``m`` (3, 3) (z = 0, as :class:`LedTarget`'s), in closed form.
 
     With centred points p'_k, m'_k (weighted centroids; t maps one onto the other) the
     model's z = 0 leaves only R's first two columns A (3x2, orthonormal) in play: A
@@ -200,181 +445,467 @@ def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
     S = B^T B (the 2x2 square root (S + sqrt(det S) I) / that norm); R = [A, a_1 x a_2]
     is a rotation whatever B, so no reflection case. A (near-)collinear measured triangle
     has a singular S: its bound is still exact and finite, and its rotation comes from
-    B's SVD (any polar factor is optimal there).
+    B's SVD (:func:`_polar_singular`; any polar factor is optimal there).
     """
-    wn = (w / w.sum(axis=-1, keepdims=True))[..., None, :]  # (..., 1, 3)
-    m2 = m[:, :2]
-    p_bar, m_bar = wn @ p, wn @ m2  # weighted centroids (..., 1, 3), (..., 1, 2)
-    pc, mc = p - p_bar, m2 - m_bar
-    pw = pc * w[..., None]
-    B = pw.swapaxes(-1, -2) @ mc  # (..., 3, 2)
-    S = B.swapaxes(-1, -2) @ B
-    c = _skew_batch(B[..., 0]) @ B[..., 1:]  # b_0 x b_1 (..., 3, 1)
-    sq = np.sqrt((c * c).sum(axis=(-1, -2)))  # sqrt(det S) = sigma_1 sigma_2 = |b_0 x b_1|: no cancellation
-    tr = S[..., 0, 0] + S[..., 1, 1]
-    nuc = np.sqrt(tr + 2.0 * sq)  # sigma_1 + sigma_2
-    bound = np.maximum((pw * pc).sum(axis=(-1, -2)) + (mc * mc * w[..., None]).sum(axis=(-1, -2)) - 2.0 * nuc, 0.0)
-    # A = B (S + sq I)^-1 nuc = B adj(S + sq I) / (sq nuc), adj(S + sq I) = (tr + sq) I - S;
-    # det of that 2x2 factor is 1 / sq, so a_0 x a_1 = (b_0 x b_1) / sq
-    T = np.zeros(w.shape[:-1] + (4, 4))
-    R = T[..., :3, :3]
-    R[..., :2] = B @ ((tr + sq)[..., None, None] * _EYE2 - S) / np.maximum(sq * nuc, 1e-300)[..., None, None]
-    R[..., 2:] = c / np.maximum(sq, 1e-300)[..., None, None]
-    singular = ~(sq > 1e-6 * tr)  # sigma_2 / sigma_1 below ~1e-6
-    if singular.any():
-        U, _, Vt = np.linalg.svd(B[singular], full_matrices=False)
-        A = U @ Vt
-        R[singular] = np.concatenate([A, np.cross(A[..., 0], A[..., 1])[..., None]], axis=-1)
-    T[..., :3, 3] = p_bar[..., 0, :] - (R[..., :2] @ m_bar[..., 0, :, None])[..., 0]  # model centroid onto the measured one
-    T[..., 3, 3] = 1.0
+    ws = w[0] + w[1] + w[2]
+    wn0, wn1, wn2 = w[0] / ws, w[1] / ws, w[2] / ws
+    pb = np.empty(3)  # weighted centroids
+    for i in range(3):
+        pb[i] = wn0 * p[0, i] + wn1 * p[1, i] + wn2 * p[2, i]
+    mb0 = wn0 * m[0, 0] + wn1 * m[1, 0] + wn2 * m[2, 0]
+    mb1 = wn0 * m[0, 1] + wn1 * m[1, 1] + wn2 * m[2, 1]
+    B = np.zeros((3, 2))
+    sp, sm = 0.0, 0.0  # sum_k w_k |p'_k|^2, sum_k w_k |m'_k|^2
+    for k in range(3):
+        mc0, mc1 = m[k, 0] - mb0, m[k, 1] - mb1
+        sm += mc0 * mc0 * w[k] + mc1 * mc1 * w[k]
+        for i in range(3):
+            pc = p[k, i] - pb[i]
+            pw = pc * w[k]
+            sp += pw * pc
+            B[i, 0] += pw * mc0
+            B[i, 1] += pw * mc1
+    S00 = B[0, 0] * B[0, 0] + B[1, 0] * B[1, 0] + B[2, 0] * B[2, 0]
+    S01 = B[0, 0] * B[0, 1] + B[1, 0] * B[1, 1] + B[2, 0] * B[2, 1]
+    S11 = B[0, 1] * B[0, 1] + B[1, 1] * B[1, 1] + B[2, 1] * B[2, 1]
+    c0 = B[1, 0] * B[2, 1] - B[2, 0] * B[1, 1]  # b_0 x b_1
+    c1 = B[2, 0] * B[0, 1] - B[0, 0] * B[2, 1]
+    c2 = B[0, 0] * B[1, 1] - B[1, 0] * B[0, 1]
+    sq = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)  # sqrt(det S) = sigma_1 sigma_2 = |b_0 x b_1|: no cancellation
+    tr = S00 + S11
+    nuc = math.sqrt(tr + 2.0 * sq)  # sigma_1 + sigma_2
+    bound = sp + sm - 2.0 * nuc
+    if bound < 0.0:
+        bound = 0.0
+    for i in range(4):
+        for j in range(4):
+            T[i, j] = 0.0
+    if sq > 1e-6 * tr:
+        # A = B (S + sq I)^-1 nuc = B adj(S + sq I) / (sq nuc), adj(S + sq I) = (tr + sq) I - S;
+        # det of that 2x2 factor is 1 / sq, so a_0 x a_1 = (b_0 x b_1) / sq
+        d, sqd = max(sq * nuc, 1e-300), max(sq, 1e-300)
+        for i in range(3):
+            T[i, 0] = (B[i, 0] * (tr + sq - S00) - B[i, 1] * S01) / d
+            T[i, 1] = (B[i, 1] * (tr + sq - S11) - B[i, 0] * S01) / d
+        T[0, 2], T[1, 2], T[2, 2] = c0 / sqd, c1 / sqd, c2 / sqd
+    else:  # sigma_2 / sigma_1 below ~1e-6 (or NaN)
+        _polar_singular(B, S00, S01, S11, T)
+    for i in range(3):  # model centroid onto the measured one
+        T[i, 3] = pb[i] - (T[i, 0] * mb0 + T[i, 1] * mb1)
+    T[3, 3] = 1.0
+    return bound
+
+
+@njit
+def _polar_singular(B, S00, S01, S11, T):
+    """T[:3, :3] <- [A, a_0 x a_1] for a polar factor A = U V^T of B = U diag(sigma) V^T
+    (3x2) when sigma_2 << sigma_1, from the SVD in closed form: V = [v_1, v_2] are the
+    eigenvectors of S = B^T B (angle phi = atan2(2 S_01, S_00 - S_11) / 2, well conditioned
+    with the gap sigma_1^2 - sigma_2^2), u_1 = B v_1 / sigma_1, u_2 = B v_2 orthogonalised
+    against u_1 and normalised (the direction of sigma_2 u_2 to the same relative accuracy
+    as LAPACK's), or any unit vector normal to u_1 when B v_2 vanishes (then every choice
+    is optimal). B = 0 gives the identity, as the SVD."""
+    if not _finite(B):
+        for i in range(3):
+            for j in range(3):
+                T[i, j] = np.nan
+        return
+    phi = 0.5 * math.atan2(2.0 * S01, S00 - S11)
+    c, s = math.cos(phi), math.sin(phi)
+    u1, u2 = np.empty(3), np.empty(3)
+    for i in range(3):
+        u1[i] = B[i, 0] * c + B[i, 1] * s
+        u2[i] = B[i, 1] * c - B[i, 0] * s
+    n1 = math.sqrt(u1[0] * u1[0] + u1[1] * u1[1] + u1[2] * u1[2])
+    if n1 > 0.0:
+        for i in range(3):
+            u1[i] /= n1
+    else:
+        u1[0], u1[1], u1[2] = 1.0, 0.0, 0.0
+    n2 = _orthogonalise(u2, u1)
+    if not n2 > 0.0:  # B v_2 = 0: the axis least along u_1, made normal to it
+        j = 0
+        for i in range(1, 3):
+            if abs(u1[i]) < abs(u1[j]):
+                j = i
+        u2[0], u2[1], u2[2] = 0.0, 0.0, 0.0
+        u2[j] = 1.0
+        n2 = _orthogonalise(u2, u1)
+    for i in range(3):
+        u2[i] /= n2
+    for i in range(3):  # A = u_1 v_1^T + u_2 v_2^T
+        T[i, 0] = u1[i] * c - u2[i] * s
+        T[i, 1] = u1[i] * s + u2[i] * c
+    T[0, 2] = T[1, 0] * T[2, 1] - T[2, 0] * T[1, 1]
+    T[1, 2] = T[2, 0] * T[0, 1] - T[0, 0] * T[2, 1]
+    T[2, 2] = T[0, 0] * T[1, 1] - T[1, 0] * T[0, 1]
+
+
+@njit
+def _orthogonalise(x, u):
+    """x <- x minus its component along the unit vector u (twice: classical Gram-Schmidt
+    keeps orthogonality to rounding only when repeated); returns |x|."""
+    for _ in range(2):
+        d = u[0] * x[0] + u[1] * x[1] + u[2] * x[2]
+        for i in range(3):
+            x[i] -= d * u[i]
+    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+
+
+@njit
+def _kabsch(p, w, m):
+    """(bound (N,), T (N, 4, 4)) of :func:`_kabsch_into` for (N, 3, 3) points, (N, 3) weights."""
+    bound = np.empty(p.shape[0])
+    T = np.empty((p.shape[0], 4, 4))
+    for n in range(p.shape[0]):
+        bound[n] = _kabsch_into(p[n], w[n], m, T[n])
     return bound, T
 
 
-_EYE2 = np.eye(2)
+@njit
+def _residuals(p, F, m, R, t, q, rw):
+    """Whitened residuals rw (9,) = F_k (p_k - R m_k - t) of one fit, with q (3, 3) rows
+    R m_k; returns chi^2 = |rw|^2."""
+    chi2 = 0.0
+    for k in range(3):
+        for i in range(3):
+            q[k, i] = R[i, 0] * m[k, 0] + R[i, 1] * m[k, 1] + R[i, 2] * m[k, 2]
+        r0, r1, r2 = p[k, 0] - q[k, 0] - t[0], p[k, 1] - q[k, 1] - t[1], p[k, 2] - q[k, 2] - t[2]
+        for i in range(3):
+            x = F[k, i, 0] * r0 + F[k, i, 1] * r1 + F[k, i, 2] * r2
+            rw[3 * k + i] = x
+            chi2 += x * x
+    return chi2
 
 
-def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, iterations: int = ITERATIONS,
-                      tol: float = TOL, T0: np.ndarray | None = None, covariance: bool = False):
-    """Maximum-likelihood rigid fit of the model LEDs to measured ones with per-point
-    covariances; batched over leading dimensions.
-
-    Minimises chi^2 = sum_k (P_k - R m_k - t)^T C_k^-1 (P_k - R m_k - t) by
-    Levenberg-Marquardt from the Kabsch fit. Depth errors of a PSVS are far larger than
-    lateral ones, so weighting matters (a triangle deformed along the optical axis costs
-    little, one deformed across it a lot), and it makes the problem ill-conditioned:
-    plain Gauss-Newton overshoots on a wrong labelling, whose chi^2 the identity test
-    needs as much as the right one's. Stops when the predicted decrease of every chi^2 is
-    below ``tol`` (plus 0.1 % of it): every element of a batch converges (stopping a
-    losing labelling early on its predicted decrease was tried and is unsafe: the
-    damped step underestimates what is left).
-    ``T0`` starts the search (default: the Kabsch fit).
-    Returns (T_cam_tob, chi^2 at the optimum, 3 degrees of freedom), and with
-    ``covariance=True`` also the 6x6 covariance of :func:`fit_covariance` (from the normal
-    matrix of the last iteration when that was evaluated at the returned pose).
-    """
-    p = np.asarray(points, dtype=float)
-    return _fit_whitened(p, _whitening(point_cov)[0], target, iterations, tol, fit_pose(p, target) if T0 is None else T0, covariance)
-
-
-def _fit_whitened(p, Linv, target, iterations, tol, T0, covariance):
-    """:func:`fit_pose_weighted` for points ``p`` with whitening matrices ``Linv``
-    (:func:`_whitening`) and a start ``T0``."""
-    R, t = T0[..., :3, :3], T0[..., :3, 3]
-    m = _model(target)
-    Jw = np.empty(p.shape[:-2] + (3, 3, 6))
-
-    def residual(R, t):
-        q = m @ R.swapaxes(-1, -2)  # rows R m_k
-        return q, (Linv @ (p - q - t[..., None, :])[..., None]).reshape(p.shape[:-2] + (9,))
-
-    q, rw = residual(R, t)
-    chi2 = (rw**2).sum(axis=-1)
-    lam = 1e-4  # damping: one number until the elements of a batch disagree
-    H_inv = None
-    for it in range(iterations):
-        J = _whitened_jacobian(Linv, q, Jw)
-        H = J.swapaxes(-1, -2) @ J
-        g = (rw[..., None, :] @ J)[..., 0, :]
-        # -g.delta = g^T (H (1 + lam I))^-1 g is (twice) the decrease a quadratic model
-        # predicts: converged when tiny (absolutely for a chi^2 the tests look at,
-        # relatively for a hopeless labelling). The undamped g^T H^-1 g bounds it from
-        # above, so when the covariance inv(H) is wanted anyway, it is tried first once a
-        # step has been taken (the usual last iteration): below the threshold, converged.
-        threshold = tol + 1e-3 * chi2
-        if covariance and it:
-            H_inv = np.linalg.inv(H)
-            if ((g[..., None, :] @ H_inv @ g[..., None])[..., 0, 0] < threshold).all():
-                break  # H was evaluated at the pose returned
-        delta = -np.linalg.solve(H * (1.0 + np.multiply.outer(lam, _EYE6)), g[..., None])[..., 0]
-        if (-(g * delta).sum(axis=-1) < threshold).all():
-            break
-        H_inv = None
-        Rn, tn = _exp_so3(delta[..., 3:]) @ R, t + delta[..., :3]
-        qn, rn = residual(Rn, tn)
-        chin = (rn**2).sum(axis=-1)
-        better = chin < chi2
-        if better.all():  # the usual case (and a single fit's): no per-element selection
-            R, t, q, rw, chi2, lam = Rn, tn, qn, rn, chin, lam * 0.1
-        elif better.any():
-            R = np.where(better[..., None, None], Rn, R)
-            t = np.where(better[..., None], tn, t)
-            q = np.where(better[..., None, None], qn, q)
-            rw = np.where(better[..., None], rn, rw)
-            chi2 = np.where(better, chin, chi2)
-            lam = np.where(better, lam * 0.1, lam * 10.0)
-        else:
-            lam = lam * 10.0
-    else:
-        H = None
-    T = np.zeros(p.shape[:-2] + (4, 4))
-    T[..., :3, :3], T[..., :3, 3], T[..., 3, 3] = R, t, 1.0
-    if not covariance:
-        return T, chi2
-    if H is None:
-        return T, chi2, _covariance(T, Linv, target)
-    return T, chi2, np.linalg.inv(H) if H_inv is None else H_inv
+@njit
+def _normal_equations(F, q, rw, H, g):
+    """H = J^T J (6, 6) and g = J^T rw (6,) for the whitened Jacobian J (9, 6) of the
+    residuals P_k - R m_k - t (``q`` rows R m_k) under the perturbation t += dt,
+    R <- exp([dw]_x) R: rows [-F_k, F_k [R m_k]_x] (d(R m_k) = dw x R m_k)."""
+    J = np.empty((9, 6))
+    for k in range(3):
+        qx, qy, qz = q[k, 0], q[k, 1], q[k, 2]
+        for i in range(3):
+            f0, f1, f2 = F[k, i, 0], F[k, i, 1], F[k, i, 2]
+            row = 3 * k + i
+            J[row, 0], J[row, 1], J[row, 2] = -f0, -f1, -f2
+            J[row, 3] = f1 * qz - f2 * qy  # (F [q]_x)_i
+            J[row, 4] = f2 * qx - f0 * qz
+            J[row, 5] = f0 * qy - f1 * qx
+    for a in range(6):
+        ga = 0.0
+        for r in range(9):
+            ga += rw[r] * J[r, a]
+        g[a] = ga
+        for b in range(a, 6):
+            s = 0.0
+            for r in range(9):
+                s += J[r, a] * J[r, b]
+            H[a, b] = s
+            H[b, a] = s
 
 
-_EYE6 = np.eye(6)
-_EPS = np.zeros((3, 3, 3))
-_EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
-_EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
-#: ([q]_x)_ab = -eps_abd q_d as one product: [q]_x = (q @ _SKEW).reshape(3, 3)
-_SKEW = -_EPS.transpose(2, 0, 1).reshape(3, 9)
+@njit
+def _solve_into(A, X):
+    """X <- A^-1 X for A (n, n), X (n, k) by Gaussian elimination with partial pivoting
+    (LAPACK's gesv, as numpy.linalg.solve/inv); A is overwritten. A singular A gives
+    inf/NaN, not an exception."""
+    n = A.shape[0]
+    for j in range(n):
+        piv, best = j, abs(A[j, j])
+        for i in range(j + 1, n):
+            if abs(A[i, j]) > best:
+                piv, best = i, abs(A[i, j])
+        if piv != j:
+            for c in range(n):
+                A[j, c], A[piv, c] = A[piv, c], A[j, c]
+            for c in range(X.shape[1]):
+                X[j, c], X[piv, c] = X[piv, c], X[j, c]
+        for i in range(j + 1, n):
+            f = A[i, j] / A[j, j]
+            for c in range(j + 1, n):
+                A[i, c] -= f * A[j, c]
+            for c in range(X.shape[1]):
+                X[i, c] -= f * X[j, c]
+    for j in range(n - 1, -1, -1):
+        for c in range(X.shape[1]):
+            s = X[j, c]
+            for i in range(j + 1, n):
+                s -= A[j, i] * X[i, c]
+            X[j, c] = s / A[j, j]
 
 
-def _exp_so3(w: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula, batched: exp([w]_x) = I + sin(a)/a W + 2 (sin(a/2) / a)^2 W^2.
+@njit
+def _inverse_into(H, out):
+    """out <- H^-1 (6, 6) (H is kept)."""
+    A = H.copy()
+    for i in range(6):
+        for j in range(6):
+            out[i, j] = 1.0 if i == j else 0.0
+    _solve_into(A, out)
+
+
+@njit
+def _exp_so3_into(w, E):
+    """Rodrigues' formula: E = exp([w]_x) = I + sin(a)/a W + 2 (sin(a/2) / a)^2 W^2.
 
     The half-angle form of (1 - cos a) / a^2 has no cancellation, so both coefficients are
     exact to rounding for any a > 0 however small; a = 0 (W = 0) only needs a finite
     stand-in for a.
     """
-    a = np.maximum(np.sqrt((w * w).sum(axis=-1)), 1e-300)[..., None, None]
-    W = _skew_batch(w)
-    h = np.sin(0.5 * a) / a
-    return _EYE3 + np.sin(a) / a * W + 2.0 * h * h * (W @ W)
+    a = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if not a > 1e-300:
+        a = max(a, 1e-300)  # (NaN stays NaN, as np.maximum)
+    h = math.sin(0.5 * a) / a
+    c1, c2 = math.sin(a) / a, 2.0 * h * h
+    x, y, z = w[0], w[1], w[2]
+    # W = [w]_x; W^2 = w w^T - |w|^2 I
+    E[0, 0] = 1.0 + c2 * (-y * y - z * z)
+    E[1, 1] = 1.0 + c2 * (-x * x - z * z)
+    E[2, 2] = 1.0 + c2 * (-x * x - y * y)
+    E[0, 1] = -c1 * z + c2 * (x * y)
+    E[1, 0] = c1 * z + c2 * (x * y)
+    E[0, 2] = c1 * y + c2 * (x * z)
+    E[2, 0] = -c1 * y + c2 * (x * z)
+    E[1, 2] = -c1 * x + c2 * (y * z)
+    E[2, 1] = c1 * x + c2 * (y * z)
 
 
-def fit_covariance(T_cam_tob: np.ndarray, point_cov: np.ndarray, target: LedTarget) -> np.ndarray:
-    """6x6 first-order covariance (J^T C^-1 J)^-1 of :func:`fit_pose_weighted` at its
-    optimum, for LED covariances ``point_cov`` (3, 3, 3) in LED order; batched like it."""
-    return _covariance(np.asarray(T_cam_tob, dtype=float), _whitening(point_cov)[0], target)
+@njit
+def _fit(p, F, m, iterations, tol, T0, cov):
+    """Levenberg-Marquardt of :func:`fit_pose_weighted` for points ``p`` (N, 3, 3) with
+    whitening matrices ``F`` (N, 3, 3, 3) (:func:`_whitening`) from starts ``T0`` (N, 4, 4):
+    (T (N, 4, 4), chi^2 (N,)); the covariances are written into ``cov`` (N, 6, 6), or not
+    wanted when it is (0, 6, 6) (an array, not a flag: one compiled specialisation).
+
+    Depth errors of a PSVS are far larger than lateral ones, so weighting matters (a
+    triangle deformed along the optical axis costs little, one deformed across it a lot),
+    and it makes the problem ill-conditioned: plain Gauss-Newton overshoots on a wrong
+    labelling, whose chi^2 the identity test needs as much as the right one's. Marquardt's
+    damping scales H's diagonal by (1 + lambda), lambda per element from 1e-4, x0.1 after
+    a step that lowers chi^2, x10 (step refused) otherwise. Stops when the predicted
+    decrease of every chi^2 is below ``tol`` (plus 0.1 % of it): every element of a batch
+    converges, and all iterate until the last has (stopping a losing labelling early on
+    its predicted decrease was tried and is unsafe: the damped step underestimates what
+    is left). The covariance is inv(H) of the last iteration when H was evaluated at the
+    returned pose, else recomputed there (:func:`_covariances`).
+    """
+    N = p.shape[0]
+    R, t = T0[:, :3, :3].copy(), T0[:, :3, 3].copy()
+    q = np.empty((N, 3, 3))
+    rw = np.empty((N, 9))
+    chi2 = np.empty(N)
+    lam = np.full(N, 1e-4)
+    H = np.empty((N, 6, 6))
+    g = np.empty((N, 6))
+    delta = np.empty((N, 6))
+    covariance = cov.shape[0] > 0
+    A, x = np.empty((6, 6)), np.empty((6, 1))
+    E, Rn, tn, qn, rn = np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty(9)
+    for n in range(N):
+        chi2[n] = _residuals(p[n], F[n], m, R[n], t[n], q[n], rw[n])
+    H_at_pose, have_inverse = False, False  # H (and cov = inv(H)) evaluated at the returned poses
+    for it in range(iterations):
+        for n in range(N):
+            _normal_equations(F[n], q[n], rw[n], H[n], g[n])
+        H_at_pose = True
+        # -g.delta = g^T (H (1 + lam I))^-1 g is (twice) the decrease a quadratic model
+        # predicts: converged when tiny (absolutely for a chi^2 the tests look at,
+        # relatively for a hopeless labelling). The undamped g^T H^-1 g bounds it from
+        # above, so when the covariance inv(H) is wanted anyway, it is tried first once a
+        # step has been taken (the usual last iteration): below the threshold, converged.
+        have_inverse = False
+        if covariance and it > 0:
+            done = True
+            for n in range(N):
+                _inverse_into(H[n], cov[n])
+                s = 0.0
+                for j in range(6):
+                    v = 0.0
+                    for i in range(6):
+                        v += g[n, i] * cov[n, i, j]
+                    s += v * g[n, j]
+                if not s < tol + 1e-3 * chi2[n]:
+                    done = False
+            have_inverse = True
+            if done:
+                break
+        done = True
+        for n in range(N):
+            for i in range(6):
+                for j in range(6):
+                    A[i, j] = H[n, i, j] * (1.0 + lam[n]) if i == j else H[n, i, j]
+                x[i, 0] = g[n, i]
+            _solve_into(A, x)
+            s = 0.0
+            for i in range(6):
+                delta[n, i] = -x[i, 0]
+                s += g[n, i] * delta[n, i]
+            if not -s < tol + 1e-3 * chi2[n]:
+                done = False
+        if done:
+            break
+        H_at_pose, have_inverse = False, False
+        for n in range(N):
+            _exp_so3_into(delta[n, 3:], E)
+            for i in range(3):
+                for j in range(3):
+                    Rn[i, j] = E[i, 0] * R[n, 0, j] + E[i, 1] * R[n, 1, j] + E[i, 2] * R[n, 2, j]
+                tn[i] = t[n, i] + delta[n, i]
+            chin = _residuals(p[n], F[n], m, Rn, tn, qn, rn)
+            if chin < chi2[n]:
+                _copy(Rn, R[n])
+                _copy(tn, t[n])
+                _copy(qn, q[n])
+                _copy(rn, rw[n])
+                chi2[n] = chin
+                lam[n] *= 0.1
+            else:
+                lam[n] *= 10.0
+    T = np.zeros((N, 4, 4))
+    for n in range(N):
+        for i in range(3):
+            for j in range(3):
+                T[n, i, j] = R[n, i, j]
+            T[n, i, 3] = t[n, i]
+        T[n, 3, 3] = 1.0
+    if covariance:
+        if not H_at_pose:
+            _covariances(T, F, m, cov)
+        elif not have_inverse:
+            for n in range(N):
+                _inverse_into(H[n], cov[n])
+    return T, chi2
 
 
-def _covariance(T, Linv, target):
-    q = _model(target) @ T[..., :3, :3].swapaxes(-1, -2)  # rows R m_k
-    Jw = _whitened_jacobian(Linv, q, np.empty(q.shape + (6,)))
-    return np.linalg.inv(Jw.swapaxes(-1, -2) @ Jw)
+@njit
+def _covariances(T, F, m, cov):
+    """cov (N, 6, 6) <- first-order pose covariances (J^T C^-1 J)^-1 at poses ``T`` (N, 4, 4)
+    for LEDs with whitening matrices ``F`` (N, 3, 3, 3) (the Jacobian of :func:`_normal_equations`)."""
+    N = T.shape[0]
+    q, H, g, zero = np.empty((3, 3)), np.empty((6, 6)), np.empty(6), np.zeros(9)
+    for n in range(N):
+        for k in range(3):
+            for i in range(3):
+                q[k, i] = T[n, i, 0] * m[k, 0] + T[n, i, 1] * m[k, 1] + T[n, i, 2] * m[k, 2]
+        _normal_equations(F[n], q, zero, H, g)
+        _inverse_into(H, cov[n])
 
 
-def _whitening(point_cov: np.ndarray, added_variance=0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(F, eigenvalues of C ascending): F = diag(e)^-1/2 V^T from C = V diag(e) V^T, so that
-    F^T F = C^-1 and F r has unit covariance (one decomposition gives the whitening and
-    the largest variance the chi^2 bound needs). ``added_variance`` (a scalar, or an array
-    that broadcasts against the eigenvalues and adds leading axes) whitens C + k I instead:
-    it has C's eigenvectors, so one decomposition serves several k."""
-    e, V = np.linalg.eigh(point_cov)
-    e = e + added_variance
-    return V.swapaxes(-1, -2) / np.sqrt(e)[..., None], e
+@njit
+def _copy(src, dst):
+    """dst <- src for C-contiguous arrays of one size (a loop: NumPy-style slice assignment
+    compiles a shape check with its error message each time, seconds of compile time)."""
+    s, d = src.reshape(src.size), dst.reshape(dst.size)
+    for i in range(s.size):
+        d[i] = s[i]
 
 
-def _whitened_jacobian(Linv, q, out):
-    """Whitened Jacobian (..., 9, 6) of the residuals P_k - R m_k - t (``q`` (..., 3, 3) rows
-    R m_k) for the perturbation t += dt, R <- exp([dw]) R: rows [-L^-1, L^-1 [R m_k]_x],
-    written into ``out`` (..., 3, 3, 6)."""
-    out[..., :3] = -Linv
-    out[..., 3:] = Linv @ _skew_batch(q)
-    return out.reshape(q.shape[:-2] + (9, 6))
+@njit
+def _finite(a):
+    """No NaN or inf in the C-contiguous array ``a``."""
+    x = a.reshape(a.size)
+    for i in range(x.size):
+        if not math.isfinite(x[i]):
+            return False
+    return True
 
 
-def _skew_batch(q: np.ndarray) -> np.ndarray:
-    """[q]_x for (..., 3) vectors: (..., 3, 3)."""
-    return (q @ _SKEW).reshape(q.shape + (3,))
+@njit
+def _before(a, b):
+    """a sorts before b in np.sort (NaN last)."""
+    return a < b or (b != b and a == a)
 
 
-def fit_pose(points: np.ndarray, target: LedTarget) -> np.ndarray:
-    """``T_cam_tob`` (4x4) fitting the model LEDs to measured ones in LED order (the
-    unweighted Kabsch/Horn fit); (..., 3, 3) batches allowed."""
-    p = np.asarray(points, dtype=float)
-    return _weighted_kabsch(p, np.ones(p.shape[:-1]), _model(target))[1]
+@njit
+def _first_min(x):
+    """Index of the smallest entry, the first NaN if any (np.argmin)."""
+    best = 0
+    for i in range(1, x.shape[0]):
+        if x[best] != x[best]:
+            break
+        if x[i] < x[best] or x[i] != x[i]:
+            best = i
+    return best
+
+
+@njit
+def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
+    """The decision of :func:`identify_leds` for measured points ``p`` (3, 3) with
+    covariances ``cov`` (3, 3, 3): (status, order (3,), chi^2 (3,), T (4, 4), covariance
+    (6, 6), best, second apex choice); T and covariance only mean something for _OK.
+
+    Each labelling's test chi^2 is its weighted-fit minimum under the pixel noise plus the
+    model's error (each point's covariance + model_sigma^2 / 2 I); the pose and its
+    covariance are the pixel noise's (the model term only widens the tests). One
+    eigen-decomposition per point gives both whitenings and the weights of the bound.
+
+    Shortcut, exact in its decision: the labelling with the smallest closed-form lower
+    bound of chi^2 (:func:`chi2_lower_bound`) is fitted alone (the test's fit and the
+    pose's fit of it in one batch, both started from the bound's fit, near their optima);
+    when every other labelling's bound already exceeds that test fit's chi^2 by
+    ``margin``, their weighted fits cannot change the outcome and are skipped (their chi^2
+    entries are then those bounds). Otherwise all three labellings are fitted from their
+    Kabsch fits: the best must pass ``gate`` and lead the second by ``margin``, and its
+    pose is refitted under the pixel noise alone.
+    """
+    order, T, covariance = np.zeros(3, dtype=np.int64), np.zeros((4, 4)), np.zeros((6, 6))
+    if not (_finite(p) and _finite(cov)):
+        return _NOT_FINITE, order, np.full(3, np.nan), T, covariance, 0, 0
+    orders = _orders(p)
+    added = model_sigma_m * model_sigma_m / 2
+    Ft, Fp = np.empty((3, 3, 3)), np.empty((3, 3, 3))  # [test, pose] whitening per measured point
+    w, e, V = np.empty(3), np.empty(3), np.empty((3, 3))
+    for k in range(3):
+        _eigh3(cov[k], e, V)
+        _whiten_rows(e, V, added, Ft[k])
+        _whiten_rows(e, V, 0.0, Fp[k])
+        w[k] = 1.0 / (e[2] + added)  # a measured point's weight, whatever its label
+    P, wo, F3 = np.empty((3, 3, 3)), np.empty((3, 3)), np.empty((3, 3, 3, 3))
+    for a in range(3):
+        for k in range(3):
+            _copy(p[orders[a, k]], P[a, k])
+            wo[a, k] = w[orders[a, k]]
+            _copy(Ft[orders[a, k]], F3[a, k])
+    bound, T_bound = _kabsch(P, wo, m)
+    first = _first_min(bound)
+    P2, F2, T02 = np.empty((2, 3, 3)), np.empty((2, 3, 3, 3)), np.empty((2, 4, 4))
+    for j in range(2):
+        _copy(P[first], P2[j])
+        _copy(T_bound[first], T02[j])
+        for k in range(3):
+            _copy(Ft[orders[first, k]] if j == 0 else Fp[orders[first, k]], F2[j, k])
+    cov2 = np.empty((2, 6, 6))
+    T2, chi2_2 = _fit(P2, F2, m, iterations, tol, T02, cov2)
+    test = chi2_2[0]
+    ok = test <= gate
+    for k in range(3):
+        if k != first and not bound[k] - test >= margin:
+            ok = False
+    if ok:
+        chi2 = bound.copy()
+        chi2[first] = test
+        return _OK, orders[first].copy(), chi2, T2[1].copy(), cov2[1].copy(), first, first
+    _, T0 = _kabsch(P, np.ones((3, 3)), m)
+    T3, chi2 = _fit(P, F3, m, iterations, tol, T0, np.empty((0, 6, 6)))
+    # best and runner-up as np.argsort ranks them (insertion sort: stable, NaN last)
+    best, second, third = 0, 1, 2
+    if _before(chi2[second], chi2[best]):
+        best, second = second, best
+    if _before(chi2[third], chi2[second]):
+        second, third = third, second
+        if _before(chi2[second], chi2[best]):
+            best, second = second, best
+    if chi2[best] > gate:
+        return _NO_MATCH, order, chi2, T, covariance, best, second
+    if chi2[second] - chi2[best] < margin:
+        return _AMBIGUOUS, order, chi2, T, covariance, best, second
+    P1, F1, T01 = np.empty((1, 3, 3)), np.empty((1, 3, 3, 3)), np.empty((1, 4, 4))
+    _copy(P[best], P1[0])
+    _copy(T3[best], T01[0])
+    for k in range(3):
+        _copy(Fp[orders[best, k]], F1[0, k])
+    cov1 = np.empty((1, 6, 6))
+    T1, _ = _fit(P1, F1, m, iterations, tol, T01, cov1)
+    return _OK, orders[best].copy(), chi2, T1[0].copy(), cov1[0].copy(), best, second
