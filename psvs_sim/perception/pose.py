@@ -465,12 +465,9 @@ def _kabsch_into(p, w, m, T):
             sp += pw * pc
             B[i, 0] += pw * mc0
             B[i, 1] += pw * mc1
-    S00 = B[0, 0] * B[0, 0] + B[1, 0] * B[1, 0] + B[2, 0] * B[2, 0]
-    S01 = B[0, 0] * B[0, 1] + B[1, 0] * B[1, 1] + B[2, 0] * B[2, 1]
-    S11 = B[0, 1] * B[0, 1] + B[1, 1] * B[1, 1] + B[2, 1] * B[2, 1]
-    c0 = B[1, 0] * B[2, 1] - B[2, 0] * B[1, 1]  # b_0 x b_1
-    c1 = B[2, 0] * B[0, 1] - B[0, 0] * B[2, 1]
-    c2 = B[0, 0] * B[1, 1] - B[1, 0] * B[0, 1]
+    x0, y0, z0, x1, y1, z1 = B[0, 0], B[1, 0], B[2, 0], B[0, 1], B[1, 1], B[2, 1]  # b_0, b_1
+    S00, S01, S11 = x0 * x0 + y0 * y0 + z0 * z0, x0 * x1 + y0 * y1 + z0 * z1, x1 * x1 + y1 * y1 + z1 * z1
+    c0, c1, c2 = y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1  # b_0 x b_1
     sq = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)  # sqrt(det S) = sigma_1 sigma_2 = |b_0 x b_1|: no cancellation
     tr = S00 + S11
     nuc = math.sqrt(tr + 2.0 * sq)  # sigma_1 + sigma_2
@@ -855,29 +852,25 @@ def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
         return _NOT_FINITE, order, np.full(3, np.nan), T, covariance, 0, 0
     orders = _orders(p)
     added = model_sigma_m * model_sigma_m / 2
-    Ft, Fp = np.empty((3, 3, 3)), np.empty((3, 3, 3))  # [test, pose] whitening per measured point
+    W = np.empty((2, 3, 3, 3))  # [test, pose] whitening per measured point
     w, e, V = np.empty(3), np.empty(3), np.empty((3, 3))
     for k in range(3):
         _eigh3(cov[k], e, V)
-        _whiten_rows(e, V, added, Ft[k])
-        _whiten_rows(e, V, 0.0, Fp[k])
+        _whiten_rows(e, V, added, W[0, k])
+        _whiten_rows(e, V, 0.0, W[1, k])
         w[k] = 1.0 / (e[2] + added)  # a measured point's weight, whatever its label
-    P, wo, F3 = np.empty((3, 3, 3)), np.empty((3, 3)), np.empty((3, 3, 3, 3))
+    all3, test3 = np.arange(3), np.zeros(3, dtype=np.int64)
+    P, F3 = _labelled(p, W, orders, all3, test3)
+    wo = np.empty((3, 3))
     for a in range(3):
         for k in range(3):
-            _copy(p[orders[a, k]], P[a, k])
             wo[a, k] = w[orders[a, k]]
-            _copy(Ft[orders[a, k]], F3[a, k])
     bound, T_bound = _kabsch(P, wo, m)
     first = _first_min(bound)
-    P2, F2, T02 = np.empty((2, 3, 3)), np.empty((2, 3, 3, 3)), np.empty((2, 4, 4))
-    for j in range(2):
-        _copy(P[first], P2[j])
-        _copy(T_bound[first], T02[j])
-        for k in range(3):
-            _copy(Ft[orders[first, k]] if j == 0 else Fp[orders[first, k]], F2[j, k])
+    both = np.arange(2)  # the test's whitening, the pose's
+    P2, F2 = _labelled(p, W, orders, np.full(2, first), both)
     cov2 = np.empty((2, 6, 6))
-    T2, chi2_2 = _fit(P2, F2, m, iterations, tol, T02, cov2)
+    T2, chi2_2 = _fit(P2, F2, m, iterations, tol, _rows(T_bound, np.full(2, first)), cov2)
     test = chi2_2[0]
     ok = test <= gate
     for k in range(3):
@@ -887,8 +880,7 @@ def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
         chi2 = bound.copy()
         chi2[first] = test
         return _OK, orders[first].copy(), chi2, T2[1].copy(), cov2[1].copy(), first, first
-    _, T0 = _kabsch(P, np.ones((3, 3)), m)
-    T3, chi2 = _fit(P, F3, m, iterations, tol, T0, np.empty((0, 6, 6)))
+    T3, chi2 = _fit(P, F3, m, iterations, tol, _kabsch(P, np.ones((3, 3)), m)[1], np.empty((0, 6, 6)))
     # best and runner-up as np.argsort ranks them (insertion sort: stable, NaN last)
     best, second, third = 0, 1, 2
     if _before(chi2[second], chi2[best]):
@@ -901,11 +893,35 @@ def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
         return _NO_MATCH, order, chi2, T, covariance, best, second
     if chi2[second] - chi2[best] < margin:
         return _AMBIGUOUS, order, chi2, T, covariance, best, second
-    P1, F1, T01 = np.empty((1, 3, 3)), np.empty((1, 3, 3, 3)), np.empty((1, 4, 4))
-    _copy(P[best], P1[0])
-    _copy(T3[best], T01[0])
-    for k in range(3):
-        _copy(Fp[orders[best, k]], F1[0, k])
+    P1, F1 = _labelled(p, W, orders, np.full(1, best), both[1:])
     cov1 = np.empty((1, 6, 6))
-    T1, _ = _fit(P1, F1, m, iterations, tol, T01, cov1)
+    T1, _ = _fit(P1, F1, m, iterations, tol, _rows(T3, np.full(1, best)), cov1)
     return _OK, orders[best].copy(), chi2, T1[0].copy(), cov1[0].copy(), best, second
+
+
+@njit
+def _labelled(p, W, orders, labelling, whitening):
+    """A batch of fits of one measured triangle ``p`` (3, 3): element n has the points in
+    the order ``orders[labelling[n]]`` with their whitening matrices ``W[whitening[n]]``
+    ((2, 3, 3, 3): [test, pose] per measured point): (points (N, 3, 3), F (N, 3, 3, 3))."""
+    N = labelling.shape[0]
+    P, F = np.empty((N, 3, 3)), np.empty((N, 3, 3, 3))
+    for n in range(N):
+        for k in range(3):
+            src = orders[labelling[n], k]
+            for i in range(3):
+                P[n, k, i] = p[src, i]
+                for j in range(3):
+                    F[n, k, i, j] = W[whitening[n], src, i, j]
+    return P, F
+
+
+@njit
+def _rows(T, index):
+    """T[index] for poses T (M, 4, 4) (a loop: fancy indexing compiles far more code)."""
+    out = np.empty((index.shape[0], 4, 4))
+    for n in range(index.shape[0]):
+        for i in range(4):
+            for j in range(4):
+                out[n, i, j] = T[index[n], i, j]
+    return out
