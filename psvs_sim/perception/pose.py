@@ -153,7 +153,7 @@ def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
     (:func:`_kabsch`)."""
     p, lead = _batch(p, "p", (3, 3), finite=True)
     w = _flat(_float(w, "w", (3,), finite=True), lead, (3,))
-    m = np.array(_float(m, "m", (3, 3)), order="C")
+    m = _single(m, "m", (3, 3)).copy()
     m.setflags(write=False)  # the type _model gives every kernel
     bound, T = _kabsch(p, w, m)
     return _unbatch(bound, lead), _unbatch(T, lead)
@@ -260,8 +260,8 @@ def _single(x, name, shape):
 
 # ---------------------------------------------------------------------------------------
 # Kernels. Loops over 3-vectors and 3x3 / 6x6 blocks; every argument a C-contiguous float64
-# array (the model LEDs read-only) or a plain scalar. Non-finite values propagate as NaN,
-# nothing raises inside (the SVD, which would, only sees finite input).
+# array (the model LEDs read-only) or a plain scalar. Non-finite values propagate as NaN
+# (comparisons written so that NaN takes the branch NumPy's code took); nothing raises.
 
 _OK, _NO_MATCH, _AMBIGUOUS, _NOT_FINITE = 0, 1, 2, 3
 
