@@ -319,12 +319,12 @@ def _gate(p, cov, side_models, model_sigma_m):
     s = _sides(p)
     out = np.empty(p.shape[0])
     var = np.empty(3)
+    model_var = model_sigma_m * model_sigma_m
     for n in range(p.shape[0]):
         tr0 = cov[n, 0, 0, 0] + cov[n, 0, 1, 1] + cov[n, 0, 2, 2]
         tr1 = cov[n, 1, 0, 0] + cov[n, 1, 1, 1] + cov[n, 1, 2, 2]
         tr2 = cov[n, 2, 0, 0] + cov[n, 2, 1, 1] + cov[n, 2, 2, 2]
         total = tr0 + tr1 + tr2
-        model_var = model_sigma_m * model_sigma_m
         var[0], var[1], var[2] = total - tr0 + model_var, total - tr1 + model_var, total - tr2 + model_var
         best = np.inf
         for r in range(3):
