@@ -9,7 +9,10 @@ both views (tested pixel-identical to two plain renders; with a skybox, MuJoCo c
 the sky at the mean of the two eyes, which moves sky pixels by up to 1 DN). Infinite
 planes (a world's floor) are drawn after the geoms in front of them, so that the depth
 test skips their covered fragments, and the skybox is skipped when the floor hides it:
-same picture, less texturing (``_draw_planes_late``, ``_sky_hidden``). Each view
+same picture, less texturing (``_draw_planes_late``, ``_sky_hidden``). At a dim exposure
+(the servo's LED exposure) the geoms and the sky that provably draw 0 DN and hide no
+bright geom are left out of the frame altogether (``psvs_sim.sensor.dark_scene``: the
+floor, the table and the sky in paradigm 1; views 3x faster, pixel-identical). Each view
 is a pinhole: the right one is fitted to the exact projection through the plate
 (``plate_pinhole``). Grayscale (the paper's monochrome camera) is the luminance of the
 rendered RGB (ITU-R BT.601 weights, OpenCV's ``COLOR_RGB2GRAY``); the blend is OpenCV's
@@ -42,9 +45,11 @@ import numpy as np
 
 from psvs_sim.errors import ModelError
 from psvs_sim.geometry import R_MJCAM_CVCAM, invert_pose, make_pose, quat_wxyz_to_matrix
+from psvs_sim.sensor.dark_scene import DarkSceneCuller
 from psvs_sim.sensor.effects import SensorEffects
 from psvs_sim.sensor.ground_truth import led_pixels
 from psvs_sim.sensor.psvs_rig import HOUSING_GROUP, VIEWS, camera_name
+from psvs_sim.sensor.scene_geoms import copy_geom, half_extent
 from psvs_sim.targets import LedTarget
 
 #: DN given to a clipped view pixel in the float (sensor effects) path: 4x full scale.
@@ -53,7 +58,6 @@ CLIPPED_VIEW_DN = 4.0 * 255.0
 HIDDEN_GROUPS = (HOUSING_GROUP, 3)
 _GLCAMERA_FIELDS = ("pos", "forward", "up", "frustum_center", "frustum_width", "frustum_bottom", "frustum_top",
                     "frustum_near", "frustum_far", "orthographic")
-_GEOM_FIELDS = tuple(f for f in dir(mujoco.MjvGeom()) if not f.startswith("_"))
 
 
 def _draw_planes_late(geoms, ngeom: int) -> None:
@@ -83,13 +87,7 @@ def _draw_planes_late(geoms, ngeom: int) -> None:
     first = next((slot for slot, i in enumerate(order) if slot != i), ngeom)
     moved = [copy.copy(geoms[i]) for i in order[first:]]
     for slot, src in enumerate(moved, start=first):
-        dst = geoms[slot]
-        for field in _GEOM_FIELDS:
-            value = getattr(src, field)
-            if isinstance(value, np.ndarray):
-                getattr(dst, field)[...] = value
-            else:
-                setattr(dst, field, value)
+        copy_geom(src, geoms[slot])
 
 
 #: A geom that stays this far from a plane cannot tie with it in depth (the 32-bit float
@@ -99,22 +97,8 @@ _CLEARANCE_M = 1e-3
 
 def _clear_of_plane(geom, normal, origin) -> bool:
     """The geom lies wholly on one side of the plane, ``_CLEARANCE_M`` or more away."""
-    G = mujoco.mjtGeom
-    axes = geom.mat.reshape(3, 3).T  # rows: the geom's x, y, z axes
-    along = np.abs(axes @ normal)  # |cos| between each axis and the plane normal
-    size = geom.size
-    # support of the geom along the normal: its half-extent in that direction
-    if geom.type == G.mjGEOM_BOX:
-        extent = size @ along
-    elif geom.type in (G.mjGEOM_SPHERE, G.mjGEOM_ELLIPSOID):
-        extent = np.linalg.norm(size * along)
-    elif geom.type == G.mjGEOM_CAPSULE:
-        extent = size[0] + size[2] * along[2]
-    elif geom.type == G.mjGEOM_CYLINDER:
-        extent = size[0] * np.sqrt(max(0.0, 1.0 - along[2] ** 2)) + size[2] * along[2]
-    elif geom.type != G.mjGEOM_PLANE and geom.modelrbound > 0:
-        extent = geom.modelrbound  # meshes etc.: their bounding sphere
-    else:  # planes, decorations without a model bound: assume they touch
+    extent = half_extent(geom, normal)
+    if extent is None:  # planes, decorations without a model bound: assume they touch
         return False
     return abs(float(normal @ (geom.pos - origin))) > extent + _CLEARANCE_M
 
@@ -201,6 +185,7 @@ class ComplexCamera:
             self._cam_ids[view] = cid
         self._T_left_cam = invert_pose(config.virtual_camera_poses()["left"])
         self._has_sky = bool(np.any(model.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX))
+        self._culler = DarkSceneCuller(model)
         self._gl = self._ctx = self._pid = None
 
     # -- lazy GL state -------------------------------------------------------------------
@@ -276,7 +261,6 @@ class ComplexCamera:
         cam = self._mjcam
         cam.fixedcamid = self._cam_ids["left"]
         mujoco.mjv_updateScene(self.model, data, self._option, None, cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
-        _draw_planes_late(self._geoms, scn.ngeom)
         left_eye = copy.copy(scn.camera[0])
         # The right view has its own pose and intrinsics (its fitted pinhole): update only
         # the cameras for it, then give the left eye back its own.
@@ -285,9 +269,15 @@ class ComplexCamera:
         eye = scn.camera[0]
         for field in _GLCAMERA_FIELDS:
             setattr(eye, field, getattr(left_eye, field))
-        scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = not (
-            self._has_sky and _sky_hidden(self._geoms, scn.ngeom, scn.camera, self.width / self.height,
-                                          self.model.vis.map.haze))
+        geoms = self._geoms
+        dark = self._culler.classify(scn, geoms)  # None: nothing may be left out
+        sky = self._has_sky and not (dark is not None and self._culler.sky_dark
+                                     and self._culler.bright_inside_sky(scn, *dark[1:]))
+        sky = sky and not _sky_hidden(geoms, scn.ngeom, scn.camera, self.width / self.height, self.model.vis.map.haze)
+        if dark is not None and not sky:  # a drawn sky would show where a dark geom is left out
+            self._culler.drop(scn, geoms, *dark)
+        _draw_planes_late(geoms, scn.ngeom)
+        scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = sky
         mujoco.mjr_render(self._rect, scn, self._ctx)
         mujoco.mjr_readPixels(self._rgb_gl, None, self._rect, self._ctx)
         if self.rgb:

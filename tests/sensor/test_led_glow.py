@@ -62,7 +62,7 @@ def test_led_exposure_dims_the_lights_not_the_leds(bench, config):
             led_exposure_model(bench.model, bad)
 
 
-def test_led_exposure_dims_the_sky():
+def test_led_exposure_dims_the_sky_and_its_haze():
     import mujoco
 
     spec = mujoco.MjSpec()
@@ -73,3 +73,6 @@ def test_led_exposure_dims_the_sky():
     dim = led_exposure_model(model, 0.1)
     assert model.tex_data.max() > 150
     np.testing.assert_array_equal(dim.tex_data, np.round(model.tex_data * 0.1).astype(np.uint8))
+    # and the horizon haze MuJoCo blends over the sky, drawn unlit in vis.rgba.haze
+    np.testing.assert_allclose(dim.vis.rgba.haze, np.r_[0.1 * model.vis.rgba.haze[:3], model.vis.rgba.haze[3]], rtol=1e-6)
+    assert model.vis.rgba.haze[:3].min() > 0.5

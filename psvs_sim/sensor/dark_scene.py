@@ -1,0 +1,213 @@
+"""What a render at a dim exposure may leave out: geoms and a sky that provably draw 0 DN.
+
+At the LED exposure (:mod:`psvs_sim.sensor.exposure`) the lit scene rounds to 0 DN and
+only emissive geoms (the LEDs' glows) show; the rest matters only where it hides them.
+A geom is **dark** when a bound on its colour from MuJoCo's classic renderer rounds to
+0 in an 8-bit view; every other geom is **bright**. A dark geom is left out of a frame
+when it cannot hide any bright geom from either eye: every pixel it covers would show
+only dark geoms or the black clear colour behind it, i.e. 0 DN, either way. The infinite
+floor costs almost half a frame's rendering on a CPU rasteriser, the sky another third
+when drawn (measured: ``psvs-sim bench --only sensor``, ``sensor_servo_views_ms``).
+
+The colour bound follows ``mjr_render`` (OpenGL fixed-function lighting, clear colour
+black): a fragment's colour is at most ``min(1, e*c + c*A + s*S) * t`` per channel, with
+``c`` the largest RGB component of the geom's colour, ``e`` its emission, ``s`` its
+specular, ``t`` its texture's largest colour texel (1 without texture), ``A`` the sum of
+every light's ambient and diffuse colour (plus the 0.3 global ambient MuJoCo adds when
+there is no light) and ``S`` that of their specular colours, each light weighted by its
+largest attenuation factor (1 for a directional light, ``1 / attenuation[0]`` for a spot
+light; MuJoCo's renderer does not set up other light types, so they void the bound). A
+dark transparent geom is kept: blended over a bright one it dims it even from behind.
+
+"Cannot hide": a dark plane (seen from its front by both eyes, hence drawn opaque) when
+every bright geom's bounding sphere lies wholly in front of it (a ray from an eye to a
+point in front of the plane never crosses it); any other dark geom when its bounding
+sphere misses, for each eye and each bright geom, the capsule of that geom's bounding
+radius around the segment from the eye to its centre, which contains every ray from the
+eye to the geom. Bright geoms without a bounding sphere (planes, decorations) keep the
+whole scene. Nothing is left out while the renderer could make a dark geom matter in
+other ways: a drawn (non-dark) sky behind it, shadows, reflections, fog, segmentation or
+depth rendering, a scene transform or an orthographic eye.
+
+The sky (``mjr_render`` draws the first skybox texture unlit, then the horizon haze in
+``vis.rgba.haze``) is dark when that texture is all zeros and the haze rounds to 0; it is
+then skipped while every bright geom lies inside it (it would hide them otherwise: it
+writes depth before the transparent geoms are drawn). Tested pixel-identical in
+``tests/sensor/test_dark_scene.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from psvs_sim.sensor.scene_geoms import half_extent, remove_geoms
+
+_G = mujoco.mjtGeom
+_R = mujoco.mjtRndFlag
+#: A colour bound times 255 below this rounds to 0 DN in the 8-bit framebuffer.
+_ROUNDS_TO_ZERO = 0.5
+#: MuJoCo's global ambient light when a scene has no light (``initLights`` in render_gl3.c).
+_NO_LIGHT_AMBIENT = 0.3
+#: Scene flags under which a left-out dark geom could still change a pixel.
+_UNSAFE_FLAGS = (_R.mjRND_FOG, _R.mjRND_DEPTH, _R.mjRND_SEGMENT, _R.mjRND_IDCOLOR)
+_X = np.array([1.0, 0.0, 0.0])
+#: Clearance every separation test demands: far above the float32 rounding of scene positions.
+_MARGIN_M = 1e-4
+_OPAQUE_ALPHA = 0.995  # mjr_render draws geoms with a lower alpha as transparent
+
+
+def texel_peaks(model: mujoco.MjModel) -> np.ndarray:
+    """Largest colour texel of each texture of ``model``, in [0, 1] (alpha excluded)."""
+    peaks = np.zeros(model.ntex)
+    for t in range(model.ntex):
+        n = int(model.tex_nchannel[t])
+        size = int(model.tex_width[t]) * int(model.tex_height[t]) * n
+        texels = model.tex_data[model.tex_adr[t]:model.tex_adr[t] + size].reshape(-1, n)
+        peaks[t] = texels[:, :3].max(initial=0) / 255.0
+    return peaks
+
+
+def sky_is_dark(model: mujoco.MjModel, peaks: np.ndarray) -> bool:
+    """The skybox MuJoCo draws (the first one) and its horizon haze render 0 DN."""
+    sky = np.flatnonzero(model.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX)
+    haze = float(np.max(model.vis.rgba.haze[:3]))
+    return sky.size == 0 or (peaks[sky[0]] == 0.0 and haze * 255.0 < _ROUNDS_TO_ZERO)
+
+
+def light_sums(scn: mujoco.MjvScene) -> tuple[float, float] | None:
+    """``(A, S)`` of the module docstring for the scene's lights, or None if unbounded."""
+    ambient_diffuse, specular = (0.0, 0.0) if scn.nlight else (_NO_LIGHT_AMBIENT, 0.0)
+    for light in scn.lights[:scn.nlight]:
+        if light.type == mujoco.mjtLightType.mjLIGHT_DIRECTIONAL:
+            factor = 1.0
+        elif light.type == mujoco.mjtLightType.mjLIGHT_SPOT and light.attenuation[0] > 0 and min(light.attenuation[1:]) >= 0:
+            factor = 1.0 / float(light.attenuation[0])
+        else:
+            return None
+        ambient_diffuse += factor * float(np.max(light.ambient + light.diffuse))
+        specular += factor * float(np.max(light.specular))
+    return ambient_diffuse, specular
+
+
+class DarkSceneCuller:
+    """Leaves out of a built ``mjvScene`` the dark geoms that cannot hide a bright one, and
+    tells whether a dark sky may be skipped. Built once per model (its textures as the
+    renderer uploaded them)."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self._peaks = texel_peaks(model)
+        self._mat_texid = np.asarray(model.mat_texid)[:, mujoco.mjtTextureRole.mjTEXROLE_RGB] if model.nmat else None
+        self.sky_dark = sky_is_dark(model, self._peaks)
+        self._sky_inner = 0.7 * math.cos(math.pi / max(3, int(model.vis.quality.numslices)))
+        self._shadows = model.vis.quality.shadowsize > 0
+
+    def _texture_peak(self, g) -> float:
+        # mjr_render textures a geom only if it has a material (renderGeom)
+        if g.matid < 0:
+            return 1.0
+        tex = g.texid if g.texid >= 0 else self._mat_texid[g.matid]
+        return float(self._peaks[tex]) if tex >= 0 else 1.0
+
+    def classify(self, scn: mujoco.MjvScene, geoms) -> tuple[list[int], np.ndarray, np.ndarray] | None:
+        """``(droppable, bright_centres, bright_radii)``: the opaque dark geoms (candidates to
+        leave out) and the bright geoms' bounding spheres; None if the scene's lighting or
+        settings allow no bound (then nothing is left out)."""
+        flags = scn.flags
+        if any(flags[f] for f in _UNSAFE_FLAGS) or scn.enabletransform or any(c.orthographic for c in scn.camera):
+            return None
+        if self._shadows and flags[_R.mjRND_SHADOW] and any(l.castshadow for l in scn.lights[:scn.nlight]):
+            return None
+        sums = light_sums(scn)
+        if sums is None:
+            return None
+        ambient_diffuse, specular = sums
+        reflections = flags[_R.mjRND_REFLECTION]
+        dark, centres, radii = [], [], []
+        for i in range(scn.ngeom):
+            g = geoms[i]
+            if reflections and g.reflectance > 0:
+                return None  # a mirror shows geoms from elsewhere: the occlusion test does not hold
+            c = float(max(g.rgba[0], g.rgba[1], g.rgba[2]))
+            bound = min(1.0, g.emission * c + c * ambient_diffuse + g.specular * specular) * self._texture_peak(g)
+            if bound * 255.0 < _ROUNDS_TO_ZERO and not g.label:
+                if g.rgba[3] >= _OPAQUE_ALPHA:
+                    dark.append(i)
+                continue
+            if g.objtype != mujoco.mjtObj.mjOBJ_GEOM or g.type == _G.mjGEOM_PLANE or not g.modelrbound > 0:
+                return None  # a bright geom without a bounding sphere
+            centres.append(g.pos)
+            radii.append(g.modelrbound)
+        return dark, np.array(centres, float).reshape(-1, 3), np.array(radii, float)
+
+    def bright_inside_sky(self, scn: mujoco.MjvScene, centres: np.ndarray, radii: np.ndarray) -> bool:
+        """Every bright geom lies inside the skybox ``mjr_render`` would draw (its polygonal
+        cylinder of radius and half-height 0.7 x far, centred at the mean eye)."""
+        eyes = [np.asarray(c.pos, float) for c in scn.camera]
+        head = 0.5 * (eyes[0] + eyes[1])
+        reach = 0.99 * self._sky_inner * 0.5 * (scn.camera[0].frustum_far + scn.camera[1].frustum_far)
+        return bool(np.all(np.linalg.norm(centres - head, axis=1) + radii < reach))
+
+    def drop(self, scn: mujoco.MjvScene, geoms, dark: list[int], centres: np.ndarray, radii: np.ndarray) -> int:
+        """Leave out the ``dark`` geoms that cannot hide a bright geom from either eye (the
+        others keep their order); returns how many were left out."""
+        eyes = np.array([c.pos for c in scn.camera], float)
+        lines = _Sightlines(eyes, centres, radii)
+        solids = [i for i in dark if geoms[i].type != _G.mjGEOM_PLANE]
+        gone = [i for i in dark if geoms[i].type == _G.mjGEOM_PLANE and not _plane_may_hide(geoms[i], eyes, centres, radii)]
+        if solids and len(centres):
+            pos = np.array([geoms[i].pos for i in solids], float)
+            bound = np.array([geoms[i].modelrbound for i in solids], float)
+            gap = lines.gaps(pos)
+            clear = np.all(np.linalg.norm(gap, axis=2) - bound[:, None] > lines.r + _MARGIN_M, axis=1)
+            gone += [i for i, c, k in zip(solids, clear, range(len(solids))) if c or not _solid_may_hide(geoms[i], pos[k], gap[k], lines)]
+        elif solids:
+            gone += solids  # nothing bright to hide
+        if gone:
+            remove_geoms(scn, geoms, set(gone))
+        return len(gone)
+
+
+class _Sightlines:
+    """Every (eye, bright geom) pair: the segment from the eye to the geom's centre and the
+    geom's bounding radius; the convex hull of the eye and the bounding sphere holds every
+    ray from the eye to the geom (within the capsule of that radius around the segment)."""
+
+    def __init__(self, eyes: np.ndarray, centres: np.ndarray, radii: np.ndarray):
+        self.starts = np.repeat(eyes, len(centres), axis=0)
+        self.ends, self.r = np.tile(centres, (len(eyes), 1)), np.tile(radii, len(eyes))
+        self.seg = self.ends - self.starts
+        self.seg2 = np.maximum(np.einsum("ij,ij->i", self.seg, self.seg), 1e-300)
+
+    def gaps(self, points: np.ndarray) -> np.ndarray:
+        """(n, pairs, 3): from each segment's nearest point to each of the (n, 3) points."""
+        rel = points[:, None, :] - self.starts
+        s = np.clip(np.einsum("npj,pj->np", rel, self.seg) / self.seg2, 0.0, 1.0)
+        return rel - s[..., None] * self.seg
+
+
+def _plane_may_hide(g, eyes: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> bool:
+    """A dark plane hides nothing bright when both eyes (so it is drawn opaque) and every
+    bright sphere lie in front of it: a ray between two points in front never crosses it."""
+    pos, normal = np.asarray(g.pos, float), np.asarray(g.mat, float).reshape(3, 3)[:, 2]
+    return bool(np.any((eyes - pos) @ normal <= _MARGIN_M) or np.any((centres - pos) @ normal <= radii + _MARGIN_M))
+
+
+def _solid_may_hide(g, pos: np.ndarray, gap: np.ndarray, lines: _Sightlines) -> bool:
+    """Whether a dark geom whose bounding sphere meets some sightline's hull does meet it:
+    no separating axis among the direction from the segment's nearest point to the geom's
+    centre and the geom's own axes (for a box under a hovering target, its top face's
+    normal) for some sightline."""
+    dist = np.linalg.norm(gap, axis=1)
+    if half_extent(g, _X) is None or not np.all(dist > 0):
+        return True
+    open_ = dist - half_extent(g, gap / dist[:, None]) <= lines.r + _MARGIN_M
+    for axis in np.asarray(g.mat, float).reshape(3, 3).T:
+        if not open_.any():
+            return False
+        c, e = pos @ axis, half_extent(g, axis)
+        a, b = lines.starts @ axis, lines.ends @ axis
+        open_ &= (c + e + _MARGIN_M >= np.minimum(a, b - lines.r)) & (c - e - _MARGIN_M <= np.maximum(a, b + lines.r))
+    return bool(open_.any())

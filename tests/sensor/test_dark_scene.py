@@ -1,0 +1,201 @@
+"""At the LED exposure the renderer leaves out the floor, the sky and other dark geoms only
+where that changes no pixel: every culled render equals MuJoCo's own full render (its geom
+order, the sky always drawn, nothing left out), and an LED that the floor or the table
+hides stays hidden."""
+
+import contextlib
+
+import mujoco
+import numpy as np
+import pytest
+
+from psvs_sim.geometry import make_pose
+from psvs_sim.sensor import complex_camera, dark_scene
+from psvs_sim.sensor.complex_camera import ComplexCamera
+from psvs_sim.sensor.effects import SensorEffects
+from psvs_sim.sensor.exposure import led_exposure_model
+from psvs_sim.sim.servo import paradigm1_setup
+
+from test_complex_camera import _look_down, floor_bench_scene
+
+
+@contextlib.contextmanager
+def _mujoco_full_render(monkeypatch):
+    """The truth: MuJoCo's scene as mjv_updateScene builds it, the sky always drawn."""
+    with monkeypatch.context() as m:
+        m.setattr(dark_scene.DarkSceneCuller, "classify", lambda self, scn, geoms: None)
+        m.setattr(complex_camera, "_draw_planes_late", lambda geoms, ngeom: None)
+        m.setattr(complex_camera, "_sky_hidden", lambda *args: False)
+        yield
+
+
+def _views(cam, data):
+    frame = cam.render(data, views=True)
+    names = [mujoco.mj_id2name(cam.model, mujoco.mjtObj.mjOBJ_GEOM, g.objid) for g in cam._geoms[:cam._scene.ngeom]]
+    return frame.left, frame.right, names, bool(cam._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX])
+
+
+def _truth(cam, data, monkeypatch):
+    with _mujoco_full_render(monkeypatch):
+        left, right, names, sky = _views(cam, data)
+    assert sky and "floor" in names
+    return left, right
+
+
+@pytest.fixture(scope="module")
+def robot_world():
+    setup = paradigm1_setup("fast", noise=False)
+    cam = ComplexCamera(led_exposure_model(setup.world.model), setup.world.config, effects=SensorEffects.noiseless())
+    yield setup, cam
+    cam.close()
+
+
+def test_servo_views_lose_floor_table_and_sky_and_keep_every_pixel(robot_world, monkeypatch):
+    setup, cam = robot_world
+    world = setup.world
+    rng = np.random.default_rng(3)
+    world.set_tob_pose(setup.T_world_tob)
+    joints = [setup.q0] + [setup.q0 + rng.uniform(-0.06, 0.06, setup.q0.shape) for _ in range(7)]
+    for q in joints:
+        world.set_joint_state(q)
+        left, right, names, sky = _views(cam, world.data)
+        truth = _truth(cam, world.data, monkeypatch)
+        assert np.array_equal(left, truth[0]) and np.array_equal(right, truth[1])
+        # the rule fired: only the TOB is drawn, no sky
+        assert names == ["tob_plate", "tob_led0", "tob_led1", "tob_led2"] and not sky
+        assert left.max() > 100 and right.max() > 100  # the LEDs' glows are in both views
+
+
+def _along_sight(cam, data, T_world_tob, z):
+    """The TOB moved along the line of sight from the left eye through it, to height ``z``."""
+    eye = data.cam_xpos[cam._cam_ids["left"]]
+    p = T_world_tob[:3, 3]
+    return make_pose(T_world_tob[:3, :3], eye + (z - eye[2]) / (p[2] - eye[2]) * (p - eye))
+
+
+@pytest.mark.parametrize("z, occluder", [(-0.75, "table_top"), (-1.1, "floor")])
+def test_an_led_under_the_table_or_the_floor_stays_hidden(robot_world, monkeypatch, z, occluder):
+    setup, cam = robot_world
+    world = setup.world
+    world.set_joint_state(setup.q0)
+    world.set_tob_pose(_along_sight(cam, world.data, setup.T_world_tob, z))
+    mujoco.mj_forward(world.model, world.data)
+    try:
+        left, right, names, _ = _views(cam, world.data)
+        truth = _truth(cam, world.data, monkeypatch)
+        # the occluder must stay, and does its job: the views are black ...
+        assert occluder in names and "table_top" in names
+        assert np.array_equal(left, truth[0]) and np.array_equal(right, truth[1]) and left.max() == 0
+        # ... where leaving it out would show the LEDs (the rule had something to get wrong)
+        with monkeypatch.context() as m:
+            m.setattr(dark_scene, "_plane_may_hide", lambda g, *args: False)
+            m.setattr(dark_scene, "_solid_may_hide", lambda g, *args: False)
+            leaky = cam.render(world.data, views=True)
+        assert leaky.left.max() > 100
+    finally:
+        world.set_tob_pose(setup.T_world_tob)
+
+
+@pytest.fixture(scope="module")
+def dim_floor_bench(config):
+    bench = floor_bench_scene(config)
+    cam = ComplexCamera(led_exposure_model(bench.model), config, effects=SensorEffects.noiseless(), rgb=True)
+    yield bench, cam
+    cam.close()
+
+
+def test_the_dark_sky_and_its_haze_are_skipped_at_any_tilt(dim_floor_bench, config, monkeypatch):
+    bench, cam = dim_floor_bench
+    for deg in (-40, -10, 0, 9, 21, 80):  # looking up at the sky, along the horizon, down at the floor
+        _look_down(bench, config, deg)
+        left, right, names, sky = _views(cam, bench.data)
+        truth = _truth(cam, bench.data, monkeypatch)
+        assert np.array_equal(left, truth[0]) and np.array_equal(right, truth[1]), deg
+        assert not sky, deg
+        if deg == 0:  # the TOB in view and the floor's far side under the horizon haze
+            assert left.max() > 100 and "floor" not in names
+
+
+def test_an_led_under_the_bench_floor_keeps_the_floor(dim_floor_bench, config, monkeypatch):
+    # Looking 45 deg down, the optical axis meets the floor (y = 0.25 m) 0.354 m away. The
+    # TOB faces the camera on the axis: at 0.3 m all its LEDs hover above the floor, at
+    # 0.36 m the LEDs at TOB y >= 0 are under it (one stays above), at 0.6 m all are.
+    bench, cam = dim_floor_bench
+    _look_down(bench, config, 45)
+    try:
+        for d, under in ((0.3, 0), (0.36, 2), (0.6, 3)):
+            bench.place("tob", make_pose(t=[0.0, 0.0, d]))
+            ids = [mujoco.mj_name2id(bench.model, mujoco.mjtObj.mjOBJ_GEOM, f"tob_led{i}") for i in range(3)]
+            assert sum(bench.data.geom_xpos[i][1] > 0.25 for i in ids) == under
+            left, right, names, _ = _views(cam, bench.data)
+            truth = _truth(cam, bench.data, monkeypatch)
+            assert np.array_equal(left, truth[0]) and np.array_equal(right, truth[1]), d
+            assert ("floor" in names) == (under > 0), d
+            assert (left.max() == 0) == (under == 3), d
+    finally:
+        bench.park("tob")
+
+
+def test_lit_renders_leave_nothing_out(config):
+    bench = floor_bench_scene(config)
+    with ComplexCamera(bench.model, config, effects=SensorEffects.noiseless()) as cam:
+        _look_down(bench, config, 80)
+        cam.render(bench.data)
+        assert cam._culler.classify(cam._scene, cam._geoms) is None  # the lit floor is bright
+        scn = mujoco.MjvScene(bench.model, maxgeom=1000)
+        option = mujoco.MjvOption()
+        for g in complex_camera.HIDDEN_GROUPS:
+            option.geomgroup[g] = 0
+        mujoco.mjv_updateScene(bench.model, bench.data, option, None, mujoco.MjvCamera(), mujoco.mjtCatBit.mjCAT_ALL, scn)
+        assert cam._scene.ngeom == scn.ngeom
+
+
+def _scene_with_lights(*lights):
+    scn = mujoco.MjvScene(mujoco.MjModel.from_xml_string("<mujoco/>"), maxgeom=10)
+    scn.nlight = len(lights)
+    for slot, (kind, ambient, diffuse, specular, attenuation) in zip(scn.lights, lights):
+        slot.type, slot.ambient, slot.diffuse, slot.specular, slot.attenuation = kind, ambient, diffuse, specular, attenuation
+    return scn
+
+
+def test_light_sums_follow_the_fixed_function_lighting():
+    D, S, P = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, mujoco.mjtLightType.mjLIGHT_SPOT, mujoco.mjtLightType.mjLIGHT_POINT
+    assert dark_scene.light_sums(_scene_with_lights()) == (0.3, 0.0)  # MuJoCo's ambient without lights
+    # directional: factor 1; spot with attenuation 1/(0.5 + ...) <= 2; channels: the largest sum
+    ad, spec = dark_scene.light_sums(_scene_with_lights((D, [0.1, 0, 0], [0.2, 0.5, 0], [0.3, 0, 0], [1, 0, 0]),
+                                                        (S, [0, 0, 0], [0, 0, 0.1], [0, 0.05, 0], [0.5, 0.1, 0.2])))
+    assert ad == pytest.approx(0.5 + 2 * 0.1) and spec == pytest.approx(0.3 + 2 * 0.05)
+    assert dark_scene.light_sums(_scene_with_lights((S, [0, 0, 0], [0.1, 0.1, 0.1], [0, 0, 0], [0, 1, 0]))) is None
+    assert dark_scene.light_sums(_scene_with_lights((P, [0, 0, 0], [0.1, 0.1, 0.1], [0, 0, 0], [1, 0, 0]))) is None
+
+
+def _box(pos, half):
+    g = mujoco.MjvGeom()
+    g.type, g.objtype = mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtObj.mjOBJ_GEOM
+    g.pos, g.size, g.mat = pos, half, np.eye(3)
+    g.modelrbound = float(np.linalg.norm(half))
+    return g
+
+
+def test_a_box_hides_a_bright_sphere_only_when_it_meets_a_sightline():
+    eyes = np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]])
+    centre, radius = np.array([[0.0, 0.0, 0.0]]), np.array([0.01])
+    lines = dark_scene._Sightlines(eyes, centre, radius)
+    # a wide slab 2 cm under the sphere: its bounding sphere swallows everything, its top face separates
+    slab = _box([0.0, 0.0, -0.03], [1.0, 1.0, 0.01])
+    assert not dark_scene._solid_may_hide(slab, np.asarray(slab.pos, float), lines.gaps(np.array([slab.pos], float))[0], lines)
+    # raised to touch the sphere's bottom within the margin, or put between eye and sphere: it may hide
+    for pos in ([0.0, 0.0, -0.02005], [0.05, 0.0, 0.5]):
+        box = _box(pos, [1.0, 1.0, 0.01])
+        assert dark_scene._solid_may_hide(box, np.asarray(box.pos, float), lines.gaps(np.array([box.pos], float))[0], lines)
+    # a small cube beside the sightlines, 5 cm clear of both: apart along the gap direction
+    cube = _box([0.2, 0.0, 0.5], [0.02, 0.02, 0.02])
+    assert not dark_scene._solid_may_hide(cube, np.asarray(cube.pos, float), lines.gaps(np.array([cube.pos], float))[0], lines)
+
+
+def test_texel_peaks_are_the_largest_colour_texel():
+    spec = mujoco.MjSpec()
+    for name, rgb in (("a", [0.2, 0.6, 0.4]), ("b", [0.0, 0.0, 0.0])):
+        t = spec.add_texture()
+        t.name, t.type, t.builtin, t.rgb1, t.width, t.height = name, mujoco.mjtTexture.mjTEXTURE_2D, mujoco.mjtBuiltin.mjBUILTIN_FLAT, rgb, 4, 4
+    np.testing.assert_allclose(dark_scene.texel_peaks(spec.compile()), [round(0.6 * 255) / 255, 0.0], atol=1 / 255)
