@@ -13,7 +13,10 @@ the TOB at its goal placement; textured floor, table), OpenCV on one thread:
 (``SensorEffects()``); ``complex_render_views_ms``: its part before the effects (both
 views rendered, read back, grayscale); ``complex_render_cpu_ms``: the first per CPU time
 of the process (includes the software GL renderer's threads; the load of a shared machine
-changes it less).
+changes it less). ``complex_render_views_full_ms``: the views of the same camera with
+nothing left out (``psvs_sim.sensor.dark_scene`` off: the floor, the table and the sky
+drawn as MuJoCo's scene has them, the same pixels), timed interleaved with the others;
+``dark_scene_views_speedup``: its ratio to ``complex_render_views_ms``.
 """
 
 from __future__ import annotations
@@ -91,7 +94,8 @@ def _servo_camera(reps: int) -> dict:
         world.set_tob_pose(setup.T_world_tob)
         world.set_joint_state(setup.q0)
         cam = setup.sensor.camera(world)
-        render, views, render_cpu = [], [], []
+        culler = cam._culler
+        render, views, full, render_cpu = [], [], [], []
         for _ in range(2):  # warm up: GL context, caches
             cam.render(world.data)
         for _ in range(reps):  # interleaved, as above
@@ -102,6 +106,11 @@ def _servo_camera(reps: int) -> dict:
             t = time.perf_counter()
             cam._render_views(world.data)
             views.append(time.perf_counter() - t)
+            cam._culler = _LeaveNothingOut()
+            t = time.perf_counter()
+            cam._render_views(world.data)
+            full.append(time.perf_counter() - t)
+            cam._culler = culler
     finally:
         setup.close()
         cv2.setNumThreads(threads)
@@ -109,4 +118,14 @@ def _servo_camera(reps: int) -> dict:
         "complex_render_ms": _median_ms(render),
         "complex_render_cpu_ms": _median_ms(render_cpu),
         "complex_render_views_ms": _median_ms(views),
+        "complex_render_views_full_ms": _median_ms(full),
+        "dark_scene_views_speedup": float(np.median(np.array(full) / np.array(views))),
     }
+
+
+class _LeaveNothingOut:
+    """Stands in for a camera's ``DarkSceneCuller``: no geom is ever dark."""
+
+    @staticmethod
+    def classify(scn, geoms):
+        return None

@@ -6,8 +6,9 @@ A geom is **dark** when a bound on its colour from MuJoCo's classic renderer rou
 0 in an 8-bit view; every other geom is **bright**. A dark geom is left out of a frame
 when it cannot hide any bright geom from either eye: every pixel it covers would show
 only dark geoms or the black clear colour behind it, i.e. 0 DN, either way. The infinite
-floor costs almost half a frame's rendering on a CPU rasteriser, the sky another third
-when drawn (measured: ``psvs-sim bench --only sensor``, ``sensor_servo_views_ms``).
+floor and the table cost two thirds of the servo's views on a CPU rasteriser (measured:
+``psvs-sim bench --only sensor``, ``complex_render_views_full_ms`` against
+``complex_render_views_ms``), and a sky in view costs as much as the floor.
 
 The colour bound follows ``mjr_render`` (OpenGL fixed-function lighting, clear colour
 black): a fragment's colour is at most ``min(1, e*c + c*A + s*S) * t`` per channel, with
@@ -21,13 +22,17 @@ dark transparent geom is kept: blended over a bright one it dims it even from be
 
 "Cannot hide": a dark plane (seen from its front by both eyes, hence drawn opaque) when
 every bright geom's bounding sphere lies wholly in front of it (a ray from an eye to a
-point in front of the plane never crosses it); any other dark geom when its bounding
-sphere misses, for each eye and each bright geom, the capsule of that geom's bounding
-radius around the segment from the eye to its centre, which contains every ray from the
-eye to the geom. Bright geoms without a bounding sphere (planes, decorations) keep the
-whole scene. Nothing is left out while the renderer could make a dark geom matter in
-other ways: a drawn (non-dark) sky behind it, shadows, reflections, fog, segmentation or
-depth rendering, a scene transform or an orthographic eye.
+point in front of the plane never crosses it); any other dark geom when it is apart from
+every **sightline**, the convex hull of an eye and a bright geom's bounding sphere (which
+holds every ray from that eye to that geom): its bounding sphere misses the hull, or an
+axis separates the two, either the direction from the nearest point of the eye-to-centre
+segment to the geom's centre or one of the geom's own axes (a table top under a hovering
+target: its face normal), using the geom's exact support (``scene_geoms.half_extent``;
+MuJoCo draws curved primitives as polygons inside them). Every separation must exceed
+0.1 mm, far above float32 rounding. Bright geoms without a bounding sphere (planes,
+decorations) keep the whole scene. Nothing is left out while the renderer could make a
+dark geom matter in other ways: a drawn sky behind it, shadows, reflections, fog,
+segmentation or depth rendering, a scene transform or an orthographic eye.
 
 The sky (``mjr_render`` draws the first skybox texture unlit, then the horizon haze in
 ``vis.rgba.haze``) is dark when that texture is all zeros and the haze rounds to 0; it is

@@ -199,3 +199,17 @@ def test_texel_peaks_are_the_largest_colour_texel():
         t = spec.add_texture()
         t.name, t.type, t.builtin, t.rgb1, t.width, t.height = name, mujoco.mjtTexture.mjTEXTURE_2D, mujoco.mjtBuiltin.mjBUILTIN_FLAT, rgb, 4, 4
     np.testing.assert_allclose(dark_scene.texel_peaks(spec.compile()), [round(0.6 * 255) / 255, 0.0], atol=1 / 255)
+
+
+def test_a_dark_sky_is_drawn_while_a_bright_geom_lies_beyond_it(dim_floor_bench, config):
+    # mjr_render's skybox: a polygonal cylinder of radius 0.7 x far around the mean eye; it
+    # writes depth before the transparent LEDs are drawn, so an LED beyond it is hidden.
+    bench, cam = dim_floor_bench
+    _look_down(bench, config, 0)
+    cam.render(bench.data)
+    scn = cam._scene
+    head = 0.5 * (np.asarray(scn.camera[0].pos) + np.asarray(scn.camera[1].pos))
+    far = 0.5 * (scn.camera[0].frustum_far + scn.camera[1].frustum_far)
+    direction = np.array([0.0, -0.6, 0.8])
+    for distance, inside in ((0.5 * far, True), (0.65 * far, True), (0.7 * far, False), (2 * far, False)):
+        assert cam._culler.bright_inside_sky(scn, (head + distance * direction)[None], np.array([0.01])) == inside
