@@ -213,3 +213,30 @@ def test_a_dark_sky_is_drawn_while_a_bright_geom_lies_beyond_it(dim_floor_bench,
     direction = np.array([0.0, -0.6, 0.8])
     for distance, inside in ((0.5 * far, True), (0.65 * far, True), (0.7 * far, False), (2 * far, False)):
         assert cam._culler.bright_inside_sky(scn, (head + distance * direction)[None], np.array([0.01])) == inside
+
+
+@pytest.mark.slow
+def test_every_frame_of_a_rendered_servo_run_equals_the_full_render(monkeypatch):
+    from psvs_sim.sim.servo import run_servo
+
+    setup = paradigm1_setup("image", noise=True)
+    cam = setup.sensor.camera(setup.world)
+    fast = cam._render_views
+    compared, culled = [], []
+
+    def checked(data):
+        with _mujoco_full_render(monkeypatch):
+            truth = [v.copy() for v in fast(data)]
+        views = fast(data)
+        compared.append(all(np.array_equal(v, t) for v, t in zip(views, truth)))
+        culled.append(cam._scene.ngeom)
+        return views
+
+    monkeypatch.setattr(cam, "_render_views", checked)
+    try:
+        summary = run_servo(setup, duration_s=8.0, progress=False, images=False).summary
+    finally:
+        setup.close()
+    assert len(compared) > 250 and all(compared)
+    assert max(culled) == 4  # the floor and the table left out of every frame
+    assert summary["lost_cycles"] == 0
