@@ -118,8 +118,9 @@ class DarkSceneCuller:
 
     def classify(self, scn: mujoco.MjvScene, geoms) -> tuple[list[int], np.ndarray, np.ndarray] | None:
         """``(droppable, bright_centres, bright_radii)``: the opaque dark geoms (candidates to
-        leave out) and the bright geoms' bounding spheres; None if the scene's lighting or
-        settings allow no bound (then nothing is left out)."""
+        leave out) and the bright geoms' bounding spheres; None when nothing may be left out:
+        the scene's lighting or settings allow no bound, a bright geom has no bounding sphere,
+        or no geom is dark and the sky is not (a lit render)."""
         flags = scn.flags
         if any(flags[f] for f in _UNSAFE_FLAGS) or scn.enabletransform or any(c.orthographic for c in scn.camera):
             return None
@@ -130,22 +131,26 @@ class DarkSceneCuller:
             return None
         ambient_diffuse, specular = sums
         reflections = flags[_R.mjRND_REFLECTION]
-        dark, centres, radii = [], [], []
+        dark, bright = [], []
         for i in range(scn.ngeom):
             g = geoms[i]
             if reflections and g.reflectance > 0:
                 return None  # a mirror shows geoms from elsewhere: the occlusion test does not hold
-            c = float(max(g.rgba[0], g.rgba[1], g.rgba[2]))
+            rgba = g.rgba
+            c = float(max(rgba[0], rgba[1], rgba[2]))
             bound = min(1.0, g.emission * c + c * ambient_diffuse + g.specular * specular) * self._texture_peak(g)
             if bound * 255.0 < _ROUNDS_TO_ZERO and not g.label:
-                if g.rgba[3] >= _OPAQUE_ALPHA:
+                if rgba[3] >= _OPAQUE_ALPHA:
                     dark.append(i)
-                continue
+            else:
+                bright.append(g)
+        if not dark and not self.sky_dark:
+            return None  # nothing to leave out (a lit render)
+        for g in bright:
             if g.objtype != mujoco.mjtObj.mjOBJ_GEOM or g.type == _G.mjGEOM_PLANE or not g.modelrbound > 0:
                 return None  # a bright geom without a bounding sphere
-            centres.append(g.pos)
-            radii.append(g.modelrbound)
-        return dark, np.array(centres, float).reshape(-1, 3), np.array(radii, float)
+        centres = np.array([g.pos for g in bright], float).reshape(-1, 3)
+        return dark, centres, np.array([g.modelrbound for g in bright], float)
 
     def bright_inside_sky(self, scn: mujoco.MjvScene, centres: np.ndarray, radii: np.ndarray) -> bool:
         """Every bright geom lies inside the skybox ``mjr_render`` would draw (its polygonal
