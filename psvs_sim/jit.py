@@ -4,18 +4,81 @@ Perception from LED centroids works on a handful of points per frame, where NumP
 per call (about a microsecond) and not the arithmetic sets the time; the hot-path kernels
 are therefore written as loops and compiled with :func:`njit`. One set of options for all:
 
-* ``cache=True``: compiled code is kept on disk (beside the sources, or in the user's cache
-  directory when those are read-only), so only the first process after an install or an
-  edit pays the compile time; spawned vector-env workers load it.
 * ``error_model="numpy"``: a division by zero gives inf/NaN as in NumPy, not an exception,
   so a kernel means what the array code it replaces meant.
 * no ``fastmath``: results are bitwise reproducible (the environments promise that).
+* ``nogil``: kernels release the GIL (vector-env threads, users' thread pools).
+* a disk cache, so only the first process after an install or an edit pays the compile time
+  (spawned vector-env workers load it). Numba's own cache checks only the stamp of the
+  file that defines a kernel, not of the files whose kernels it calls and inlines
+  (numba#1833): editing ``optics/reconstruction.py`` would leave the perception kernels
+  built on it running the old code, silently. So the cache lives in a directory named after
+  the stamps (modification time and size) of every source file of the package,
+  :func:`cache_dir`, and any edit starts a fresh one.
+
+``NUMBA_DISABLE_JIT=1`` runs the same kernels as plain Python (slow; for debugging).
 """
 
 from __future__ import annotations
 
-import functools
+import hashlib
+import os
+import shutil
+import time
+from pathlib import Path
 
 import numba
+from numba.core import config as _numba_config
 
-njit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+_PACKAGE = Path(__file__).resolve().parent
+#: Stale cache directories (other source stamps) older than this are removed.
+_STALE_AFTER_S = 24 * 3600.0
+
+
+def source_stamp(package: Path = _PACKAGE) -> str:
+    """A digest of the path, modification time and size of every ``.py`` file under ``package``."""
+    h = hashlib.blake2b(digest_size=8)
+    for path in sorted(package.rglob("*.py")):
+        st = path.stat()
+        h.update(f"{path.relative_to(package)}\0{st.st_mtime_ns}\0{st.st_size}\n".encode())
+    return h.hexdigest()
+
+
+def cache_dir() -> Path:
+    """Where the kernels are cached: ``$NUMBA_CACHE_DIR`` (or ``$XDG_CACHE_HOME``, default
+    ``~/.cache``) ``/psvs_sim/numba/<source stamp>``."""
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "psvs_sim")
+    return Path(base) / "numba" / source_stamp()
+
+
+def _prune_stale(current: Path) -> None:
+    """Remove the caches of older sources that nobody has written to for a day."""
+    now = time.time()
+    for other in current.parent.glob("*"):
+        try:
+            if other != current and other.is_dir() and now - other.stat().st_mtime > _STALE_AFTER_S:
+                shutil.rmtree(other, ignore_errors=True)
+        except OSError:
+            pass
+
+
+_CACHE_DIR = cache_dir()
+if not _CACHE_DIR.exists():
+    _prune_stale(_CACHE_DIR)
+
+
+def njit(func):
+    """Compile ``func`` with psvs_sim's options (module docstring), cached in :func:`cache_dir`."""
+    dispatcher = numba.njit(nogil=True, error_model="numpy")(func)
+    if not isinstance(dispatcher, numba.core.registry.CPUDispatcher):
+        return dispatcher  # NUMBA_DISABLE_JIT=1: the plain Python function
+    # Numba picks a cache's directory from its config when the cache is made: point it at
+    # ours for this kernel only, so that the user's own cached Numba functions are unaffected.
+    previous = _numba_config.CACHE_DIR
+    _numba_config.CACHE_DIR = str(_CACHE_DIR)
+    try:
+        dispatcher.enable_caching()
+    finally:
+        _numba_config.CACHE_DIR = previous
+    return dispatcher
