@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.jit import njit
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import _points
 from psvs_sim.validation import finite_array
@@ -62,7 +63,7 @@ def reconstruct_case1(uv_left, uv_right, f_px: float, principal_point, b: float,
     The mean of eq. 14's two forms halves the noise of y. Returns (N, 3) in metres.
     """
     L, R = _pair(uv_left, uv_right)
-    return _solve(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, b + m, l)[0]
+    return _points_of(L, R, _disparity(L[:, 0] - R[:, 0], invalid), (f_px, *principal_point, b, b + m, l))
 
 
 def reconstruct_case2(uv_left, uv_right, f_px: float, principal_point, b: float, m_plus_l: float, invalid: str = "raise") -> np.ndarray:
@@ -75,26 +76,80 @@ def reconstruct_case2(uv_left, uv_right, f_px: float, principal_point, b: float,
     Returns (N, 3) in metres.
     """
     L, R = _pair(uv_left, uv_right)
-    return _solve(L, R, _disparity(L[:, 0] - R[:, 0], invalid), f_px, principal_point, b, b + m_plus_l, 0.0)[0]
+    return _points_of(L, R, _disparity(L[:, 0] - R[:, 0], invalid), (f_px, *principal_point, b, b + m_plus_l, 0.0))
 
 
-def _solve(L, R, disp, f_px, principal_point, b, B, l):
-    """Both cases in one form, with the depth Z' = z + b/2 from the virtual centres' plane:
+@njit
+def pair_point(u_left, v_left, u_right, v_right, disp, f, cx, cy, b, B, l):
+    """One pair's point (x, y, z) and depth Z' = z + b/2 from the virtual centres' plane,
+    both cases in one form (x_l = u_left - cx, ...; ``disp`` = x_l - x_r):
 
         Z' = (f B - x_r l) / (x_l - x_r),  x = x_l Z' / f - b/2,  y = (y_l Z' + y_r (Z' - l)) / (2 f)
 
     case 1: B = b + m and the right view's shift l (eqs. 12-14); case 2: B = b + m + l and
-    l = 0 (eqs. 17-19). Returns the (N, 3) points and (x_l, x_r, y_l, y_r, Z') for the
-    derivatives of :func:`reconstruct_pairs_jacobian`.
+    l = 0 (eqs. 17-19). Compiled (:mod:`psvs_sim.jit`): the per-pair core of every
+    reconstruction here and of perception's candidate pairs.
     """
-    xl, yl = (L - principal_point).T
-    xr, yr = (R - principal_point).T
-    zp = (f_px * B - xr * l) / disp
-    P = np.empty((len(zp), 3))
-    P[:, 0] = xl * zp / f_px - b / 2
-    P[:, 1] = 0.5 * (yl * zp + yr * (zp - l)) / f_px
-    P[:, 2] = zp - b / 2
-    return P, (xl, xr, yl, yr, zp)
+    xl, xr = u_left - cx, u_right - cx
+    zp = (f * B - xr * l) / disp
+    return xl * zp / f - b / 2, 0.5 * ((v_left - cy) * zp + (v_right - cy) * (zp - l)) / f, zp - b / 2, zp
+
+
+@njit
+def pair_geometry(u_left, v_left, u_right, v_right, f, cx, cy, b, B, l, point, J):
+    """:func:`pair_point` of one pair (disparity u_left - u_right, assumed positive) written
+    into ``point`` (3,), its derivatives d point / d (u_left, v_left, u_right, v_right)
+    into ``J`` (3, 4) (every entry), and its epipolar residual in pixels returned.
+
+    With d = x_l - x_r: dZ'/dx_l = -Z'/d, dZ'/dx_r = (Z' - l)/d, Z' independent of the rows.
+    Residual: reprojecting the point into the virtual pinholes (O1 = (-b/2, 0, -b/2), O2 at
+    x = B - b/2, z = l - b/2) gives back both columns exactly (the columns fix Z' and x), so
+    only the rows move: v_left' - cy = f y / Z' and v_right' - cy = f y / (Z' - l), i.e.
+    residuals |y_l - y_r (Z' - l) / Z'| / 2 and |y_l Z' / (Z' - l) - y_r| / 2 (both
+    |y_l - y_r| / 2 in case 2; case 1's eq. 16 vertical disparity is what l brings in).
+    """
+    disp = u_left - u_right
+    x, y, z, zp = pair_point(u_left, v_left, u_right, v_right, disp, f, cx, cy, b, B, l)
+    point[0], point[1], point[2] = x, y, z
+    xl, yl, yr = u_left - cx, v_left - cy, v_right - cy
+    zr = zp - l  # depth from the right view's centre
+    dzl, dzr = -zp / disp, zr / disp
+    ym = 0.5 * (yl + yr) / f
+    J[0, 0], J[0, 1], J[0, 2], J[0, 3] = (zp + xl * dzl) / f, 0.0, xl * dzr / f, 0.0
+    J[1, 0], J[1, 1], J[1, 2], J[1, 3] = ym * dzl, 0.5 * zp / f, ym * dzr, 0.5 * zr / f
+    J[2, 0], J[2, 1], J[2, 2], J[2, 3] = dzl, 0.0, dzr, 0.0
+    ratio = zr / zp
+    e_left = abs(yl - yr * ratio)
+    e_right = e_left / abs(ratio)
+    return 0.5 * (e_left if e_left >= e_right else e_right)  # NaN when either is NaN, as np.maximum
+
+
+@njit
+def _points_kernel(L, R, disp, f, cx, cy, b, B, l):
+    P = np.empty((L.shape[0], 3))
+    for k in range(L.shape[0]):
+        P[k, 0], P[k, 1], P[k, 2], _ = pair_point(L[k, 0], L[k, 1], R[k, 0], R[k, 1], disp[k], f, cx, cy, b, B, l)
+    return P
+
+
+@njit
+def _geometry_kernel(L, R, f, cx, cy, b, B, l):
+    n = L.shape[0]
+    P, J, resid = np.empty((n, 3)), np.empty((n, 3, 4)), np.empty(n)
+    for k in range(n):
+        resid[k] = pair_geometry(L[k, 0], L[k, 1], R[k, 0], R[k, 1], f, cx, cy, b, B, l, P[k], J[k])
+    return P, J, resid
+
+
+def _points_of(L, R, disp, terms) -> np.ndarray:
+    """(N, 3) :func:`pair_point` of (N, 2) pixel arrays with the disparities ``disp`` (N,)
+    and ``terms`` (f, cx, cy, b, B, l)."""
+    f, cx, cy, b, B, l = (float(t) for t in terms)  # one compiled signature: float64 arrays, floats
+    return _points_kernel(_c64(L), _c64(R), _c64(disp), f, cx, cy, b, B, l)
+
+
+def _c64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def _pair(uv_left, uv_right) -> tuple[np.ndarray, np.ndarray]:
@@ -117,16 +172,24 @@ def reconstruct_pairs(config: PSVSConfig, L: np.ndarray, R: np.ndarray, disparit
     ``L``, ``R`` finite (N, 2) float arrays; ``disparity`` (default ``L[:, 0] - R[:, 0]``)
     must be positive (a non-positive one gives a point at z <= -b/2 or inf, not an error)."""
     disp = L[:, 0] - R[:, 0] if disparity is None else disparity
-    return _solve(L, R, disp, config.f_px, config.principal_point, *_case_terms(config))[0]
+    return _points_of(L, R, disp, pair_terms(config))
 
 
-def _case_terms(config: PSVSConfig) -> tuple[float, float, float]:
-    """(b, B, l) of :func:`_solve` for ``config.case`` and its virtual centres."""
-    b = config.baseline_m
-    if config.case == 1:
-        o2 = config.centres_m["right"]
-        return b, o2[0] + b / 2, o2[2] + b / 2
-    return b, config.effective_baseline_m, 0.0
+def pair_terms(config: PSVSConfig) -> tuple[float, float, float, float, float, float]:
+    """(f, cx, cy, b, B, l) of :func:`pair_point` for ``config.case`` and its virtual
+    centres, as Python floats (cached on the frozen configuration)."""
+    terms = config.__dict__.get("_pair_terms")
+    if terms is None:
+        b = config.baseline_m
+        if config.case == 1:
+            o2 = config.centres_m["right"]
+            B, l = o2[0] + b / 2, o2[2] + b / 2
+        else:
+            B, l = config.effective_baseline_m, 0.0
+        cx, cy = config.principal_point
+        terms = tuple(float(t) for t in (config.f_px, cx, cy, b, B, l))
+        config.__dict__["_pair_terms"] = terms
+    return terms
 
 
 class PairGeometry(NamedTuple):
@@ -137,31 +200,8 @@ class PairGeometry(NamedTuple):
 
 def reconstruct_pairs_jacobian(config: PSVSConfig, L: np.ndarray, R: np.ndarray) -> PairGeometry:
     """:func:`reconstruct_pairs` (unchecked, positive disparities) with the analytic
-    derivatives of eqs. 12-19 and each pair's epipolar residual.
-
-    With d = x_l - x_r: dZ'/dx_l = -Z'/d, dZ'/dx_r = (Z' - l)/d, Z' independent of the rows.
-    Residual: reprojecting the point into the virtual pinholes (O1 = (-b/2, 0, -b/2), O2 at
-    x = B - b/2, z = l - b/2) gives back both columns exactly (the columns fix Z' and x), so
-    only the rows move: v_left' - cy = f y / Z' and v_right' - cy = f y / (Z' - l), i.e.
-    residuals |y_l - y_r (Z' - l) / Z'| / 2 and |y_l Z' / (Z' - l) - y_r| / 2 (both
-    |y_l - y_r| / 2 in case 2; case 1's eq. 16 vertical disparity is what l brings in).
-    """
-    f = config.f_px
-    disp = L[:, 0] - R[:, 0]
-    b, B, l = _case_terms(config)
-    P, (xl, xr, yl, yr, zp) = _solve(L, R, disp, f, config.principal_point, b, B, l)
-    zr = zp - l  # depth from the right view's centre
-    dzl, dzr = -zp / disp, zr / disp
-    ym = 0.5 * (yl + yr) / f
-    J = np.zeros((len(P), 3, 4))
-    J[:, 0, 0] = (zp + xl * dzl) / f
-    J[:, 0, 2] = xl * dzr / f
-    J[:, 1, 0], J[:, 1, 1], J[:, 1, 2], J[:, 1, 3] = ym * dzl, 0.5 * zp / f, ym * dzr, 0.5 * zr / f
-    J[:, 2, 0], J[:, 2, 2] = dzl, dzr
-    ratio = zr / zp
-    e_left = np.abs(yl - yr * ratio)
-    resid = 0.5 * np.maximum(e_left, e_left / np.abs(ratio))
-    return PairGeometry(P, J, resid)
+    derivatives of eqs. 12-19 and each pair's epipolar residual (:func:`pair_geometry`)."""
+    return PairGeometry(*_geometry_kernel(_c64(L), _c64(R), *pair_terms(config)))
 
 
 def vertical_disparity(config: PSVSConfig, points_cam) -> np.ndarray:

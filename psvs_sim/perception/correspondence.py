@@ -27,15 +27,17 @@ algorithm (after the paper's Section V, specialised to point features):
 
 from __future__ import annotations
 
-import functools
+import math
 from dataclasses import dataclass, field
-from itertools import combinations
 
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.jit import njit
+from psvs_sim.optics.reconstruction import pair_geometry, pair_terms
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.detection import lower_median
+from psvs_sim.perception.stereo import pair_covariance
 from psvs_sim.targets import LedTarget
 
 
@@ -83,35 +85,31 @@ class Match:
 
 def _disparity_counters(d: np.ndarray, bin_px: float) -> tuple[np.ndarray, float | None]:
     """Population of each candidate's distance bin (its own and the two neighbouring bins,
-    so a target tilted in depth still adds up) and the most populated distance."""
+    so a target tilted in depth still adds up) and the most populated distance (the lower
+    median of the most populated bins' centres)."""
     if d.size == 0:
         return np.zeros(0), None
-    bins = np.floor(d / bin_px).astype(int)
-    k = bins - (bins.min() - 1)  # bin indices from 1, so each has two neighbours
-    counts = np.bincount(k, minlength=k.max() + 2)
-    smooth = counts.copy()
-    smooth[1:] += counts[:-1]
-    smooth[:-1] += counts[1:]
-    pop = smooth[k]
-    mode_bins = bins[pop == pop.max()]
-    return pop, float((lower_median(mode_bins) + 0.5) * bin_px)
+    pop, mode = _counters_kernel(np.ascontiguousarray(d, dtype=np.float64), float(bin_px))
+    return pop, mode
 
 
-@functools.lru_cache(maxsize=32)
-def _ordered_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(i, j) of every ordered pair of distinct indices below n, read-only (shared by calls)."""
-    ii, jj = np.nonzero(~np.eye(n, dtype=bool))
-    ii.setflags(write=False)
-    jj.setflags(write=False)
-    return ii, jj
-
-
-@functools.lru_cache(maxsize=64)
-def _triples(m: int) -> np.ndarray:
-    """(C(m, 3), 3) every choice of three of m candidate pairs, read-only (shared by calls)."""
-    trip = np.array(list(combinations(range(m), 3)), dtype=int).reshape(-1, 3)
-    trip.setflags(write=False)
-    return trip
+@njit
+def _counters_kernel(d, bin_px):
+    """:func:`_disparity_counters` of a non-empty float64 ``d``."""
+    m = d.shape[0]
+    bins = np.empty(m, np.int64)
+    for k in range(m):
+        bins[k] = np.int64(math.floor(d[k] / bin_px))
+    lo = bins.min() - 1  # bin indices from 1, so each has two neighbours
+    counts = np.zeros(bins.max() - lo + 2, np.int64)
+    for k in range(m):
+        counts[bins[k] - lo] += 1
+    pop = np.empty(m, np.int64)
+    for k in range(m):
+        i = bins[k] - lo
+        pop[k] = counts[i - 1] + counts[i] + counts[i + 1]
+    mode_bins = np.sort(bins[pop == pop.max()])
+    return pop, (float(mode_bins[(mode_bins.shape[0] - 1) // 2]) + 0.5) * bin_px
 
 
 def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings()):
@@ -126,22 +124,42 @@ def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings:
 def _candidates(config, c: np.ndarray, sig: np.ndarray, settings: MatchSettings):
     """:func:`candidate_pairs` of (N, 2) centroids and (N,) sigmas already as float arrays."""
     d_min, d_max = stereo.disparity_range(config, settings.z_min_m, settings.z_max_m)
-    ii, jj = _ordered_pairs(len(c))
-    ci, cj, si, sj = c[ii], c[jj], sig[ii], sig[jj]
-    diff = ci - cj
-    d = diff[:, 0]
-    # Cheap prefilter on rows and disparity before reconstructing anything.
-    tol = settings.epipolar_tol_px + settings.k_sigma * np.hypot(si, sj)
-    keep = (d > 0.8 * d_min) & (d < 1.25 * d_max) & (np.abs(diff[:, 1]) < tol + 0.02 * d_max)
-    if not keep.any():
-        return ii[keep], jj[keep], d[keep], np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0)
-    ii, jj, d, tol = ii[keep], jj[keep], d[keep], tol[keep]
-    P, resid, cov = stereo.pair_points(config, ci[keep], cj[keep], si[keep], sj[keep])
-    z = P[:, 2]
-    ok = (resid <= tol) & (z > settings.z_min_m) & (z < settings.z_max_m)
-    if ok.all():
-        return ii, jj, d, P, cov, resid
-    return ii[ok], jj[ok], d[ok], P[ok], cov[ok], resid[ok]
+    return _candidates_kernel(
+        np.ascontiguousarray(c, dtype=np.float64), np.ascontiguousarray(sig, dtype=np.float64), *pair_terms(config),
+        0.8 * d_min, 1.25 * d_max, 0.02 * d_max, float(settings.epipolar_tol_px), float(settings.k_sigma),
+        float(settings.z_min_m), float(settings.z_max_m),
+    )
+
+
+@njit
+def _candidates_kernel(c, sig, f, cx, cy, b, B, l, d_lo, d_hi, row_slack, tol0, k_sigma, z_min, z_max):
+    """Every ordered pair (i, j), i != j, of the centroids ``c`` (N, 2) in index order whose
+    disparity lies in (d_lo, d_hi) and whose rows differ by less than its tolerance
+    tol = tol0 + k_sigma hypot(sig_i, sig_j) plus ``row_slack`` (a cheap prefilter), then
+    reconstructed (:func:`psvs_sim.optics.reconstruction.pair_geometry`) and kept when its
+    epipolar residual is within tol and its depth within (z_min, z_max); with its
+    covariance (:func:`psvs_sim.perception.stereo.pair_covariance`). NaN centroids pass no test."""
+    n = c.shape[0]
+    cap = n * (n - 1)
+    ii, jj = np.empty(cap, np.int64), np.empty(cap, np.int64)
+    d, resid = np.empty(cap), np.empty(cap)
+    P, cov, J = np.empty((cap, 3)), np.empty((cap, 3, 3)), np.empty((3, 4))
+    m = 0
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                continue
+            dij = c[i, 0] - c[j, 0]
+            tol = tol0 + k_sigma * math.hypot(sig[i], sig[j])
+            if not (dij > d_lo and dij < d_hi and abs(c[i, 1] - c[j, 1]) < tol + row_slack):
+                continue
+            r = pair_geometry(c[i, 0], c[i, 1], c[j, 0], c[j, 1], f, cx, cy, b, B, l, P[m], J)
+            if not (r <= tol and P[m, 2] > z_min and P[m, 2] < z_max):
+                continue
+            pair_covariance(J, sig[i] * sig[i], sig[j] * sig[j], cov[m])
+            ii[m], jj[m], d[m], resid[m] = i, j, dij, r
+            m += 1
+    return ii[:m], jj[:m], d[:m], P[:m], cov[:m], resid[:m]
 
 
 def pair_features(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings(),
@@ -256,38 +274,73 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     """Triples of candidate pairs on six distinct blobs whose triangle may be the target
     (loose side-length gate), most probable first, with their exact identification:
     [(pair indices, Identity)]; only those whose weighted fit passes the gate are kept."""
-    m = len(ii)
-    if m < 3:
+    if len(ii) < 3:
         return []
-    trip = _triples(m)
-    blobs = np.concatenate([ii[trip], jj[trip]], axis=1)
-    s = np.sort(blobs, axis=1)
-    distinct = (s[:, 1:] != s[:, :-1]).all(axis=1)
-    trip = trip[distinct]
+    trip = _distinct_triples(ii, jj)
     if trip.size == 0:
         return []
     chi2 = pose.gate_chi2(P[trip], cov[trip], target, settings.model_sigma_m)
-    good = chi2 <= settings.fit_gate_chi2
-    trip, chi2 = trip[good], chi2[good]
-    rank = np.lexsort((chi2, -pop[trip].sum(axis=1))) if len(trip) > 1 else range(len(trip))
     out = []
-    for t in rank:
-        tr = trip[t].tolist()
+    for tr in _ranked_triples(trip, np.ascontiguousarray(chi2, dtype=np.float64), pop, float(settings.fit_gate_chi2)).tolist():
         ident = pose.identify_leds(P[tr], cov[tr], target, settings.model_sigma_m, settings.fit_gate_chi2, settings.apex_margin_chi2)
         if ident.ok or ident.chi2.min() <= settings.fit_gate_chi2:
             out.append((tr, ident))
     return out
 
 
+@njit
+def _distinct_triples(ii, jj):
+    """(K, 3) every choice a < b < c of three candidate pairs (i, j) using six distinct
+    blobs, in lexicographic order."""
+    m = ii.shape[0]
+    out = np.empty((m * (m - 1) * (m - 2) // 6, 3), np.int64)
+    k = 0
+    for a in range(m):
+        for b in range(a + 1, m):
+            if ii[b] == ii[a] or ii[b] == jj[a] or jj[b] == ii[a] or jj[b] == jj[a]:
+                continue
+            for c in range(b + 1, m):
+                if (ii[c] == ii[a] or ii[c] == jj[a] or jj[c] == ii[a] or jj[c] == jj[a]
+                        or ii[c] == ii[b] or ii[c] == jj[b] or jj[c] == ii[b] or jj[c] == jj[b]):
+                    continue
+                out[k, 0], out[k, 1], out[k, 2] = a, b, c
+                k += 1
+    return out[:k]
+
+
+@njit
+def _ranked_triples(trip, chi2, pop, gate):
+    """The triples whose gate chi^2 is within ``gate``, most populated distances first
+    (the sum of their pairs' ``pop``), then by chi^2, ties in input order."""
+    keep = np.flatnonzero(chi2 <= gate)
+    popsum = pop[trip[keep, 0]] + pop[trip[keep, 1]] + pop[trip[keep, 2]]
+    by_chi2 = np.argsort(chi2[keep], kind="mergesort")  # stable sorts: secondary key first
+    by_pop = np.argsort(-popsum[by_chi2], kind="mergesort")
+    return trip[keep[by_chi2[by_pop]]]
+
+
 def _most_probable_pairs(ii, jj, pop, d, mode) -> list[int]:
     """Disjoint pairs, greedily from the most populated distance and nearest to the mode."""
-    order = np.lexsort((np.abs(d - mode), -pop))
-    used: set[int] = set()
-    pairs = []
+    return _disjoint_pairs(np.asarray(ii, dtype=np.int64), np.asarray(jj, dtype=np.int64), np.asarray(pop, dtype=np.int64),
+                           np.ascontiguousarray(d, dtype=np.float64), float(mode)).tolist()
+
+
+@njit
+def _disjoint_pairs(ii, jj, pop, d, mode):
+    """:func:`_most_probable_pairs`: candidates ranked by population (descending), then by
+    distance from the mode, each taken when neither of its blobs is used yet."""
+    by_dist = np.argsort(np.abs(d - mode), kind="mergesort")
+    order = by_dist[np.argsort(-pop[by_dist], kind="mergesort")]
+    n = 0
+    for k in range(ii.shape[0]):
+        n = max(n, ii[k] + 1, jj[k] + 1)
+    used = np.zeros(n, np.bool_)
+    pairs = np.empty(ii.shape[0], np.int64)
+    m = 0
     for p in order:
-        a, b = int(ii[p]), int(jj[p])
-        if a in used or b in used:
+        if used[ii[p]] or used[jj[p]]:
             continue
-        used.update((a, b))
-        pairs.append(int(p))
-    return pairs
+        used[ii[p]] = used[jj[p]] = True
+        pairs[m] = p
+        m += 1
+    return pairs[:m]

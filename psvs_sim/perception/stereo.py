@@ -6,7 +6,7 @@ are the image rows, up to case 1's small vertical disparity (eq. 16). Rather tha
 re-deriving a tolerance per case, a candidate pair is reconstructed with the paper's
 equations for the configured case (eqs. 12-19) and its residual is the distance of its
 pixels from the point's pinhole reprojections, in closed form
-(``optics.reconstruction.reconstruct_pairs_jacobian``): the pair's distance from its
+(``optics.reconstruction.pair_geometry``): the pair's distance from its
 epipolar line, exact for both cases.
 """
 
@@ -15,9 +15,10 @@ from __future__ import annotations
 import numpy as np
 
 from psvs_sim.errors import ConfigError
+from psvs_sim.jit import njit
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_pinhole
-from psvs_sim.optics.reconstruction import reconstruct, reconstruct_pairs_jacobian
+from psvs_sim.optics.reconstruction import pair_geometry, pair_terms, reconstruct
 
 def check_config(config) -> None:
     """Refuse a configuration perception cannot use (NaN intrinsics, zero baseline...).
@@ -65,21 +66,40 @@ def disparity_range(config, z_min_m: float, z_max_m: float) -> tuple[float, floa
     return cache[key]
 
 
+@njit
+def pair_covariance(J, var_left, var_right, cov):
+    """Write into ``cov`` (3, 3) the covariance J diag(var_l, var_l, var_r, var_r) J^T of a
+    pair's point, J (3, 4) its reconstruction Jacobian: independent isotropic centroid
+    noise of variance ``var_left`` / ``var_right`` (px^2) propagated to first order."""
+    for a in range(3):
+        for c in range(3):
+            cov[a, c] = (J[a, 0] * var_left * J[c, 0] + J[a, 1] * var_left * J[c, 1]
+                         + J[a, 2] * var_right * J[c, 2] + J[a, 3] * var_right * J[c, 3])
+
+
+@njit
+def _pair_points_kernel(L, R, sig_left, sig_right, f, cx, cy, b, B, l):
+    n = L.shape[0]
+    P, resid, cov, J = np.empty((n, 3)), np.empty(n), np.empty((n, 3, 3)), np.empty((3, 4))
+    for k in range(n):
+        resid[k] = pair_geometry(L[k, 0], L[k, 1], R[k, 0], R[k, 1], f, cx, cy, b, B, l, P[k], J)
+        pair_covariance(J, sig_left[k] * sig_left[k], sig_right[k] * sig_right[k], cov[k])
+    return P, resid, cov
+
+
 def pair_points(config, uv_left: np.ndarray, uv_right: np.ndarray, sigma_left, sigma_right):
     """3-D points, epipolar residuals (px) and (N, 3, 3) covariances of N candidate pairs.
 
     The covariance propagates independent isotropic centroid noise (``sigma_*`` per pair,
     pixels) through the analytic Jacobian of the reconstruction
-    (:func:`psvs_sim.optics.reconstruction.reconstruct_pairs_jacobian`, which also gives the
-    residual). The pixels must be finite with positive disparities (as
+    (:func:`psvs_sim.optics.reconstruction.pair_geometry`, which also gives the residual;
+    :func:`pair_covariance`). The pixels must be finite with positive disparities (as
     :func:`psvs_sim.perception.correspondence.candidate_pairs` guarantees before calling
     this): they are not checked again here.
     """
-    uvl = np.asarray(uv_left, dtype=float).reshape(-1, 2)
-    uvr = np.asarray(uv_right, dtype=float).reshape(-1, 2)
-    g = reconstruct_pairs_jacobian(config, uvl, uvr)
-    var = np.empty((len(uvl), 1, 4))  # variances of (uL, vL, uR, vR); the sigmas are scalars or (n,)
-    var[:, 0, :2] = (np.asarray(sigma_left, dtype=float) ** 2)[..., None]
-    var[:, 0, 2:] = (np.asarray(sigma_right, dtype=float) ** 2)[..., None]
-    cov = (g.jacobian * var) @ g.jacobian.swapaxes(-1, -2)
-    return g.points, g.epipolar_px, cov
+    uvl = np.ascontiguousarray(uv_left, dtype=float).reshape(-1, 2)
+    uvr = np.ascontiguousarray(uv_right, dtype=float).reshape(-1, 2)
+    n = len(uvl)
+    sl = np.ascontiguousarray(np.broadcast_to(np.asarray(sigma_left, dtype=float), (n,)))
+    sr = np.ascontiguousarray(np.broadcast_to(np.asarray(sigma_right, dtype=float), (n,)))
+    return _pair_points_kernel(uvl, uvr, sl, sr, *pair_terms(config))
