@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.jit import njit
 from psvs_sim.optics.config import N_SPLITTER, PSVSConfig
 
 VIEWS = ("left", "right")
@@ -48,39 +49,76 @@ def _points(points_cam) -> np.ndarray:
     return p.T
 
 
+@njit
+def ray_pixel(K, dx, dy, dz, ahead, u_hi, v_hi):
+    """Pixel (u, v) of the camera-frame ray direction (dx, dy, dz) through the intrinsics
+    K (3, 3): (u, v, 1) ~ K d, and whether it lies on the sensor
+    (-0.5 <= u <= u_hi = W - 0.5, -0.5 <= v <= v_hi = H - 0.5); NaN and off where ``ahead``
+    is False (no ray)."""
+    if not ahead:
+        return np.nan, np.nan, False
+    w = K[2, 0] * dx + K[2, 1] * dy + K[2, 2] * dz
+    u = (K[0, 0] * dx + K[0, 1] * dy + K[0, 2] * dz) / w
+    v = (K[1, 0] * dx + K[1, 1] * dy + K[1, 2] * dz) / w
+    return u, v, u >= -0.5 and u <= u_hi and v >= -0.5 and v <= v_hi
+
+
+@njit
+def _sensor_kernel(K, d, ahead, u_hi, v_hi):
+    npts = d.shape[1] // 2
+    uv, on = np.empty((2, npts, 2)), np.empty((2, npts), np.bool_)
+    for view in range(2):
+        for k in range(npts):
+            r = view * npts + k
+            uv[view, k, 0], uv[view, k, 1], on[view, k] = ray_pixel(K, d[0, r], d[1, r], d[2, r], ahead[r], u_hi, v_hi)
+    return uv, on
+
+
 def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray, npts: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixels (2, N, 2) and on-sensor flags (2, N) of the camera-frame ray directions
-    d (3, 2N) (left views, then right views); NaN pixels where ``ahead`` is False.
-    Call inside np.errstate (rays with d_z <= 0 divide by zero or less)."""
-    tab = _tables(config)
-    uvw = config.K @ d
-    uv = uvw[:2] / np.where(ahead, uvw[2], np.nan)  # (2, 2N): rows u, v
-    on = (uv >= tab.sensor_lo) & (uv <= tab.sensor_hi)
-    on = (on[0] & on[1] & ahead).reshape(2, npts)
-    # contiguous (view, point, u/v) so that callers can hand it to OpenCV directly
-    return np.ascontiguousarray(uv.reshape(2, 2, npts).transpose(1, 2, 0)), on
+    d (3, 2N) (left views, then right views); NaN pixels where ``ahead`` is False
+    (:func:`ray_pixel`). The pixels are contiguous (view, point, u/v), as OpenCV takes them."""
+    return _sensor_kernel(_K(config), np.ascontiguousarray(d, dtype=np.float64), np.ascontiguousarray(ahead, dtype=np.bool_),
+                          config.width_px - 0.5, config.height_px - 0.5)
+
+
+def _K(config: PSVSConfig) -> np.ndarray:
+    """config.K as a writable C-contiguous float64 copy (one compiled signature for the
+    kernels whatever the flags of the configuration's array), cached on the configuration."""
+    K = config.__dict__.get("_K_kernel")
+    if K is None:
+        K = config.__dict__["_K_kernel"] = np.array(config.K, dtype=np.float64, order="C")
+    return K
 
 
 def project_pinhole(config: PSVSConfig, points_cam) -> Projection:
     """Pinhole projection into both virtual cameras: uv = K (P - O_view), visible where on
     the sensor and beyond the housing front (no mirror-aperture test: the pinhole model
     has no mirrors)."""
-    return _pinhole(config, _points(points_cam))
+    return project_pinhole_unchecked(config, _points(points_cam).T)
 
 
 def project_pinhole_unchecked(config: PSVSConfig, points_cam: np.ndarray) -> Projection:
     """:func:`project_pinhole` without input checks, for hot loops whose points are known
     good: ``points_cam`` a finite (N, 3) float array."""
-    return _pinhole(config, points_cam.T)
-
-
-def _pinhole(config: PSVSConfig, p: np.ndarray) -> Projection:
     tab = _tables(config)
-    d = np.concatenate([p - tab.o_left, p - tab.o_right], axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv, vis = _sensor(config, d, d[2] > 0.0, p.shape[1])
-    vis &= p[2] > config.housing_front_m
-    return Projection(uv, vis)
+    return Projection(*_pinhole_kernel(np.ascontiguousarray(points_cam, dtype=np.float64), _K(config), tab.centres,
+                                       config.width_px - 0.5, config.height_px - 0.5, float(config.housing_front_m)))
+
+
+@njit
+def _pinhole_kernel(p, K, centres, u_hi, v_hi, front):
+    """Pixels (2, N, 2) and visibility (2, N) of the points ``p`` (N, 3) in the pinhole
+    views at ``centres`` (2, 3): :func:`ray_pixel` of P - O_view, visible when on the
+    sensor and P beyond the housing front (z > ``front``)."""
+    npts = p.shape[0]
+    uv, vis = np.empty((2, npts, 2)), np.empty((2, npts), np.bool_)
+    for view in range(2):
+        for k in range(npts):
+            dx, dy, dz = p[k, 0] - centres[view, 0], p[k, 1] - centres[view, 1], p[k, 2] - centres[view, 2]
+            u, v, on = ray_pixel(K, dx, dy, dz, dz > 0.0, u_hi, v_hi)
+            uv[view, k, 0], uv[view, k, 1], vis[view, k] = u, v, on and p[k, 2] > front
+    return uv, vis
 
 
 class _Faces(NamedTuple):
@@ -130,12 +168,9 @@ _SERVE_SLACK_M = 1e-4
 
 
 class _Tables(NamedTuple):
-    """Per-configuration constants of :func:`project_exact` (computed once, cached on it)."""
+    """Per-configuration constants of the projections (computed once, cached on the configuration)."""
 
-    sensor_lo: np.ndarray  # (2, 1): the sensor spans -0.5 <= u <= W - 0.5, -0.5 <= v <= H - 0.5
-    sensor_hi: np.ndarray
-    o_left: np.ndarray  # (3, 1) virtual optical centres O1, O2 of the pinhole model
-    o_right: np.ndarray
+    centres: np.ndarray  # (2, 3) virtual optical centres O1, O2 of the pinhole model
     t_left: np.ndarray  # (3, 1) translation of the left view by mirrors (1)-(2)
     t_right: np.ndarray  # (3, 1) translation of the right view by mirrors (3)-(4)
     n: np.ndarray  # (3,) plate normal (1, 0, 1)/sqrt2
@@ -154,8 +189,7 @@ def _tables(config: PSVSConfig) -> _Tables:
     n = config.plate_index
     faces = (_faces(config, _LEFT_FACES), _faces(config, _RIGHT_ENTRY_FACES), _faces(config, _RIGHT_EXIT_FACES))
     tab = _Tables(
-        np.array([[-0.5], [-0.5]]), np.array([[config.width_px - 0.5], [config.height_px - 0.5]]),
-        config.centres_m["left"].reshape(3, 1), config.centres_m["right"].reshape(3, 1),
+        np.array([config.centres_m["left"], config.centres_m["right"]], dtype=np.float64),
         config.left_translation_m.reshape(3, 1), config.right_translation_m.reshape(3, 1), N_SPLITTER,
         N_SPLITTER.reshape(3, 1), np.array(1.0 / math.sqrt(2 * n * n - 1.0)), np.array(config.plate_thickness_m),
         np.array(n * n), np.array(n * n - 1.0), faces,

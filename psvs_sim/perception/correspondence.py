@@ -231,7 +231,7 @@ def match(
     hyps = _consistent_triples(ii, jj, P, cov, pop, target, settings)
     if len(hyps) == 1 and hyps[0][1].ok:
         trip, ident = hyps[0]
-        order = [trip[k] for k in ident.order]
+        order = np.array([trip[k] for k in ident.order])
         return Match("found", left=ii[order].tolist(), right=jj[order].tolist(), points=P[order], point_cov=cov[order],
                      T_cam_tob=ident.T_cam_tob, covariance=ident.covariance, fit_chi2=float(ident.chi2.min()),
                      disparity_mode_px=mode, n_hypotheses=1)
@@ -276,24 +276,24 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     [(pair indices, Identity)]; only those whose weighted fit passes the gate are kept."""
     if len(ii) < 3:
         return []
-    trip = _distinct_triples(ii, jj)
+    trip, P3, cov3 = _distinct_triples(ii, jj, P, cov)
     if trip.size == 0:
         return []
-    chi2 = pose.gate_chi2(P[trip], cov[trip], target, settings.model_sigma_m)
+    chi2 = pose.gate_chi2(P3, cov3, target, settings.model_sigma_m)
     out = []
-    for tr in _ranked_triples(trip, np.ascontiguousarray(chi2, dtype=np.float64), pop, float(settings.fit_gate_chi2)).tolist():
-        ident = pose.identify_leds(P[tr], cov[tr], target, settings.model_sigma_m, settings.fit_gate_chi2, settings.apex_margin_chi2)
+    for t in _ranked_triples(trip, np.ascontiguousarray(chi2, dtype=np.float64), pop, float(settings.fit_gate_chi2)).tolist():
+        ident = pose.identify_leds(P3[t], cov3[t], target, settings.model_sigma_m, settings.fit_gate_chi2, settings.apex_margin_chi2)
         if ident.ok or ident.chi2.min() <= settings.fit_gate_chi2:
-            out.append((tr, ident))
+            out.append((trip[t].tolist(), ident))
     return out
 
 
 @njit
-def _distinct_triples(ii, jj):
+def _distinct_triples(ii, jj, P, cov):
     """(K, 3) every choice a < b < c of three candidate pairs (i, j) using six distinct
-    blobs, in lexicographic order."""
+    blobs, in lexicographic order, with their points (K, 3, 3) and covariances (K, 3, 3, 3)."""
     m = ii.shape[0]
-    out = np.empty((m * (m - 1) * (m - 2) // 6, 3), np.int64)
+    trip = np.empty((m * (m - 1) * (m - 2) // 6, 3), np.int64)
     k = 0
     for a in range(m):
         for b in range(a + 1, m):
@@ -303,20 +303,25 @@ def _distinct_triples(ii, jj):
                 if (ii[c] == ii[a] or ii[c] == jj[a] or jj[c] == ii[a] or jj[c] == jj[a]
                         or ii[c] == ii[b] or ii[c] == jj[b] or jj[c] == ii[b] or jj[c] == jj[b]):
                     continue
-                out[k, 0], out[k, 1], out[k, 2] = a, b, c
+                trip[k, 0], trip[k, 1], trip[k, 2] = a, b, c
                 k += 1
-    return out[:k]
+    P3, cov3 = np.empty((k, 3, 3)), np.empty((k, 3, 3, 3))
+    for t in range(k):
+        for v in range(3):
+            P3[t, v] = P[trip[t, v]]
+            cov3[t, v] = cov[trip[t, v]]
+    return trip[:k], P3, cov3
 
 
 @njit
 def _ranked_triples(trip, chi2, pop, gate):
-    """The triples whose gate chi^2 is within ``gate``, most populated distances first
-    (the sum of their pairs' ``pop``), then by chi^2, ties in input order."""
+    """Indices of the triples whose gate chi^2 is within ``gate``, most populated distances
+    first (the sum of their pairs' ``pop``), then by chi^2, ties in input order."""
     keep = np.flatnonzero(chi2 <= gate)
     popsum = pop[trip[keep, 0]] + pop[trip[keep, 1]] + pop[trip[keep, 2]]
     by_chi2 = np.argsort(chi2[keep], kind="mergesort")  # stable sorts: secondary key first
     by_pop = np.argsort(-popsum[by_chi2], kind="mergesort")
-    return trip[keep[by_chi2[by_pop]]]
+    return keep[by_chi2[by_pop]]
 
 
 def _most_probable_pairs(ii, jj, pop, d, mode) -> list[int]:

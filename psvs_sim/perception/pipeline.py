@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.jit import njit
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.correspondence import Match, MatchSettings, match
 from psvs_sim.perception.detection import Blob, Detection, DetectorSettings, detect_blobs
@@ -37,13 +38,14 @@ def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
         raise InvalidInputError(f"pixels must have shape (N, 2) or (2, 3, 2), got {p.shape}")
     try:
         sig = np.asarray(sigma_px, dtype=float)
-        sig = np.full(len(p), float(sig)) if sig.ndim == 0 else np.broadcast_to(sig, (len(p),))
+        # an owned C-contiguous copy, whatever the input (the blobs own their sigmas)
+        sig = np.full(len(p), float(sig)) if sig.ndim == 0 else np.array(np.broadcast_to(sig, (len(p),)))
     except (TypeError, ValueError):
         raise InvalidInputError(f"sigma_px must be a positive number or one per point, got {sigma_px!r}") from None
-    if not ((sig > 0) & (sig < np.inf)).all():  # NaN fails both
+    if not _positive_finite(sig):
         raise InvalidInputError("sigma_px must be positive and finite")
     if np.isfinite(p).all():
-        c, sig = p.copy(), sig.copy()  # copies: the blobs own their centroids
+        c = p.copy()  # the blobs own their centroids
     else:
         if np.isinf(p).any():
             raise InvalidInputError("pixels have an infinite entry (use NaN for an unseen LED)")
@@ -51,33 +53,43 @@ def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
         c, sig = p[rows], sig[rows]
     nan = np.nan
     blobs = [
-        Blob(centroid=c[k], area_px=0, flux=nan, peak=nan, saturated_fraction=0.0, sigma_px=s,
+        Blob(centroid=ck, area_px=0, flux=nan, peak=nan, saturated_fraction=0.0, sigma_px=s,
              background=nan, elongation=1.0, bbox=(0, 0, 0, 0))
-        for k, s in enumerate(sig.tolist())
+        for ck, s in zip(c, sig.tolist())
     ]
     return blobs, c, sig
 
 
-def _result(m: Match, blobs: list[Blob], timing: dict) -> PerceptionResult:
+@njit
+def _positive_finite(x) -> bool:
+    """Every entry of ``x`` (float64 (N,)) in (0, inf); NaN is not."""
+    for v in x:
+        if not (v > 0 and v < np.inf):
+            return False
+    return True
+
+
+def _result(m: Match, blobs: list[Blob], c: np.ndarray, timing: dict) -> PerceptionResult:
+    """The result of a match of the blobs ``blobs`` (centroids ``c`` (N, 2))."""
     view: list[str | None] = [None] * len(blobs)
     led: list[int | None] = [None] * len(blobs)
-    uvl, uvr = np.full((2, 3, 2), np.nan)
-    for k in range(3):
-        if m.left[k] is not None:
-            view[m.left[k]], led[m.left[k]] = "left", k
-            view[m.right[k]], led[m.right[k]] = "right", k
-            uvl[k], uvr[k] = blobs[m.left[k]].centroid, blobs[m.right[k]].centroid
+    if m.status == "found":  # match labels the LEDs exactly when it finds the target
+        uv = c[m.left + m.right].reshape(2, 3, 2)
+        for k, (a, b) in enumerate(zip(m.left, m.right)):
+            view[a], led[a], view[b], led[b] = "left", k, "right", k
+        sides = pose.side_lengths(m.points)
+    else:
+        uv, sides = np.full((2, 3, 2), np.nan), None
     for a, b, _ in m.unlabelled:
         view[a], view[b] = "left", "right"
-    sides = pose.side_lengths(m.points) if m.status == "found" else None
     return PerceptionResult(
         status=m.status,
         reason=m.reason,
         blobs=blobs,
         blob_view=view,
         blob_led=led,
-        uv_left=uvl,
-        uv_right=uvr,
+        uv_left=uv[0],
+        uv_right=uv[1],
         points_cam=m.points,
         unlabelled_pairs=[(blobs[a].centroid, blobs[b].centroid, p) for a, b, p in m.unlabelled],
         T_cam_tob=m.T_cam_tob,
@@ -104,7 +116,7 @@ def _from_arrays(config, blobs, c, sig, target, settings, timing, flux=None, are
     t0 = time.perf_counter()
     m = match(config, c, sig, target, settings, flux, area)
     timing["match_pose_ms"] = (time.perf_counter() - t0) * 1e3
-    return _result(m, blobs, timing)
+    return _result(m, blobs, c, timing)
 
 
 def estimate_from_pixels(

@@ -92,14 +92,16 @@ def test_triples_ranking_and_greedy_pairs_follow_their_rules():
         m = int(rng.integers(3, 14))
         ii, jj = rng.integers(0, 7, m), rng.integers(0, 7, m)
         jj = np.where(jj == ii, (jj + 1) % 7, jj)
-        trip = corr._distinct_triples(ii, jj)
+        P, cov = rng.normal(size=(m, 3)), rng.normal(size=(m, 3, 3))
+        trip, P3, cov3 = corr._distinct_triples(ii, jj, P, cov)
         want = [t for t in combinations(range(m), 3) if len({*ii[list(t)], *jj[list(t)]}) == 6]
         assert [tuple(t) for t in trip.tolist()] == want
+        assert np.array_equal(P3, P[trip]) and np.array_equal(cov3, cov[trip])
         pop = rng.integers(1, 5, m)
         if want:
             chi2 = rng.choice([0.5, 3.0, 30.0, np.nan], len(want))
             key = lambda k: (-pop[list(want[k])].sum(), chi2[k], k)  # noqa: E731
-            expect = [list(want[k]) for k in sorted((k for k in range(len(want)) if chi2[k] <= 21.0), key=key)]
+            expect = sorted((k for k in range(len(want)) if chi2[k] <= 21.0), key=key)
             assert corr._ranked_triples(trip, chi2, pop, 21.0).tolist() == expect
         d = rng.uniform(20, 60, m)
         mode = float(d[0])
