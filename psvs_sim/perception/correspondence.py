@@ -98,18 +98,33 @@ def _counters_kernel(d, bin_px):
     """:func:`_disparity_counters` of a non-empty float64 ``d``."""
     m = d.shape[0]
     bins = np.empty(m, np.int64)
+    lo = hi = np.int64(math.floor(d[0] / bin_px))
     for k in range(m):
         bins[k] = np.int64(math.floor(d[k] / bin_px))
-    lo = bins.min() - 1  # bin indices from 1, so each has two neighbours
-    counts = np.zeros(bins.max() - lo + 2, np.int64)
+        lo, hi = min(lo, bins[k]), max(hi, bins[k])
+    lo -= 1  # bin indices from 1, so each has two neighbours
+    counts = np.zeros(hi - lo + 2, np.int64)
     for k in range(m):
         counts[bins[k] - lo] += 1
     pop = np.empty(m, np.int64)
+    best = 0
     for k in range(m):
         i = bins[k] - lo
         pop[k] = counts[i - 1] + counts[i] + counts[i + 1]
-    mode_bins = np.sort(bins[pop == pop.max()])
-    return pop, (float(mode_bins[(mode_bins.shape[0] - 1) // 2]) + 0.5) * bin_px
+        best = max(best, pop[k])
+    # the lower median of the most populated candidates' bins, counted per bin
+    best_counts = np.zeros(hi - lo + 2, np.int64)
+    n_best = 0
+    for k in range(m):
+        if pop[k] == best:
+            best_counts[bins[k] - lo] += 1
+            n_best += 1
+    rank = (n_best - 1) // 2
+    i = 0
+    while rank >= best_counts[i]:
+        rank -= best_counts[i]
+        i += 1
+    return pop, (float(i + lo) + 0.5) * bin_px
 
 
 def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings()):
@@ -308,8 +323,10 @@ def _distinct_triples(ii, jj, P, cov):
     P3, cov3 = np.empty((k, 3, 3)), np.empty((k, 3, 3, 3))
     for t in range(k):
         for v in range(3):
-            P3[t, v] = P[trip[t, v]]
-            cov3[t, v] = cov[trip[t, v]]
+            for a in range(3):
+                P3[t, v, a] = P[trip[t, v], a]
+                for c in range(3):
+                    cov3[t, v, a, c] = cov[trip[t, v], a, c]
     return trip[:k], P3, cov3
 
 
@@ -317,11 +334,22 @@ def _distinct_triples(ii, jj, P, cov):
 def _ranked_triples(trip, chi2, pop, gate):
     """Indices of the triples whose gate chi^2 is within ``gate``, most populated distances
     first (the sum of their pairs' ``pop``), then by chi^2, ties in input order."""
-    keep = np.flatnonzero(chi2 <= gate)
-    popsum = pop[trip[keep, 0]] + pop[trip[keep, 1]] + pop[trip[keep, 2]]
-    by_chi2 = np.argsort(chi2[keep], kind="mergesort")  # stable sorts: secondary key first
-    by_pop = np.argsort(-popsum[by_chi2], kind="mergesort")
-    return keep[by_chi2[by_pop]]
+    keep = np.empty(chi2.shape[0], np.int64)
+    n = 0
+    for t in range(chi2.shape[0]):
+        if chi2[t] <= gate:  # NaN is not
+            keep[n] = t
+            n += 1
+    keep = keep[:n]
+    popsum, key = np.empty(n, np.int64), np.empty(n)
+    for k in range(n):
+        t = keep[k]
+        popsum[k] = pop[trip[t, 0]] + pop[trip[t, 1]] + pop[trip[t, 2]]
+        key[k] = chi2[t]
+    order = _most_populated_first(popsum, key)
+    for k in range(n):
+        order[k] = keep[order[k]]
+    return order
 
 
 def _most_probable_pairs(ii, jj, pop, d, mode) -> list[int]:
@@ -334,11 +362,12 @@ def _most_probable_pairs(ii, jj, pop, d, mode) -> list[int]:
 def _disjoint_pairs(ii, jj, pop, d, mode):
     """:func:`_most_probable_pairs`: candidates ranked by population (descending), then by
     distance from the mode, each taken when neither of its blobs is used yet."""
-    by_dist = np.argsort(np.abs(d - mode), kind="mergesort")
-    order = by_dist[np.argsort(-pop[by_dist], kind="mergesort")]
+    dist = np.empty(d.shape[0])
     n = 0
     for k in range(ii.shape[0]):
+        dist[k] = abs(d[k] - mode)
         n = max(n, ii[k] + 1, jj[k] + 1)
+    order = _most_populated_first(pop, dist)
     used = np.zeros(n, np.bool_)
     pairs = np.empty(ii.shape[0], np.int64)
     m = 0
@@ -349,3 +378,19 @@ def _disjoint_pairs(ii, jj, pop, d, mode):
         pairs[m] = p
         m += 1
     return pairs[:m]
+
+
+@njit
+def _most_populated_first(pop, key):
+    """Indices ordered by ``pop`` descending, then ``key`` (no NaN) ascending, ties in index
+    order: np.lexsort((key, -pop)). An insertion sort: the lists are short (candidates
+    and gated triples) and it compiles in a fraction of NumPy's sorts' time."""
+    order = np.arange(pop.shape[0])
+    for a in range(1, pop.shape[0]):
+        o = order[a]
+        b = a
+        while b > 0 and (pop[order[b - 1]] < pop[o] or (pop[order[b - 1]] == pop[o] and key[order[b - 1]] > key[o])):
+            order[b] = order[b - 1]
+            b -= 1
+        order[b] = o
+    return order

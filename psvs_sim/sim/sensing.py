@@ -61,6 +61,11 @@ class FastSensor:
     mode = "fast"
 
     def __init__(self, config, target, rng: np.random.Generator, sigma_px: float = DEFAULT_CENTROID_SIGMA_PX):
+        # imported here (once, not per frame): the module stays light for users of TobPoseCache
+        from psvs_sim.optics.projection import project_pinhole_unchecked
+        from psvs_sim.perception.pipeline import estimate_from_pixels
+
+        self._project, self._perceive = project_pinhole_unchecked, estimate_from_pixels
         self.config, self.target, self.rng, self.sigma_px = config, target, rng, float(sigma_px)
         self._leds = target.led_positions()
         self._leds_world = TobPoseCache(lambda T_world_tob: transform_points(T_world_tob, self._leds))
@@ -73,10 +78,8 @@ class FastSensor:
 
     def pixels(self, world) -> np.ndarray:
         """(2, 3, 2) noisy LED centroids [view, LED], NaN where an LED is not on the sensor."""
-        from psvs_sim.optics.projection import project_pinhole_unchecked
-
         # simulated poses: finite points, no input checks needed
-        proj = project_pinhole_unchecked(self.config, self.leds_cam(world))
+        proj = self._project(self.config, self.leds_cam(world))
         uv = proj.uv  # a new array of this projection's own
         uv[~proj.visible] = np.nan
         if self.sigma_px > 0:
@@ -84,10 +87,8 @@ class FastSensor:
         return uv
 
     def measure(self, world):
-        from psvs_sim.perception.pipeline import estimate_from_pixels
-
         self.last_pixels = self.pixels(world)
-        return estimate_from_pixels(self.config, self.last_pixels, max(self.sigma_px, _MIN_MATCH_SIGMA_PX), self.target)
+        return self._perceive(self.config, self.last_pixels, max(self.sigma_px, _MIN_MATCH_SIGMA_PX), self.target)
 
     def reset(self) -> None:
         self.last_pixels = None
