@@ -74,11 +74,19 @@ def _sensor_kernel(K, d, ahead, u_hi, v_hi):
     return uv, on
 
 
+def kernel_input(a, dtype=np.float64) -> np.ndarray:
+    """``a`` as a C-contiguous, writable array of ``dtype`` (a copy only when it is not one):
+    what the compiled kernels of psvs_sim take, so that each compiles once (Numba types
+    read-only and strided arrays apart)."""
+    a = np.asarray(a, dtype=dtype)
+    return a if a.flags.c_contiguous and a.flags.writeable else np.array(a, order="C")
+
+
 def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray, npts: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixels (2, N, 2) and on-sensor flags (2, N) of the camera-frame ray directions
     d (3, 2N) (left views, then right views); NaN pixels where ``ahead`` is False
     (:func:`ray_pixel`). The pixels are contiguous (view, point, u/v), as OpenCV takes them."""
-    return _sensor_kernel(_K(config), np.ascontiguousarray(d, dtype=np.float64), np.ascontiguousarray(ahead, dtype=np.bool_),
+    return _sensor_kernel(_K(config), kernel_input(d), kernel_input(ahead, np.bool_),
                           config.width_px - 0.5, config.height_px - 0.5)
 
 
@@ -87,7 +95,7 @@ def _K(config: PSVSConfig) -> np.ndarray:
     kernels whatever the flags of the configuration's array), cached on the configuration."""
     K = config.__dict__.get("_K_kernel")
     if K is None:
-        K = config.__dict__["_K_kernel"] = np.array(config.K, dtype=np.float64, order="C")
+        K = config.__dict__["_K_kernel"] = np.array(config.K, dtype=np.float64, order="C")  # config.K is read-only
     return K
 
 
@@ -102,7 +110,7 @@ def project_pinhole_unchecked(config: PSVSConfig, points_cam: np.ndarray) -> Pro
     """:func:`project_pinhole` without input checks, for hot loops whose points are known
     good: ``points_cam`` a finite (N, 3) float array."""
     tab = _tables(config)
-    return Projection(*_pinhole_kernel(np.ascontiguousarray(points_cam, dtype=np.float64), _K(config), tab.centres,
+    return Projection(*_pinhole_kernel(kernel_input(points_cam), _K(config), tab.centres,
                                        config.width_px - 0.5, config.height_px - 0.5, float(config.housing_front_m)))
 
 

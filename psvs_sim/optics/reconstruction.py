@@ -22,7 +22,7 @@ import numpy as np
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import njit
 from psvs_sim.optics.config import PSVSConfig
-from psvs_sim.optics.projection import _points
+from psvs_sim.optics.projection import _points, kernel_input
 from psvs_sim.validation import finite_array
 
 INVALID_MODES = ("raise", "nan")
@@ -145,11 +145,7 @@ def _points_of(L, R, disp, terms) -> np.ndarray:
     """(N, 3) :func:`pair_point` of (N, 2) pixel arrays with the disparities ``disp`` (N,)
     and ``terms`` (f, cx, cy, b, B, l)."""
     f, cx, cy, b, B, l = (float(t) for t in terms)  # one compiled signature: float64 arrays, floats
-    return _points_kernel(_c64(L), _c64(R), _c64(disp), f, cx, cy, b, B, l)
-
-
-def _c64(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float64)
+    return _points_kernel(kernel_input(L), kernel_input(R), kernel_input(disp), f, cx, cy, b, B, l)
 
 
 def _pair(uv_left, uv_right) -> tuple[np.ndarray, np.ndarray]:
@@ -201,7 +197,7 @@ class PairGeometry(NamedTuple):
 def reconstruct_pairs_jacobian(config: PSVSConfig, L: np.ndarray, R: np.ndarray) -> PairGeometry:
     """:func:`reconstruct_pairs` (unchecked, positive disparities) with the analytic
     derivatives of eqs. 12-19 and each pair's epipolar residual (:func:`pair_geometry`)."""
-    return PairGeometry(*_geometry_kernel(_c64(L), _c64(R), *pair_terms(config)))
+    return PairGeometry(*_geometry_kernel(kernel_input(L), kernel_input(R), *pair_terms(config)))
 
 
 def vertical_disparity(config: PSVSConfig, points_cam) -> np.ndarray:

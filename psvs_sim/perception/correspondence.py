@@ -34,6 +34,7 @@ import numpy as np
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import njit
+from psvs_sim.optics.projection import kernel_input
 from psvs_sim.optics.reconstruction import pair_geometry, pair_terms
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.detection import lower_median
@@ -89,7 +90,7 @@ def _disparity_counters(d: np.ndarray, bin_px: float) -> tuple[np.ndarray, float
     median of the most populated bins' centres)."""
     if d.size == 0:
         return np.zeros(0), None
-    pop, mode = _counters_kernel(np.ascontiguousarray(d, dtype=np.float64), float(bin_px))
+    pop, mode = _counters_kernel(kernel_input(d), float(bin_px))
     return pop, mode
 
 
@@ -140,7 +141,7 @@ def _candidates(config, c: np.ndarray, sig: np.ndarray, settings: MatchSettings)
     """:func:`candidate_pairs` of (N, 2) centroids and (N,) sigmas already as float arrays."""
     d_min, d_max = stereo.disparity_range(config, settings.z_min_m, settings.z_max_m)
     return _candidates_kernel(
-        np.ascontiguousarray(c, dtype=np.float64), np.ascontiguousarray(sig, dtype=np.float64), *pair_terms(config),
+        kernel_input(c), kernel_input(sig), *pair_terms(config),
         0.8 * d_min, 1.25 * d_max, 0.02 * d_max, float(settings.epipolar_tol_px), float(settings.k_sigma),
         float(settings.z_min_m), float(settings.z_max_m),
     )
@@ -246,9 +247,10 @@ def match(
     hyps = _consistent_triples(ii, jj, P, cov, pop, target, settings)
     if len(hyps) == 1 and hyps[0][1].ok:
         trip, ident = hyps[0]
-        order = np.array([trip[k] for k in ident.order])
-        return Match("found", left=ii[order].tolist(), right=jj[order].tolist(), points=P[order], point_cov=cov[order],
-                     T_cam_tob=ident.T_cam_tob, covariance=ident.covariance, fit_chi2=float(ident.chi2.min()),
+        order = [trip[k] for k in ident.order]  # take: NumPy's fancy indexing, at a third of its cost here
+        return Match("found", left=ii.take(order).tolist(), right=jj.take(order).tolist(), points=P.take(order, 0),
+                     point_cov=cov.take(order, 0), T_cam_tob=ident.T_cam_tob, covariance=ident.covariance,
+                     fit_chi2=float(ident.chi2.min()),
                      disparity_mode_px=mode, n_hypotheses=1)
     out = Match("lost", disparity_mode_px=mode, n_hypotheses=len(hyps))
     if len(hyps) == 1:
@@ -296,7 +298,7 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
         return []
     chi2 = pose.gate_chi2(P3, cov3, target, settings.model_sigma_m)
     out = []
-    for t in _ranked_triples(trip, np.ascontiguousarray(chi2, dtype=np.float64), pop, float(settings.fit_gate_chi2)).tolist():
+    for t in _ranked_triples(trip, kernel_input(chi2), pop, float(settings.fit_gate_chi2)).tolist():
         ident = pose.identify_leds(P3[t], cov3[t], target, settings.model_sigma_m, settings.fit_gate_chi2, settings.apex_margin_chi2)
         if ident.ok or ident.chi2.min() <= settings.fit_gate_chi2:
             out.append((trip[t].tolist(), ident))
@@ -354,8 +356,8 @@ def _ranked_triples(trip, chi2, pop, gate):
 
 def _most_probable_pairs(ii, jj, pop, d, mode) -> list[int]:
     """Disjoint pairs, greedily from the most populated distance and nearest to the mode."""
-    return _disjoint_pairs(np.asarray(ii, dtype=np.int64), np.asarray(jj, dtype=np.int64), np.asarray(pop, dtype=np.int64),
-                           np.ascontiguousarray(d, dtype=np.float64), float(mode)).tolist()
+    return _disjoint_pairs(kernel_input(ii, np.int64), kernel_input(jj, np.int64), kernel_input(pop, np.int64), kernel_input(d),
+                           float(mode)).tolist()
 
 
 @njit

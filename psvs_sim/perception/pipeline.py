@@ -74,7 +74,7 @@ def _result(m: Match, blobs: list[Blob], c: np.ndarray, timing: dict) -> Percept
     view: list[str | None] = [None] * len(blobs)
     led: list[int | None] = [None] * len(blobs)
     if m.status == "found":  # match labels the LEDs exactly when it finds the target
-        uv = c[m.left + m.right].reshape(2, 3, 2)
+        uv = c.take(m.left + m.right, 0).reshape(2, 3, 2)
         for k, (a, b) in enumerate(zip(m.left, m.right)):
             view[a], led[a], view[b], led[b] = "left", k, "right", k
         sides = pose.side_lengths(m.points)

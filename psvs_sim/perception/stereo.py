@@ -17,7 +17,7 @@ import numpy as np
 from psvs_sim.errors import ConfigError
 from psvs_sim.jit import njit
 from psvs_sim.optics.config import PSVSConfig
-from psvs_sim.optics.projection import project_pinhole
+from psvs_sim.optics.projection import kernel_input, project_pinhole
 from psvs_sim.optics.reconstruction import pair_geometry, pair_terms, reconstruct
 
 def check_config(config) -> None:
@@ -97,9 +97,9 @@ def pair_points(config, uv_left: np.ndarray, uv_right: np.ndarray, sigma_left, s
     :func:`psvs_sim.perception.correspondence.candidate_pairs` guarantees before calling
     this): they are not checked again here.
     """
-    uvl = np.ascontiguousarray(uv_left, dtype=float).reshape(-1, 2)
-    uvr = np.ascontiguousarray(uv_right, dtype=float).reshape(-1, 2)
+    uvl = kernel_input(uv_left).reshape(-1, 2)
+    uvr = kernel_input(uv_right).reshape(-1, 2)
     n = len(uvl)
-    sl = np.ascontiguousarray(np.broadcast_to(np.asarray(sigma_left, dtype=float), (n,)))
-    sr = np.ascontiguousarray(np.broadcast_to(np.asarray(sigma_right, dtype=float), (n,)))
+    sl = kernel_input(np.broadcast_to(np.asarray(sigma_left, dtype=float), (n,)))
+    sr = kernel_input(np.broadcast_to(np.asarray(sigma_right, dtype=float), (n,)))
     return _pair_points_kernel(uvl, uvr, sl, sr, *pair_terms(config))
