@@ -65,6 +65,7 @@ def ray_pixel(K, dx, dy, dz, ahead, u_hi, v_hi):
 
 @njit
 def _sensor_kernel(K, d, ahead, u_hi, v_hi):
+    """:func:`ray_pixel` of the columns of d (3, 2N), as (2, N, 2) pixels and (2, N) flags."""
     npts = d.shape[1] // 2
     uv, on = np.empty((2, npts, 2)), np.empty((2, npts), np.bool_)
     for view in range(2):

@@ -8,6 +8,10 @@ O2 = (b/2 + m, 0, -b/2 + l), case 2 O2 = (b/2 + m + l, 0, -b/2)) and are proved 
 round-trip tests. Our ``left`` view is the reflected one; the paper labels the refracted
 view left, so its eqs. 13-16 appear here with left and right exchanged.
 
+The equations of one pair are one compiled function (:func:`pair_point`, and
+:func:`pair_geometry` with the Jacobian and epipolar residual; :mod:`psvs_sim.jit`) behind
+every public function here and perception's candidate-pair kernel.
+
 Non-positive disparity (a point at or behind infinity) has no reconstruction:
 ``invalid="raise"`` (default) raises InvalidInputError naming the rows,
 ``invalid="nan"`` returns NaN rows for them.
@@ -97,7 +101,7 @@ def pair_point(u_left, v_left, u_right, v_right, disp, f, cx, cy, b, B, l):
 
 @njit
 def pair_geometry(u_left, v_left, u_right, v_right, f, cx, cy, b, B, l, point, J):
-    """:func:`pair_point` of one pair (disparity u_left - u_right, assumed positive) written
+    """:func:`pair_point` (eqs. 12-19) of one pair (disparity u_left - u_right, assumed positive) written
     into ``point`` (3,), its derivatives d point / d (u_left, v_left, u_right, v_right)
     into ``J`` (3, 4) (every entry), and its epipolar residual in pixels returned.
 
@@ -126,6 +130,7 @@ def pair_geometry(u_left, v_left, u_right, v_right, f, cx, cy, b, B, l, point, J
 
 @njit
 def _points_kernel(L, R, disp, f, cx, cy, b, B, l):
+    """(N, 3) :func:`pair_point` of the rows of L, R (N, 2) with the disparities ``disp``."""
     P = np.empty((L.shape[0], 3))
     for k in range(L.shape[0]):
         P[k, 0], P[k, 1], P[k, 2], _ = pair_point(L[k, 0], L[k, 1], R[k, 0], R[k, 1], disp[k], f, cx, cy, b, B, l)
@@ -134,6 +139,7 @@ def _points_kernel(L, R, disp, f, cx, cy, b, B, l):
 
 @njit
 def _geometry_kernel(L, R, f, cx, cy, b, B, l):
+    """:func:`pair_geometry` of the rows of L, R (N, 2): points, Jacobians, residuals."""
     n = L.shape[0]
     P, J, resid = np.empty((n, 3)), np.empty((n, 3, 4)), np.empty(n)
     for k in range(n):

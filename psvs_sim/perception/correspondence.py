@@ -90,8 +90,7 @@ def _disparity_counters(d: np.ndarray, bin_px: float) -> tuple[np.ndarray, float
     median of the most populated bins' centres)."""
     if d.size == 0:
         return np.zeros(0), None
-    pop, mode = _counters_kernel(kernel_input(d), float(bin_px))
-    return pop, mode
+    return _counters_kernel(kernel_input(d), float(bin_px))
 
 
 @njit
@@ -250,8 +249,7 @@ def match(
         order = [trip[k] for k in ident.order]  # take: NumPy's fancy indexing, at a third of its cost here
         return Match("found", left=ii.take(order).tolist(), right=jj.take(order).tolist(), points=P.take(order, 0),
                      point_cov=cov.take(order, 0), T_cam_tob=ident.T_cam_tob, covariance=ident.covariance,
-                     fit_chi2=float(ident.chi2.min()),
-                     disparity_mode_px=mode, n_hypotheses=1)
+                     fit_chi2=float(ident.chi2.min()), disparity_mode_px=mode, n_hypotheses=1)
     out = Match("lost", disparity_mode_px=mode, n_hypotheses=len(hyps))
     if len(hyps) == 1:
         # The pairing is known, the LED identity is not: report the pairs unlabelled.

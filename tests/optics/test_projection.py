@@ -176,3 +176,29 @@ def test_solver_converges_near_the_housing_and_far_off_axis():
     r = q - exit_
     miss = np.linalg.norm(r - (r * d).sum(1, keepdims=True) * d, axis=1)
     assert miss.max() < 1e-12
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_pinhole_equals_opencv_with_the_virtual_centres(case):
+    """The compiled pinhole projection against cv2.projectPoints of P - O_view (identity
+    rotation, the shared K), its visibility against the sensor's edges and the housing front
+    written out by hand, and the unchecked entry point against the checked one (bitwise)."""
+    import cv2
+
+    c = PSVSConfig(case=case, principal_point_px=(300.25, 250.75))
+    rng = np.random.default_rng(11)
+    pts = np.vstack([scene_points(300, seed=4) * [1.6, 1.6, 1.0],  # a third of them off the sensor
+                     np.column_stack([rng.uniform(-0.1, 0.1, (40, 2)), rng.uniform(-0.3, 0.2, 40)])])  # behind, inside
+    pr = project_pinhole(c, pts)
+    for k, view in enumerate(("left", "right")):
+        q = pts - c.centres_m[view]
+        ahead = q[:, 2] > 0
+        cv, _ = cv2.projectPoints(q[ahead].reshape(-1, 1, 3), np.zeros(3), np.zeros(3), c.K, None)
+        assert np.abs(pr.uv[k, ahead] - cv.reshape(-1, 2)).max() < 1e-9
+        assert np.isnan(pr.uv[k, ~ahead]).all()
+        u, v = pr.uv[k, :, 0], pr.uv[k, :, 1]
+        on = ahead & (u >= -0.5) & (u <= c.width_px - 0.5) & (v >= -0.5) & (v <= c.height_px - 0.5)
+        assert np.array_equal(pr.visible[k], on & (pts[:, 2] > c.housing_front_m))
+        assert 50 < pr.visible[k].sum() < len(pts) - 50
+    un = proj.project_pinhole_unchecked(c, pts)
+    assert np.array_equal(un.uv, pr.uv, equal_nan=True) and np.array_equal(un.visible, pr.visible)
