@@ -40,6 +40,7 @@ import numpy as np
 
 from psvs_sim.errors import InvalidInputError, ModelError
 from psvs_sim.jit import njit
+from psvs_sim.optics.projection import kernel_input
 from psvs_sim.targets import LedTarget
 
 #: chi^2 (3 dof) above which the measured triangle is not the target (p ~ 1e-4).
@@ -207,8 +208,8 @@ def fit_pose(points: np.ndarray, target: LedTarget) -> np.ndarray:
 
 
 def _float(x, name: str, tail: tuple[int, ...], finite: bool = False) -> np.ndarray:
-    """``x`` as C-contiguous float64 with trailing shape ``tail`` (and finite), else a clear error."""
-    a = np.ascontiguousarray(x, dtype=np.float64)
+    """``x`` as float64 with trailing shape ``tail`` (and finite), else a clear error."""
+    a = np.asarray(x, dtype=np.float64)
     if a.shape[-len(tail):] != tail:
         raise InvalidInputError(f"{name} must have shape (..., {', '.join(map(str, tail))}), got {np.shape(x)}")
     if finite and not np.isfinite(a).all():
@@ -217,13 +218,10 @@ def _float(x, name: str, tail: tuple[int, ...], finite: bool = False) -> np.ndar
 
 
 def _flat(a: np.ndarray, lead: tuple[int, ...], tail: tuple[int, ...]) -> np.ndarray:
-    """C-contiguous ``a`` broadcast to ``lead + tail`` as a writable (N, *tail) array: the
-    one argument type the kernels are compiled for (copies only when needed)."""
+    """``a`` broadcast to ``lead + tail`` as the (N, *tail) :func:`kernel_input` the kernels take."""
     if a.shape != lead + tail:
-        a = np.array(np.broadcast_to(a, lead + tail), order="C")
-    elif not a.flags.writeable:
-        a = a.copy()
-    return a.reshape((-1,) + tail)
+        a = np.broadcast_to(a, lead + tail)
+    return kernel_input(a).reshape((-1,) + tail)
 
 
 def _batch(x, name, tail, finite=False):
@@ -251,11 +249,11 @@ def _unbatch(a: np.ndarray, lead: tuple[int, ...]):
 
 
 def _single(x, name, shape):
-    """``x`` as the writable C-contiguous float64 array of exactly ``shape`` the kernels take."""
-    a = np.ascontiguousarray(x, dtype=np.float64)
+    """``x`` as the :func:`kernel_input` of exactly ``shape`` the kernels take."""
+    a = kernel_input(x)
     if a.shape != shape:
-        raise InvalidInputError(f"{name} must have shape {shape}, got {np.shape(x)}")
-    return a if a.flags.writeable else a.copy()
+        raise InvalidInputError(f"{name} must have shape {shape}, got {a.shape}")
+    return a
 
 
 # ---------------------------------------------------------------------------------------

@@ -252,6 +252,7 @@ def test_nan_never_raises_inside_a_kernel():
     assert ident.ok and np.isnan(ident.covariance).all()
 
 
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="the kernels run as Python (NUMBA_DISABLE_JIT)")
 def test_each_kernel_is_compiled_once():
     """Every kernel the wrappers call gets one argument type signature (C-contiguous
     float64, read-only model, float scalars), however the public functions are called:
