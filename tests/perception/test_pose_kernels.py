@@ -16,6 +16,8 @@ from psvs_sim.perception import pose
 from psvs_sim.targets import LedTarget
 
 TARGET = LedTarget()
+#: for what only compiled kernels promise (NumPy's error model without warnings, one signature)
+compiled = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="the kernels run as Python (NUMBA_DISABLE_JIT)")
 
 
 def _covariances(rng, n, depth=(10, 1000)):
@@ -231,6 +233,7 @@ def test_bad_input_is_refused_with_a_clear_error():
         pose.side_lengths(np.zeros((3, 2)))
 
 
+@compiled
 def test_nan_never_raises_inside_a_kernel():
     """The kernels take whatever reaches them (the wrappers check first) and return NaN."""
     rng = np.random.default_rng(9)
@@ -252,7 +255,7 @@ def test_nan_never_raises_inside_a_kernel():
     assert ident.ok and np.isnan(ident.covariance).all()
 
 
-@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="the kernels run as Python (NUMBA_DISABLE_JIT)")
+@compiled
 def test_each_kernel_is_compiled_once():
     """Every kernel the wrappers call gets one argument type signature (C-contiguous
     float64, read-only model, float scalars), however the public functions are called:
