@@ -845,56 +845,59 @@ def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
     Kabsch fits: the best must pass ``gate`` and lead the second by ``margin``, and its
     pose is refitted under the pixel noise alone.
     """
-    order, T, covariance = np.zeros(3, dtype=np.int64), np.zeros((4, 4)), np.zeros((6, 6))
-    if not (_finite(p) and _finite(cov)):
-        return _NOT_FINITE, order, np.full(3, np.nan), T, covariance, 0, 0
+    # one return at the end (each return of this tuple of arrays is code of its own)
     orders = _orders(p)
-    added = model_sigma_m * model_sigma_m / 2
-    W = np.empty((2, 3, 3, 3))  # [test, pose] whitening per measured point
-    w, e, V = np.empty(3), np.empty(3), np.empty((3, 3))
-    for k in range(3):
-        _eigh3(cov[k], e, V)
-        _whiten_rows(e, V, added, W[0, k])
-        _whiten_rows(e, V, 0.0, W[1, k])
-        w[k] = 1.0 / (e[2] + added)  # a measured point's weight, whatever its label
-    all3, test3 = np.arange(3), np.zeros(3, dtype=np.int64)
-    P, F3 = _labelled(p, W, orders, all3, test3)
-    wo = np.empty((3, 3))
-    for a in range(3):
+    status, best, second, chi2 = _NOT_FINITE, 0, 0, np.full(3, np.nan)
+    T_fits, cov_fits, fit = np.empty((1, 4, 4)), np.empty((1, 6, 6)), 0  # the pose: element fit
+    if _finite(p) and _finite(cov):
+        added = model_sigma_m * model_sigma_m / 2
+        W = np.empty((2, 3, 3, 3))  # [test, pose] whitening per measured point
+        w, e, V = np.empty(3), np.empty(3), np.empty((3, 3))
         for k in range(3):
-            wo[a, k] = w[orders[a, k]]
-    bound, T_bound = _kabsch(P, wo, m)
-    first = _first_min(bound)
-    both = np.arange(2)  # the test's whitening, the pose's
-    P2, F2 = _labelled(p, W, orders, np.full(2, first), both)
-    cov2 = np.empty((2, 6, 6))
-    T2, chi2_2 = _fit(P2, F2, m, iterations, tol, _rows(T_bound, np.full(2, first)), cov2)
-    test = chi2_2[0]
-    ok = test <= gate
-    for k in range(3):
-        if k != first and not bound[k] - test >= margin:
-            ok = False
-    if ok:
-        chi2 = bound.copy()
-        chi2[first] = test
-        return _OK, orders[first].copy(), chi2, T2[1].copy(), cov2[1].copy(), first, first
-    T3, chi2 = _fit(P, F3, m, iterations, tol, _kabsch(P, np.ones((3, 3)), m)[1], np.empty((0, 6, 6)))
-    # best and runner-up as np.argsort ranks them (insertion sort: stable, NaN last)
-    best, second, third = 0, 1, 2
-    if _before(chi2[second], chi2[best]):
-        best, second = second, best
-    if _before(chi2[third], chi2[second]):
-        second, third = third, second
-        if _before(chi2[second], chi2[best]):
-            best, second = second, best
-    if chi2[best] > gate:
-        return _NO_MATCH, order, chi2, T, covariance, best, second
-    if chi2[second] - chi2[best] < margin:
-        return _AMBIGUOUS, order, chi2, T, covariance, best, second
-    P1, F1 = _labelled(p, W, orders, np.full(1, best), both[1:])
-    cov1 = np.empty((1, 6, 6))
-    T1, _ = _fit(P1, F1, m, iterations, tol, _rows(T3, np.full(1, best)), cov1)
-    return _OK, orders[best].copy(), chi2, T1[0].copy(), cov1[0].copy(), best, second
+            _eigh3(cov[k], e, V)
+            _whiten_rows(e, V, added, W[0, k])
+            _whiten_rows(e, V, 0.0, W[1, k])
+            w[k] = 1.0 / (e[2] + added)  # a measured point's weight, whatever its label
+        P, F3 = _labelled(p, W, orders, np.arange(3), np.zeros(3, dtype=np.int64))
+        wo = np.empty((3, 3))
+        for a in range(3):
+            for k in range(3):
+                wo[a, k] = w[orders[a, k]]
+        bound, T_bound = _kabsch(P, wo, m)
+        first = _first_min(bound)
+        both = np.arange(2)  # the test's whitening, the pose's
+        P2, F2 = _labelled(p, W, orders, np.full(2, first), both)
+        cov2 = np.empty((2, 6, 6))
+        T2, chi2_2 = _fit(P2, F2, m, iterations, tol, _rows(T_bound, np.full(2, first)), cov2)
+        test = chi2_2[0]
+        ok = test <= gate
+        for k in range(3):
+            if k != first and not bound[k] - test >= margin:
+                ok = False
+        if ok:
+            chi2 = bound.copy()
+            chi2[first] = test
+            status, best, second, T_fits, cov_fits, fit = _OK, first, first, T2, cov2, 1
+        else:
+            T3, chi2 = _fit(P, F3, m, iterations, tol, _kabsch(P, np.ones((3, 3)), m)[1], np.empty((0, 6, 6)))
+            # best and runner-up as np.argsort ranks them (insertion sort: stable, NaN last)
+            best, second, third = 0, 1, 2
+            if _before(chi2[second], chi2[best]):
+                best, second = second, best
+            if _before(chi2[third], chi2[second]):
+                second, third = third, second
+                if _before(chi2[second], chi2[best]):
+                    best, second = second, best
+            if chi2[best] > gate:
+                status = _NO_MATCH
+            elif chi2[second] - chi2[best] < margin:
+                status = _AMBIGUOUS
+            else:
+                P1, F1 = _labelled(p, W, orders, np.full(1, best), both[1:])
+                cov_fits = np.empty((1, 6, 6))
+                T_fits, _ = _fit(P1, F1, m, iterations, tol, _rows(T3, np.full(1, best)), cov_fits)
+                status = _OK
+    return status, orders[best], chi2, T_fits[fit], cov_fits[fit], best, second
 
 
 @njit
