@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numba
+import numpy as np
 from numba.core import config as _numba_config
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -82,3 +83,11 @@ def njit(func):
     finally:
         _numba_config.CACHE_DIR = previous
     return dispatcher
+
+
+def kernel_input(a, dtype=np.float64) -> np.ndarray:
+    """``a`` as a C-contiguous, writable array of ``dtype`` (a copy only when it is not one):
+    what the compiled kernels of psvs_sim take, so that each compiles once (Numba types
+    read-only and strided arrays apart)."""
+    a = np.asarray(a, dtype=dtype)
+    return a if a.flags.c_contiguous and a.flags.writeable else np.array(a, order="C")

@@ -23,8 +23,12 @@ the visual loop closes around the damped direction, and the joints are not asked
 speeds their jerk limits cannot deliver in time.
 
 Both the manipulability and the solution come from one Cholesky factorisation of
-``J J^T`` (LAPACK ``dposv``: ``w`` is the product of the factor's diagonal); a second one of
-``J J^T + mu^2 I`` follows only when damping is needed.
+``J J^T`` (``w`` is the product of the factor's diagonal); a second one of
+``J J^T + mu^2 I`` follows only when damping is needed. With ``mu_max = 0`` and a singular
+``J`` there is no solution: the joint velocities are NaN, which the Ruckig limiter turns
+into a brake (flagged), never into motion. The per-cycle path (camera-axes Jacobian, the
+solve, the limit zone) is one compiled kernel (:mod:`psvs_sim.jit`): a 6 x 6 problem,
+where NumPy's and LAPACK's cost per call would be most of the time.
 
 Joint-limit avoidance: within ``limit_zone`` (rad) of a limit, a joint's velocity toward
 that limit is scaled down linearly to zero at the limit (the Ruckig limiter then also brakes
@@ -34,9 +38,9 @@ it before the limit).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg.lapack import dposv
 
 from psvs_sim.geometry import invert_pose, skew
+from psvs_sim.jit import kernel_input, njit
 from psvs_sim.validation import finite_vector
 
 
@@ -66,21 +70,101 @@ def manipulability(J: np.ndarray) -> float:
 
 def dls_solve(J: np.ndarray, x: np.ndarray, w0: float = 0.3, mu_max: float = 0.1) -> np.ndarray:
     """Damped least-squares joint velocities for the task velocity ``x`` (see module docstring)."""
-    JJt = J @ J.T
-    L, y, info = dposv(JJt, x, lower=1)
-    # J J^T = L L^T: det = prod(diag L)^2; not positive definite (info > 0): singular, w = 0
-    w = float(L.diagonal().prod()) if info == 0 else 0.0
-    if w < w0:
-        A = JJt.copy()
-        A.flat[:: A.shape[0] + 1] += mu_max**2 * (1.0 - w / w0) ** 2
-        _, y, info = dposv(A, x, lower=1)
-    return J.T @ y
+    return _dls(kernel_input(J), kernel_input(x), float(w0), float(mu_max))
 
 
 def limit_avoidance(q: np.ndarray, qd: np.ndarray, lower: np.ndarray, upper: np.ndarray, zone: float) -> np.ndarray:
     """Scale velocities toward a near limit by (distance / zone), reaching 0 at the limit."""
-    room = np.where(qd > 0, upper - q, q - lower)  # to the limit the joint moves toward
-    return qd * np.minimum(np.maximum(room / zone, 0.0), 1.0)
+    return _limit_zone(kernel_input(q), kernel_input(qd), kernel_input(lower), kernel_input(upper), float(zone))
+
+
+@njit
+def _cholesky(A):
+    """Lower Cholesky factor of the symmetric matrix ``A`` and the product of its diagonal
+    (``sqrt(det A)``); that product is 0 when ``A`` is not positive definite."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    det_root = 1.0
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return L, 0.0
+        L[j, j] = np.sqrt(s)
+        det_root *= L[j, j]
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    return L, det_root
+
+
+@njit
+def _cholesky_solve(L, x):
+    """``y`` with ``L L^T y = x``."""
+    n = L.shape[0]
+    z = np.empty(n)
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= L[i, k] * z[k]
+        z[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = z[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * z[k]
+        z[i] = s / L[i, i]
+    return z
+
+
+@njit
+def _dls(J, x, w0, mu_max):
+    m, n = J.shape
+    A = np.empty((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[i, k] * J[j, k]
+            A[i, j] = A[j, i] = s
+    L, w = _cholesky(A)  # w = sqrt(det(J J^T)), 0 when singular
+    if w < w0:
+        damping = mu_max * mu_max * (1.0 - w / w0) ** 2
+        for i in range(m):
+            A[i, i] += damping
+        L, ok = _cholesky(A)
+        if ok == 0.0:
+            return np.full(n, np.nan)  # mu_max = 0 and J singular: no solution
+    y = _cholesky_solve(L, x)
+    qd = np.zeros(n)
+    for k in range(n):
+        for i in range(m):
+            qd[k] += J[i, k] * y[i]
+    return qd
+
+
+@njit
+def _limit_zone(q, qd, lower, upper, zone):
+    out = np.empty(qd.size)
+    for k in range(qd.size):
+        room = upper[k] - q[k] if qd[k] > 0 else q[k] - lower[k]  # to the limit the joint moves toward
+        out[k] = qd[k] * min(max(room / zone, 0.0), 1.0)
+    return out
+
+
+@njit
+def _resolve(Ad, J_local, twist, q, lower, upper, zone, w0, mu_max):
+    """The camera-axes Jacobian ``Ad J_local``, its damped solve and the limit zone."""
+    m, n = Ad.shape[0], J_local.shape[1]
+    J = np.zeros((m, n))
+    for i in range(m):
+        for k in range(Ad.shape[1]):
+            a = Ad[i, k]
+            for j in range(n):
+                J[i, j] += a * J_local[k, j]
+    return _limit_zone(q, _dls(J, twist, w0, mu_max), lower, upper, zone)
 
 
 class CameraTwistResolver:
@@ -96,12 +180,12 @@ class CameraTwistResolver:
                  w0: float = 0.3, mu_max: float = 0.1, limit_zone: float = 0.1):
         self.kin = kinematics
         self.T_flange_cam = np.asarray(T_flange_cam, dtype=float)
-        self.lower = np.asarray(lower, dtype=float)
-        self.upper = np.asarray(upper, dtype=float)
+        self.lower = kernel_input(lower)
+        self.upper = kernel_input(upper)
         self.frame = frame
         self._frame_id = kinematics.frame_id(frame)
         self._Ad_cam_flange = twist_adjoint(invert_pose(self.T_flange_cam))
-        self.w0, self.mu_max, self.zone = w0, mu_max, limit_zone
+        self.w0, self.mu_max, self.zone = float(w0), float(mu_max), float(limit_zone)
 
     def _q(self, q) -> np.ndarray:
         return finite_vector(q, "q (joint angles, rad)", self.lower.size)
@@ -121,6 +205,5 @@ class CameraTwistResolver:
     def joint_velocities_unchecked(self, q: np.ndarray, twist_cam: np.ndarray) -> np.ndarray:
         """:meth:`joint_velocities` for per-cycle callers whose ``q`` is a finite float array of
         the robot's length (the simulated joint state) and ``twist_cam`` a float (6,) array."""
-        J_cam = self._Ad_cam_flange @ self.kin.local_jacobian_unchecked(q, self._frame_id)
-        qd = dls_solve(J_cam, twist_cam, self.w0, self.mu_max)
-        return limit_avoidance(q, qd, self.lower, self.upper, self.zone)
+        return _resolve(self._Ad_cam_flange, kernel_input(self.kin.local_jacobian_unchecked(q, self._frame_id)),
+                        kernel_input(twist_cam), kernel_input(q), self.lower, self.upper, self.zone, self.w0, self.mu_max)

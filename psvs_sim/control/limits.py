@@ -37,6 +37,7 @@ import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.jit import njit
 from psvs_sim.validation import finite_vector, positive
 
 
@@ -51,6 +52,33 @@ def _stopping_distance(v: np.ndarray, acc: np.ndarray, a_max: np.ndarray, j_max:
     v_peak = np.maximum(v, 0.0) + a_pos * a_pos / (2.0 * j_max)
     d = v_peak * (a_pos + a_max) / j_max + v_peak * v_peak / (2.0 * a_max)
     return np.where((v > 0.0) | (acc > 0.0), d, 0.0)
+
+
+@njit
+def _clamp_target(t, q, lower, upper, v_max, a_max, j_max, margin, guard_distance):
+    """:meth:`JointLimiter.set_target`'s clamps of the velocity target ``t`` (a copy of the
+    caller's, written in place), per joint: a non-finite target anywhere brakes every joint
+    (zero; flagged); then ``+-v_max``; then the brake-before-the-limit bound, the speed from
+    which a joint at zero acceleration still stops, jerk-limited, within the room to the
+    limit less ``margin`` (the travel at full speed while this target holds):
+    ``d(v) = v^2 / (2 a) + v c / a`` with ``c = a^2 / (2 j)`` solves to
+    ``v = sqrt(c^2 + 2 a room) - c``. Returns ``(t, nonfinite, guarded)``; ``guarded``: some
+    joint's room is within ``guard_distance`` (re-checked every step, see ``_guard_limits``)."""
+    n = t.size
+    nonfinite = False
+    for k in range(n):
+        if not np.isfinite(t[k]):
+            nonfinite = True
+    guarded = False
+    for k in range(n):
+        v = 0.0 if nonfinite else min(max(t[k], -v_max[k]), v_max[k])
+        c = a_max[k] * a_max[k] / (2.0 * j_max[k])
+        room_up = max(upper[k] - q[k] - margin[k], 0.0)
+        room_down = max(q[k] - lower[k] - margin[k], 0.0)
+        v = min(v, np.sqrt(c * c + 2.0 * a_max[k] * room_up) - c)
+        t[k] = max(v, c - np.sqrt(c * c + 2.0 * a_max[k] * room_down))
+        guarded = guarded or room_up <= guard_distance[k] or room_down <= guard_distance[k]
+    return t, nonfinite, guarded
 
 
 class JointLimiter:
@@ -94,10 +122,6 @@ class JointLimiter:
         self._guarded = False
         v, a, j = self.v_max, self.a_max, self.j_max
         self._margin = v * (self.hold_time + self.dt)
-        self._c = a * a / (2.0 * j)
-        self._cc, self._2a = self._c * self._c, 2.0 * a
-        # (2, n) rows [+direction; -direction]: the room to the limit is sign * (q - limit)
-        self._limits2, self._sign2 = np.stack((self.upper, self.lower)), np.array([[-1.0], [1.0]])
         self._guard_distance = _stopping_distance(v, a, a, j) + self._margin
         self._step_margin2 = np.tile(v * self.dt, 2)
         self._a_max2, self._j_max2 = np.tile(a, 2), np.tile(j, 2)
@@ -139,20 +163,10 @@ class JointLimiter:
         t = np.asarray(qd_target, dtype=np.float64)
         if t.shape != (self.n,):
             raise InvalidInputError(f"joint velocity target must have shape ({self.n},), got {t.shape}")
-        self.last_nonfinite = not bool(np.isfinite(t).all())
-        if self.last_nonfinite:
-            t = np.zeros(self.n)
-        t = np.minimum(np.maximum(t, -self.v_max), self.v_max)
-        # Brake-before-the-limit bound, with the travel at full speed while this target holds
-        # as a margin: the target speed from which a joint at zero acceleration can stop.
-        room = np.maximum(self._sign2 * (np.array(self._p) - self._limits2) - self._margin, 0.0)
-        speed = np.sqrt(self._cc + self._2a * room)  # minus c: the largest speed toward each limit
-        c = self._c
-        t = np.maximum(np.minimum(t, speed[0] - c), c - speed[1])
+        t, self.last_nonfinite, self._guarded = _clamp_target(
+            np.array(t), np.array(self._p), self.lower, self.upper, self.v_max, self.a_max, self.j_max,
+            self._margin, self._guard_distance)
         self._set_velocity_target(t, None)
-        # Joints that could reach a limit within this hold, even from full speed and full
-        # acceleration, are re-checked every step (see _guard_limits).
-        self._guarded = bool((room <= self._guard_distance).any())
         self._guard_limits()
         return self._target
 

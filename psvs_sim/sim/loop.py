@@ -29,6 +29,7 @@ import numpy as np
 
 from psvs_sim.control.limits import JointLimiter
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.jit import kernel_input, njit
 from psvs_sim.validation import positive
 
 _EPS = 1e-9
@@ -98,10 +99,12 @@ class ServoLoop:
         self.limiter = JointLimiter.from_limits(limits, self.timing.physics_dt, scale=limit_scale,
                                                 hold_time=self.timing.control_dt)
         self.track_peaks = track_peaks
-        self._v_lim = np.asarray(limits.velocity, dtype=float)
-        self._a_lim = np.asarray(limits.acceleration, dtype=float)
-        # joint velocities before a cycle (row 0) and after each of its physics steps
-        self._qvel = np.zeros((self.timing.substeps + 1, world.n_joints))
+        self._v_lim = kernel_input(limits.velocity)
+        self._a_lim = kernel_input(limits.acceleration)
+        # all of MuJoCo's velocities before a cycle (row 0) and after each of its physics steps
+        # (whole rows: a plain copy per step; the arm's columns are picked once per cycle)
+        self._qvel = np.zeros((self.timing.substeps + 1, world.model.nv))
+        self._dof = kernel_input(world.dof_adr, np.int64)
         self.rng = rng  # shared with the sensor; reseeded in place by reset()
         self.reset_counters()
 
@@ -176,13 +179,13 @@ class ServoLoop:
         of the cycle's afterwards."""
         m, d = self.world.model, self.world.data
         dt, n0 = self.timing.physics_dt, self.step_count
-        ctrl, step, qvel, dof = d.ctrl, self.limiter.step, self._qvel, self.world.dof_adr
+        ctrl, step, qvel, qvel_now = d.ctrl, self.limiter.step, self._qvel, d.qvel
         track, mj_step = self.track_peaks, mujoco.mj_step
         for i in range(1, self.timing.substeps + 1):
             ctrl[:] = step()
             mj_step(m, d)
             if track:
-                qvel[i] = d.qvel[dof]
+                qvel[i] = qvel_now
             if self._next_exposure_s <= (n0 + i) * dt:
                 self.step_count = n0 + i
                 self.time = self.step_count * dt
@@ -198,13 +201,25 @@ class ServoLoop:
     def _track_peaks(self) -> None:
         """Peak |qd| and |qdd| (finite differences over one physics step) over the last cycle's
         physics steps, as ratios of the limits."""
-        qvel, dt = self._qvel, self.timing.physics_dt
-        acc = np.abs(np.diff(qvel, axis=0)) / (dt * self._a_lim)
-        self.peak_velocity_ratio = max(self.peak_velocity_ratio, float(np.max(np.abs(qvel[1:]) / self._v_lim)))
-        self.peak_acceleration_ratio = max(self.peak_acceleration_ratio, float(np.max(acc)))
-        qvel[0] = qvel[-1]
+        v, a = _peak_ratios(self._qvel, self._dof, self.timing.physics_dt, self._v_lim, self._a_lim)
+        self.peak_velocity_ratio = max(self.peak_velocity_ratio, v)
+        self.peak_acceleration_ratio = max(self.peak_acceleration_ratio, a)
+        self._qvel[0] = self._qvel[-1]
 
     @property
     def frame_age_s(self) -> float:
         """How old the newest available frame's exposure is."""
         return self.time - self.frame.exposure_s
+
+
+@njit
+def _peak_ratios(qvel, dof, dt, v_lim, a_lim):
+    """Largest ``|qd| / v_lim`` over rows 1.. of ``qvel`` and ``|qd_i - qd_(i-1)| / (dt a_lim)``
+    over consecutive rows, for the columns ``dof`` (joint ``k`` is column ``dof[k]``)."""
+    v_peak = a_peak = 0.0
+    for i in range(1, qvel.shape[0]):
+        for k in range(dof.size):
+            c = dof[k]
+            v_peak = max(v_peak, abs(qvel[i, c]) / v_lim[k])
+            a_peak = max(a_peak, abs(qvel[i, c] - qvel[i - 1, c]) / (dt * a_lim[k]))
+    return v_peak, a_peak

@@ -80,3 +80,26 @@ def test_limit_avoidance_scales_only_motion_toward_the_limit():
     qd = np.array([1.0, -1.0, -1.0, 1.0])
     out = limit_avoidance(q, qd, -np.ones(4), np.ones(4), zone=0.1)
     np.testing.assert_allclose(out, [0.5, -1.0, -0.5, 1.0])
+
+
+def test_damped_solution_is_the_closed_form_with_nakamuras_damping():
+    """Near a singularity: qd = J^T (J J^T + mu^2 I)^-1 x with mu^2 = mu_max^2 (1 - w/w0)^2,
+    computed here with LAPACK's general solver."""
+    _, J = resolver().camera_pose_and_jacobian(np.array([1.0, -0.5, -1.2, 2.0, -1.0, 0.8]))
+    x = np.array([0.01, -0.02, 0.03, 0.1, 0.0, -0.1])
+    w = manipulability(J)
+    assert 0 < w < 0.3
+    mu2 = 0.1**2 * (1 - w / 0.3) ** 2
+    expect = J.T @ np.linalg.solve(J @ J.T + mu2 * np.eye(6), x)
+    np.testing.assert_allclose(dls_solve(J, x), expect, rtol=1e-10)
+    # a wide task Jacobian (3 x 6): the minimum-norm solution away from singularities
+    Jw = J[:3]
+    np.testing.assert_allclose(dls_solve(Jw, x[:3], w0=1e-9), np.linalg.pinv(Jw) @ x[:3], rtol=1e-10)
+
+
+def test_no_damping_at_a_singularity_gives_nan_not_motion():
+    _, J = resolver().camera_pose_and_jacobian(Q0)
+    Js = J.copy()
+    Js[2] = 0.0  # the camera cannot move along its z axis: J J^T exactly singular
+    assert np.isnan(dls_solve(Js, np.ones(6) * 0.01, mu_max=0.0)).all()
+    assert np.isfinite(dls_solve(Js, np.ones(6) * 0.01)).all()  # the default damping copes
