@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.jit import njit
+from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.config import N_SPLITTER, PSVSConfig
 
 VIEWS = ("left", "right")
@@ -73,14 +73,6 @@ def _sensor_kernel(K, d, ahead, u_hi, v_hi):
             r = view * npts + k
             uv[view, k, 0], uv[view, k, 1], on[view, k] = ray_pixel(K, d[0, r], d[1, r], d[2, r], ahead[r], u_hi, v_hi)
     return uv, on
-
-
-def kernel_input(a, dtype=np.float64) -> np.ndarray:
-    """``a`` as a C-contiguous, writable array of ``dtype`` (a copy only when it is not one):
-    what the compiled kernels of psvs_sim take, so that each compiles once (Numba types
-    read-only and strided arrays apart)."""
-    a = np.asarray(a, dtype=dtype)
-    return a if a.flags.c_contiguous and a.flags.writeable else np.array(a, order="C")
 
 
 def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray, npts: int) -> tuple[np.ndarray, np.ndarray]:

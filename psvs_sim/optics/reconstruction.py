@@ -24,9 +24,9 @@ from typing import NamedTuple
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.jit import njit
+from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.config import PSVSConfig
-from psvs_sim.optics.projection import _points, kernel_input
+from psvs_sim.optics.projection import _points
 from psvs_sim.validation import finite_array
 
 INVALID_MODES = ("raise", "nan")

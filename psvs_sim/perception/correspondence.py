@@ -33,8 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.jit import njit
-from psvs_sim.optics.projection import kernel_input
+from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.reconstruction import pair_geometry, pair_terms
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.detection import lower_median

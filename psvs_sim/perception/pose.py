@@ -39,8 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError, ModelError
-from psvs_sim.jit import njit
-from psvs_sim.optics.projection import kernel_input
+from psvs_sim.jit import kernel_input, njit
 from psvs_sim.targets import LedTarget
 
 #: chi^2 (3 dof) above which the measured triangle is not the target (p ~ 1e-4).

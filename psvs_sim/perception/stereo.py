@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 from psvs_sim.errors import ConfigError
-from psvs_sim.jit import njit
+from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.config import PSVSConfig
-from psvs_sim.optics.projection import kernel_input, project_pinhole
+from psvs_sim.optics.projection import project_pinhole
 from psvs_sim.optics.reconstruction import pair_geometry, pair_terms, reconstruct
 
 def check_config(config) -> None:
