@@ -28,6 +28,10 @@ def _steps_per_s(env, policy, steps: int, repeats: int) -> tuple[float, float]:
     not depend on how loaded a shared machine is; it includes a GL renderer's threads)."""
     rates, cpu_rates = [], []
     obs, _ = env.reset(seed=0)
+    for _ in range(steps):  # one untimed window: first-use costs (caches, lazy setup) are not the rate
+        obs, _, term, trunc, _ = env.step(policy(obs))
+        if term or trunc:
+            obs, _ = env.reset(seed=0)
     for r in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(steps):
