@@ -242,22 +242,20 @@ def match(
         ii, jj, d, P, cov = ii[best], jj[best], d[best], P[best], cov[best]
     pop, mode = _disparity_counters(d, settings.disparity_bin_px)
 
-    hyps = _consistent_triples(ii, jj, P, cov, pop, target, settings)
-    if len(hyps) == 1 and hyps[0][1].ok:
-        trip, ident = hyps[0]
+    n_hyps, trip, ident = _consistent_triples(ii, jj, P, cov, pop, target, settings)
+    if n_hyps == 1 and ident.ok:
         order = [trip[k] for k in ident.order]  # take: NumPy's fancy indexing, at a third of its cost here
         return Match("found", left=ii.take(order).tolist(), right=jj.take(order).tolist(), points=P.take(order, 0),
                      point_cov=cov.take(order, 0), T_cam_tob=ident.T_cam_tob, covariance=ident.covariance,
                      fit_chi2=float(ident.chi2.min()), disparity_mode_px=mode, n_hypotheses=1)
-    out = Match("lost", disparity_mode_px=mode, n_hypotheses=len(hyps))
-    if len(hyps) == 1:
+    out = Match("lost", disparity_mode_px=mode, n_hypotheses=n_hyps)
+    if n_hyps == 1:
         # The pairing is known, the LED identity is not: report the pairs unlabelled.
-        trip, ident = hyps[0]
         out.status, out.reason = "ambiguous", ident.reason
         out.unlabelled = [(int(ii[p]), int(jj[p]), P[p]) for p in trip]
         return out
-    if len(hyps) > 1:
-        out.status, out.reason = "ambiguous", f"{len(hyps)} different pairings of the blobs all match the target"
+    if n_hyps > 1:
+        out.status, out.reason = "ambiguous", f"{n_hyps} different pairings of the blobs all match the target"
         return out
     if merged:
         out.status, out.reason = "ambiguous", f"blob(s) {merged} look like merged LEDs (views overlapping)"
@@ -286,20 +284,46 @@ def _merged_blobs(flux, area, ratio) -> list[int]:
 
 def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     """Triples of candidate pairs on six distinct blobs whose triangle may be the target
-    (loose side-length gate), most probable first, with their exact identification:
-    [(pair indices, Identity)]; only those whose weighted fit passes the gate are kept."""
+    (loose side-length gate), most probable first, each identified exactly; those whose
+    weighted fit passes the gate are the hypotheses. Returns (their number, the first's
+    pair indices [3] and :class:`psvs_sim.perception.pose.Identity`), the first None when
+    there is none (:func:`_hypotheses`)."""
     if len(ii) < 3:
-        return []
+        return 0, None, None
+    gate = float(settings.fit_gate_chi2)
+    n, trip, *decision = _hypotheses(
+        kernel_input(ii, np.int64), kernel_input(jj, np.int64), kernel_input(P), kernel_input(cov),
+        kernel_input(pop, np.int64), pose._model(target), pose._side_models(target), float(settings.model_sigma_m),
+        gate, float(settings.apex_margin_chi2), pose.ITERATIONS, pose.TOL)
+    if n == 0:
+        return 0, None, None
+    return n, trip.tolist(), pose.identity(tuple(decision), gate)
+
+
+@njit
+def _hypotheses(ii, jj, P, cov, pop, model, side_models, model_sigma_m, gate, margin, iterations, tol):
+    """:func:`_consistent_triples` in one kernel: the distinct-blob triples, their gate
+    (:func:`psvs_sim.perception.pose._gate`), the ranking, and the identification
+    (:func:`psvs_sim.perception.pose._identify`) of every ranked triple, counting those that
+    pass (identified, or fitted within ``gate``). Returns (count, the first's triple (3,),
+    then its identification's seven outputs); a non-finite identification ends the search
+    and is returned as the first, so that its error is raised."""
     trip, P3, cov3 = _distinct_triples(ii, jj, P, cov)
-    if trip.size == 0:
-        return []
-    chi2 = pose.gate_chi2(P3, cov3, target, settings.model_sigma_m)
-    out = []
-    for t in _ranked_triples(trip, kernel_input(chi2), pop, float(settings.fit_gate_chi2)).tolist():
-        ident = pose.identify_leds(P3[t], cov3[t], target, settings.model_sigma_m, settings.fit_gate_chi2, settings.apex_margin_chi2)
-        if ident.ok or ident.chi2.min() <= settings.fit_gate_chi2:
-            out.append((trip[t].tolist(), ident))
-    return out
+    chi2_gate = pose._gate(P3, cov3, side_models, model_sigma_m)
+    count, status0, best0, second0 = 0, 0, 0, 0
+    trip0, order0 = np.zeros(3, np.int64), np.zeros(3, np.int64)
+    chi2_0, T0, cov0 = np.zeros(3), np.zeros((4, 4)), np.zeros((6, 6))
+    for t in _ranked_triples(trip, chi2_gate, pop, gate):
+        status, order, chi2, T, C, best, second = pose._identify(P3[t], cov3[t], model, model_sigma_m, gate, margin,
+                                                                 iterations, tol)
+        if status == pose._NOT_FINITE or status == pose._OK or chi2.min() <= gate:
+            if count == 0 or status == pose._NOT_FINITE:
+                trip0[:], order0[:], chi2_0[:], T0[:], cov0[:] = trip[t], order, chi2, T, C
+                status0, best0, second0 = status, best, second
+            if status == pose._NOT_FINITE:
+                return 1, trip0, status0, order0, chi2_0, T0, cov0, best0, second0
+            count += 1
+    return count, trip0, status0, order0, chi2_0, T0, cov0, best0, second0
 
 
 @njit

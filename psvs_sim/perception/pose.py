@@ -122,8 +122,14 @@ def identify_leds(
     doc); ``points`` (3, 3), ``point_cov`` (3, 3, 3). The decision is :func:`_identify`'s."""
     p = _single(points, "points", (3, 3))
     cov = _single(point_cov, "point_cov", (3, 3, 3))
-    status, order, chi2, T, covariance, best, second = _identify(
-        p, cov, _model(target), float(model_sigma_m), float(gate), float(margin), ITERATIONS, TOL)
+    return identity(_identify(p, cov, _model(target), float(model_sigma_m), float(gate), float(margin), ITERATIONS, TOL),
+                    gate)
+
+
+def identity(decision, gate: float) -> Identity:
+    """The :class:`Identity` of :func:`_identify`'s ``decision`` tuple (the kernel's outputs;
+    also for kernels of other modules that call it), identified under the chi^2 ``gate``."""
+    status, order, chi2, T, covariance, best, second = decision
     if status == _OK:
         return Identity(tuple(order.tolist()), chi2, T, covariance)
     if status == _NO_MATCH:
