@@ -20,7 +20,7 @@ def collect(robot: str) -> dict:
     kin = Kinematics(robot)
     lim = kin.limits
     versions = {"python": platform.python_version()}
-    for dist in ("psvs-sim", "mujoco", "pin", "numpy", "ruckig", "opencv-python-headless", "gymnasium", "scipy"):
+    for dist in ("psvs-sim", "mujoco", "pin", "numpy", "ruckig", "opencv-python-headless", "gymnasium", "scipy", "numba"):
         try:
             versions[dist] = version(dist)
         except PackageNotFoundError:
