@@ -7,7 +7,8 @@ import pytest
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics import PSVSConfig, depth_error, project_exact, project_pinhole, reconstruct, vertical_disparity
 from psvs_sim.optics.model_error import common_view_grid
-from psvs_sim.optics.reconstruction import magnification_ratio, reconstruct_pairs_jacobian
+from psvs_sim.optics.reconstruction import (magnification_ratio, reconstruct_case1, reconstruct_case2,
+                                           reconstruct_pairs_jacobian)
 
 CONFIGS = [(case, model) for case in (1, 2) for model in ("fit", "eq11")]
 
@@ -25,6 +26,23 @@ def test_pinhole_round_trip(case, model):
     pr = project_pinhole(c, pts)
     assert pr.visible.all()
     assert np.abs(reconstruct(c, pr.uv[0], pr.uv[1]) - pts).max() < 1e-9
+
+
+@pytest.mark.parametrize("model", ["fit", "eq11"])
+def test_paper_form_equations_round_trip(model):
+    """eqs. 12-14 and 17-19 with the paper's parameters (b, m, l read off the virtual
+    centres: O2 = (b/2 + m, 0, -b/2 + l) in case 1, (b/2 + m + l, 0, -b/2) in case 2) give
+    back the points the virtual pinholes projected."""
+    for case, solve in ((1, reconstruct_case1), (2, reconstruct_case2)):
+        c = PSVSConfig(case=case, centre_model=model)
+        pts = working_volume(c)
+        uv = project_pinhole(c, pts).uv
+        b = c.baseline_m
+        o2 = c.centres_m["right"]
+        params = (o2[0] - b / 2, o2[2] + b / 2) if case == 1 else (o2[0] - b / 2,)
+        assert case == 1 or abs(o2[2] + b / 2) < 1e-15  # case 2: O2 on the left centre's plane
+        got = solve(uv[0], uv[1], c.f_px, c.principal_point, b, *params)
+        assert np.abs(got - pts).max() < 1e-9
 
 
 @pytest.mark.parametrize("case", [1, 2])
