@@ -25,7 +25,7 @@ import numpy as np
 
 from psvs_sim.errors import InvalidInputError, ModelError
 from psvs_sim.prism.spectra import Illumination, channel_weights
-from psvs_sim.prism.trace import LEFT, RIGHT
+from psvs_sim.prism.trace import LEFT
 from psvs_sim.prism.views import PrismSensorConfig, VirtualView, half_rays, view_pixels, virtual_views
 from psvs_sim.sensor.mujoco_camera import add_camera, make_lean
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.geometry import rotation_angle, theta_u
-from psvs_sim.validation import finite_vector, int_in_range, pose_matrix, positive
+from psvs_sim.geometry import theta_u
+from psvs_sim.validation import int_in_range, pose_matrix, positive
 
 
 @dataclass(frozen=True)

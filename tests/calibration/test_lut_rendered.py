@@ -3,7 +3,6 @@ run) and the prism sensor under R, G, B LEDs (slow), against ground-truth depths
 
 import json
 
-import numpy as np
 import pytest
 
 from psvs_sim.calibration.lut import load_tables

@@ -1,6 +1,5 @@
 """Chessboard rendering and detection, Zhang calibration of the rig and the PSVS against the simulation's truth."""
 
-import mujoco
 import numpy as np
 import pytest
 

@@ -4,7 +4,6 @@ dZ = Z^2 dd / (f b)), and the paper's reconstruction against cv2.triangulatePoin
 import cv2
 import numpy as np
 import pytest
-from led_scenes import led_pixels, random_pose
 
 from psvs_sim.geometry import make_pose, rot_x, rot_z, rpy_to_matrix, transform_points
 from psvs_sim.optics import PSVSConfig, depth_error, project_pinhole, reconstruct

@@ -1,6 +1,5 @@
 """Seed 002's point: an unsynchronised rig in motion measures wrong depths, a synchronised one does not."""
 
-import numpy as np
 import pytest
 
 from psvs_sim.stereo.rig import StereoRigConfig

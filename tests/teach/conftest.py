@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 PAPER_FINAL_STATE = [125.000, 1126.500, 121.375, 162.971, 1.293, 0.405]
