@@ -2,7 +2,7 @@
 
 Importing the package sets ``MUJOCO_GL=egl`` when the user has not chosen a
 backend (headless first), and registers the Gymnasium environments
-``psvs_sim/Servo-v0``, ``psvs_sim/Track-v0`` and ``psvs_sim/Replay-v0``.
+``psvs_sim/Servo-v1``, ``psvs_sim/Track-v1`` and ``psvs_sim/Replay-v1``.
 """
 
 import os

@@ -3,9 +3,9 @@
 import gymnasium
 
 _ENVS = {
-    "psvs_sim/Servo-v0": ("psvs_sim.envs.servo:ServoEnv", 500),
-    "psvs_sim/Track-v0": ("psvs_sim.envs.track:TrackEnv", 1300),
-    "psvs_sim/Replay-v0": ("psvs_sim.envs.replay:ReplayEnv", 2600),
+    "psvs_sim/Servo-v1": ("psvs_sim.envs.servo:ServoEnv", 500),
+    "psvs_sim/Track-v1": ("psvs_sim.envs.track:TrackEnv", 1300),
+    "psvs_sim/Replay-v1": ("psvs_sim.envs.replay:ReplayEnv", 2600),
 }
 
 

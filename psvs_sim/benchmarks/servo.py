@@ -1,6 +1,6 @@
-"""Servo-v0 throughput and the real-time factor of the rendered paradigm-1 loop.
+"""Servo-v1 throughput and the real-time factor of the rendered paradigm-1 loop.
 
-* ``servo_pose_steps_per_s``: ``psvs_sim/Servo-v0`` in ``"pose"`` mode (fast path: exact
+* ``servo_pose_steps_per_s``: ``psvs_sim/Servo-v1`` in ``"pose"`` mode (fast path: exact
   LED projection + centroid noise + perception from the centroids), PBVS policy actions,
   steps per wall second on one core (median over repetitions of 100 steps).
 * ``servo_image_steps_per_s``: the same in ``"image"`` mode (rendered complex images).
@@ -11,6 +11,11 @@
   ``env.step``) outside ``sensor.measure`` (the fast sensor and perception): physics, the
   Ruckig limiter, kinematics, control, observation, reward and the Gymnasium wrappers (median
   over repetitions of 100 steps).
+* ``servo_pose_physics_fraction``: the pose-mode step rate (zero actions) over the rate of
+  the step's ``mj_step`` calls alone (``timing.substeps`` of them, on a copy of the env's
+  state), both measured in this run: the share of a step that is physics, the figure that
+  carries from one machine to another; ``servo_pose_physics_fraction_pbvs`` the same with
+  ``PBVSPolicy`` computing each action.
 * ``..._cpu_s`` / ``servo_realtime_factor_cpu``: the same per CPU second of the process
   (``time.process_time``: independent of the load of a shared machine; includes the
   threads of a software GL renderer).
@@ -43,11 +48,29 @@ def _steps_per_s(env, policy, steps: int, repeats: int) -> tuple[float, float]:
     return float(np.median(rates)), float(np.median(cpu_rates))
 
 
+def _physics_steps_per_s(env, steps: int, repeats: int) -> float:
+    """Median rate (per wall second) of a step's ``mj_step`` calls alone, on a copy of the env's
+    state with the actuators holding their last command."""
+    import mujoco
+
+    base = env.unwrapped
+    model, substeps = base.session.world.model, base.session.loop.timing.substeps
+    data = mujoco.MjData(model)
+    mujoco.mj_copyData(data, model, base.session.world.data)
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps * substeps):
+            mujoco.mj_step(model, data)
+        rates.append(steps / (time.perf_counter() - t0))
+    return float(np.median(rates))
+
+
 def _sensor_share(env, policy, steps: int, repeats: int) -> tuple[float, float]:
     """Share of the wall time spent in ``sensor.measure``, and the median CPU time (us) per
     step outside it (policy included)."""
     base = env.unwrapped
-    sensor = base._setup.sensor
+    sensor = base.session.sensor
     wall, cpu = [0.0], [0.0]
     inner = sensor.measure
 
@@ -87,12 +110,16 @@ def run(quick: bool) -> dict:
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # "on one core"
     try:
-        env = gym.make("psvs_sim/Servo-v0")
+        env = gym.make("psvs_sim/Servo-v1")
         policy = psvs_sim.PBVSPolicy.for_env(env)
-        pose, pose_cpu = _steps_per_s(env, policy, 100, 3 if quick else 10)
-        fraction, outside_us = _sensor_share(env, policy, 100, 3 if quick else 10)
+        n = 3 if quick else 10
+        pose, pose_cpu = _steps_per_s(env, policy, 100, n)
+        zero = np.zeros(6, dtype=np.float32)
+        idle, _ = _steps_per_s(env, lambda _obs: zero, 100, n)
+        physics = _physics_steps_per_s(env, 100, n)
+        fraction, outside_us = _sensor_share(env, policy, 100, n)
         env.close()
-        env = gym.make("psvs_sim/Servo-v0", obs_mode="image")
+        env = gym.make("psvs_sim/Servo-v1", obs_mode="image")
         base = env.unwrapped
         # image observations: the same PBVS actions, from the env's own pose estimate
         pose_of = lambda _obs: policy(np.concatenate([base._last_e, [float(base._tracked)]]))  # noqa: E731
@@ -109,6 +136,9 @@ def run(quick: bool) -> dict:
     return {
         "servo_pose_steps_per_s": pose,
         "servo_pose_steps_per_cpu_s": pose_cpu,
+        "servo_pose_physics_steps_per_s": physics,
+        "servo_pose_physics_fraction": idle / physics,
+        "servo_pose_physics_fraction_pbvs": pose / physics,
         "servo_image_steps_per_s": image,
         "servo_image_steps_per_cpu_s": image_cpu,
         "servo_realtime_factor": run_.summary["realtime_factor"],

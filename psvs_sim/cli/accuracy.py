@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="move the PSVS with the arm (default, as the paper) or with the bench scene's mocap rig")
     p.add_argument("--robot", default="puma761", help="robot model for --rig arm (default puma761)")
     p.add_argument("--config", metavar="FILE", help="PSVS configuration JSON (default: the paper's PSVS, case 2)")
+    p.add_argument("--scenario", default=None,
+                   help="take the robot and the PSVS from a scenario (a bundled name or a file) instead of "
+                        "--robot and --config; it is written beside the results")
     p.add_argument("--repeats", type=int, default=None, help="frames per position (default 8 with noise, 1 without)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
 
@@ -208,7 +211,15 @@ def run(args) -> int:
     from psvs_sim.sensor.effects import SensorEffects
     from psvs_sim.targets import CirclePattern
 
-    config = PSVSConfig.load(args.config) if args.config else PSVSConfig()
+    scenario = None
+    if args.scenario is not None:
+        from psvs_sim.scenario import load_scenario
+
+        if args.config:
+            raise InvalidInputError("give --scenario or --config, not both: the scenario names the PSVS")
+        scenario = load_scenario(args.scenario)
+        args.robot = scenario.robot
+    config = scenario.psvs if scenario is not None else PSVSConfig.load(args.config) if args.config else PSVSConfig()
     repeats = args.repeats if args.repeats is not None else (8 if args.noise else 1)
     if not 1 <= repeats <= 1000:
         raise InvalidInputError(f"--repeats must lie in [1, 1000], got {repeats}")
@@ -280,5 +291,7 @@ def run(args) -> int:
          "config": config.to_dict(), "rows": rows, "z2_law": fit},
     )
     _plot(out / "accuracy.png", rows, fit, bool(args.noise), rig.name)
+    if scenario is not None:
+        scenario.save(out / "scenario.json")
     print(f"accuracy: wrote {out / 'accuracy.csv'}, {out / 'accuracy.json'}, {out / 'accuracy.png'}", file=sys.stderr)
     return 0

@@ -20,6 +20,8 @@ STATE_UNITS = "x, y, z mm; thx, thy, thz deg; flange in the base frame, R = Rz(t
 
 def add_arguments(p) -> None:
     p.add_argument("--out", default="runs/demo/", help="output folder (default runs/demo/)")
+    p.add_argument("--scenario", default="paradigm1",
+                   help="the scenario of the servo stage (a bundled name or a file; default paradigm1)")
     p.add_argument("--width", type=int, default=640, help="image width in pixels")
     p.add_argument("--height", type=int, default=480, help="image height in pixels")
 
@@ -76,7 +78,7 @@ def run(args) -> int:
     from psvs_sim.cli.servo import run_paradigm1
 
     log("paradigm 1: PBVS servo from the paper's initial to its final state")
-    servo = run_paradigm1(out / "servo")
+    servo = run_paradigm1(out / "servo", scenario=args.scenario)
     from psvs_sim.teach.story import run_stages
 
     story, teach_md = run_stages(out)

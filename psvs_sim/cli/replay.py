@@ -8,6 +8,9 @@ import argparse
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path", help="taught-path file (JSON, from psvs-sim teach or your own)")
     parser.add_argument("--out", required=True, help="output directory (created if missing)")
+    parser.add_argument("--scenario", default=None,
+                        help="a bundled scenario or a scenario file whose robot and mounted PSVS replay the path "
+                             "(default: the path file's)")
     parser.add_argument("--speed", type=float, default=1.0, help="speed factor in [0.1, 10] (2 = twice as fast; default 1)")
     parser.add_argument("--tool", choices=("taught", "pin"), default="taught",
                         help="taught: repeat the taught motion (default); pin: a straight tool whose tip follows the pin tip")
@@ -18,12 +21,15 @@ def run(args) -> int:
     import sys
 
     from psvs_sim.fileio import to_json
+    from psvs_sim.scenario import load_scenario
     from psvs_sim.teach.replay import replay_file
     from psvs_sim.validation import in_range, positive
 
     speed = in_range(args.speed, "--speed", 0.1, 10.0)
+    scenario = None if args.scenario is None else load_scenario(args.scenario)
     summary, written = replay_file(args.path, args.out, speed=speed, tool=args.tool,
-                                   tool_length_m=positive(args.tool_length_mm, "--tool-length-mm") / 1000.0)
+                                   tool_length_m=positive(args.tool_length_mm, "--tool-length-mm") / 1000.0,
+                                   scenario=scenario)
     for path in written.values():
         print(f"replay: wrote {path}", file=sys.stderr)
     print(to_json(summary), end="")

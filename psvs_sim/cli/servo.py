@@ -7,10 +7,13 @@ import argparse
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="output directory (created if missing)")
-    parser.add_argument("--mode", choices=("image", "fast"), default="fast",
-                        help="image: rendered complex images (full fidelity); fast: exact LED projection + centroid noise (default)")
-    parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
-                        help="default sensor noise (--no-noise: noise-free images / centroids)")
+    parser.add_argument("--scenario", default="paradigm1",
+                        help="a bundled scenario (psvs-sim scenario list) or a scenario file (default paradigm1)")
+    parser.add_argument("--mode", choices=("image", "fast"), default=None,
+                        help="image: rendered complex images (full fidelity); fast: exact LED projection + centroid "
+                             "noise (default: the scenario's)")
+    parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                        help="default sensor noise (--no-noise: noise-free images / centroids; default: the scenario's)")
     parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds at most (default 20: the noise-free rendered-image run needs about 16)")
     parser.add_argument("--gain", default=None,
                         help="PBVS gain: a number (constant) or l0,linf,slope0 (ViSP adaptive gain); default the paradigm's")
@@ -42,27 +45,35 @@ def parse_gain(text):
     raise InvalidInputError(f"--gain must be a number or l0,linf,slope0, got {text!r}")
 
 
-def run_paradigm1(out, mode="fast", noise=True, duration=20.0, gain=None, seed=0, latency_ms=None,
-                  tol_mm=None, tol_deg=None) -> dict:
-    """Run paradigm 1 and write its files into ``out``; returns the summary."""
+def run_paradigm1(out, mode=None, noise=None, duration=20.0, gain=None, seed=0, latency_ms=None,
+                  tol_mm=None, tol_deg=None, scenario="paradigm1") -> dict:
+    """Run the PBVS servo of ``scenario`` (default paradigm 1) and write its files into ``out``,
+    the scenario it ran among them (``scenario.json``: ``--scenario OUT/scenario.json`` repeats
+    the run); ``mode``, ``noise`` and ``latency_ms`` override the scenario's. Returns the summary."""
     import sys
     from pathlib import Path
 
-    from psvs_sim.sim.loop import Timing
+    from psvs_sim.scenario import load_scenario
     from psvs_sim.sim.report import write_outputs
-    from psvs_sim.sim.servo import DEFAULT_GAIN, paradigm1_setup, run_servo
+    from psvs_sim.sim.servo import DEFAULT_GAIN, run_servo, servo_setup
     from psvs_sim.validation import positive
 
     duration = positive(duration, "--duration")
-    timing = Timing() if latency_ms is None else Timing(latency_s=positive(latency_ms, "--latency", strict=False) / 1e3)
-    setup = paradigm1_setup(mode, noise=noise, timing=timing, gain=DEFAULT_GAIN if gain is None else gain)
-    print(f"servo: paradigm 1, mode {mode}, noise {'on' if noise else 'off'}, up to {duration:g} s simulated",
-          file=sys.stderr)
+    sensor = {k: v for k, v in (("mode", mode), ("noise", noise)) if v is not None}
+    changes = {"sensor": sensor} if sensor else {}
+    if latency_ms is not None:
+        changes["timing"] = {"latency_s": positive(latency_ms, "--latency", strict=False) / 1e3}
+    scn = load_scenario(scenario, **changes)
+    noise = scn.sensor.noise
     tol_mm = (0.5 if noise else 0.1) if tol_mm is None else positive(tol_mm, "--tol-mm")
     tol_deg = (0.2 if noise else 0.05) if tol_deg is None else positive(tol_deg, "--tol-deg")
+    setup = servo_setup(scn, gain=DEFAULT_GAIN if gain is None else gain)
+    print(f"servo: scenario {scn.name}, mode {scn.sensor.mode}, noise {'on' if noise else 'off'}, up to {duration:g} s "
+          "simulated", file=sys.stderr)
     run = run_servo(setup, duration_s=duration, seed=seed, tol_mm=tol_mm, tol_deg=tol_deg)
     setup.close()
     paths = write_outputs(run, Path(out))
+    paths["scenario.json"] = scn.save(Path(out) / "scenario.json")
     s = run.summary
     print(f"servo: {'converged' if s['converged'] else 'NOT converged'} after {s['sim_time_s']:.2f} s "
           f"({s['cycles']} cycles); final error {s['final_position_error_mm']:.3f} mm, "
@@ -72,5 +83,5 @@ def run_paradigm1(out, mode="fast", noise=True, duration=20.0, gain=None, seed=0
 
 def run(args) -> int:
     s = run_paradigm1(args.out, args.mode, args.noise, args.duration, parse_gain(args.gain), args.seed, args.latency,
-                      args.tol_mm, args.tol_deg)
+                      args.tol_mm, args.tol_deg, args.scenario)
     return 0 if s["converged"] else 1

@@ -15,10 +15,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--smooth", action="store_true", help="with --points: a C2 spline through the points (default: straight segments)")
     parser.add_argument("--closed", action="store_true", help="with --points: return to the start")
     parser.add_argument("--seed", type=int, default=0, help="seed of the operator's motion and the sensor noise")
-    parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
-                        help="default sensor noise (--no-noise: exact centroids / noise-free images)")
-    parser.add_argument("--mode", choices=("fast", "image"), default="fast",
-                        help="fast: exact LED projection + centroid noise (default); image: rendered complex images")
+    parser.add_argument("--scenario", default="paradigm2",
+                        help="a bundled scenario or a scenario file: robot, PSVS, goal, timing, sensor (default paradigm2)")
+    parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                        help="default sensor noise (--no-noise: exact centroids / noise-free images; default: the scenario's)")
+    parser.add_argument("--mode", choices=("fast", "image"), default=None,
+                        help="fast: exact LED projection + centroid noise; image: rendered complex images (default: the "
+                             "scenario's)")
     parser.add_argument("--feedforward", action=argparse.BooleanOptionalAction, default=True,
                         help="add the TOB's estimated velocity to the PBVS twist (default on)")
 
@@ -27,13 +30,15 @@ def run(args) -> int:
     import sys
 
     from psvs_sim.fileio import to_json
+    from psvs_sim.scenario import load_scenario
     from psvs_sim.teach.teach import teach_to_file
 
     from psvs_sim.teach.shapes import load_points_csv
 
     shape = args.shape if args.points is None else load_points_csv(args.points, smooth=args.smooth, closed=args.closed)
-    summary, written = teach_to_file(args.out, shape, seed=args.seed, noise=args.noise, mode=args.mode,
-                                     feedforward=args.feedforward)
+    sensor = {k: v for k, v in (("mode", args.mode), ("noise", args.noise)) if v is not None}
+    scenario = load_scenario(args.scenario, **({"sensor": sensor} if sensor else {}))
+    summary, written = teach_to_file(args.out, shape, seed=args.seed, feedforward=args.feedforward, scenario=scenario)
     for name, path in written.items():
         print(f"teach: wrote {path}", file=sys.stderr)
     print(to_json(summary), end="")

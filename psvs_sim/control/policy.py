@@ -1,4 +1,4 @@
-"""``PBVSPolicy``: the PBVS law as a policy for ``psvs_sim/Servo-v0`` (the baseline).
+"""``PBVSPolicy``: the PBVS law as a policy for ``psvs_sim/Servo-v1`` (the baseline).
 
 ``action = policy(obs)`` with a ``"pose"`` observation: the twist ``v = -lambda L^+ e`` of
 :mod:`psvs_sim.control.pbvs` from the estimated error ``e = obs[:6]``, divided by the env's

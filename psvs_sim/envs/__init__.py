@@ -1,1 +1,1 @@
-"""Gymnasium environments: Servo-v0, Track-v0, Replay-v0."""
+"""Gymnasium environments: Servo-v1, Track-v1, Replay-v1."""

@@ -28,44 +28,10 @@ import mujoco
 import numpy as np
 
 from psvs_sim.control.limits import JointLimiter
-from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import kernel_input, njit
-from psvs_sim.validation import positive
+from psvs_sim.scenario.timing import Timing
 
 _EPS = 1e-9
-
-
-@dataclass(frozen=True)
-class Timing:
-    """Rates of the loop (seconds, Hz). ``control_dt`` must be a multiple of ``physics_dt``."""
-
-    physics_dt: float = 0.002
-    camera_rate_hz: float = 60.0
-    latency_s: float = 1.0 / 60.0
-    control_dt: float = 0.028
-
-    def __post_init__(self):
-        positive(self.physics_dt, "Timing.physics_dt")
-        positive(self.camera_rate_hz, "Timing.camera_rate_hz")
-        positive(self.latency_s, "Timing.latency_s", strict=False)
-        positive(self.control_dt, "Timing.control_dt")
-        n = self.control_dt / self.physics_dt
-        if abs(n - round(n)) > 1e-6 or round(n) < 1:
-            raise InvalidInputError(
-                f"Timing.control_dt ({self.control_dt}) must be a whole multiple of physics_dt ({self.physics_dt})"
-            )
-
-    @property
-    def substeps(self) -> int:
-        return int(round(self.control_dt / self.physics_dt))
-
-    def to_dict(self) -> dict:
-        return {
-            "physics_dt_s": self.physics_dt,
-            "camera_rate_hz": self.camera_rate_hz,
-            "latency_s": self.latency_s,
-            "control_dt_s": self.control_dt,
-        }
 
 
 @dataclass
@@ -83,22 +49,43 @@ class ServoLoop:
     """One simulated arm + PSVS + TOB, stepped one control cycle at a time.
 
     ``sensor.measure(world)`` turns the current simulated scene into a perception result
-    (rendered image or fast path, see :mod:`psvs_sim.sim.sensing`). The caller sets a joint
-    velocity target each cycle (:meth:`command`) or brakes (:meth:`stop`), then calls
-    :meth:`run_cycle`.
+    (rendered image or fast path, see :mod:`psvs_sim.sim.sensing`); ``sensor=None`` is a loop
+    without a camera (no exposures, ``frame`` stays None). The caller sets a joint velocity
+    target each cycle (:meth:`command`) or brakes (:meth:`stop`), then calls
+    :meth:`run_cycle`. ``limiter`` is what turns commands into the actuators' reference every
+    physics step (default: the Ruckig velocity-interface
+    :class:`~psvs_sim.control.limits.JointLimiter`; replay streams positions instead).
+
+    Hooks extend the cycle without changing it: each object of ``hooks`` may define
+    ``reset(loop, seed)``, ``before_exposure(loop)`` (the scene at the exposure instant, before
+    the sensor measures: a moving target goes there), ``after_exposure(loop, frame)`` and
+    ``after_cycle(loop)``.
+
+    Disturbances of the camera stream, drawn from their own generator (seeded at
+    :meth:`reset`, so that the sensor noise draws are those of an undisturbed run): each frame
+    is lost with probability ``frame_dropout_probability``, and arrives
+    ``Timing.latency_jitter_s`` x U(0, 1) later than its latency. The controller always reads
+    the newest exposure that has arrived.
     """
 
     def __init__(self, world, limits, sensor, rng: np.random.Generator, timing: Timing | None = None,
-                 limit_scale: float = 0.95, track_peaks: bool = True):
+                 limit_scale: float = 0.95, track_peaks: bool = True, limiter=None, hooks=(),
+                 frame_dropout_probability: float = 0.0):
         self.world = world
         self.timing = Timing() if timing is None else timing
         if abs(world.model.opt.timestep - self.timing.physics_dt) > 1e-12:
             world.model.opt.timestep = self.timing.physics_dt
         self.limits = limits
         self.sensor = sensor
-        self.limiter = JointLimiter.from_limits(limits, self.timing.physics_dt, scale=limit_scale,
-                                                hold_time=self.timing.control_dt)
+        self.limiter = limiter if limiter is not None else JointLimiter.from_limits(
+            limits, self.timing.physics_dt, scale=limit_scale, hold_time=self.timing.control_dt)
         self.track_peaks = track_peaks
+        self.hooks = tuple(hooks)
+        self._before_exposure = [h.before_exposure for h in self.hooks if hasattr(h, "before_exposure")]
+        self._after_exposure = [h.after_exposure for h in self.hooks if hasattr(h, "after_exposure")]
+        self._after_cycle = [h.after_cycle for h in self.hooks if hasattr(h, "after_cycle")]
+        self.dropout = float(frame_dropout_probability)
+        self._disturbed = self.dropout > 0.0 or self.timing.latency_jitter_s > 0.0
         self._v_lim = kernel_input(limits.velocity)
         self._a_lim = kernel_input(limits.acceleration)
         # all of MuJoCo's velocities before a cycle (row 0) and after each of its physics steps
@@ -106,6 +93,7 @@ class ServoLoop:
         self._qvel = np.zeros((self.timing.substeps + 1, world.model.nv))
         self._dof = kernel_input(world.dof_adr, np.int64)
         self.rng = rng  # shared with the sensor; reseeded in place by reset()
+        self.disturbance_rng = np.random.default_rng(0)
         self.reset_counters()
 
     def reset_counters(self) -> None:
@@ -113,24 +101,31 @@ class ServoLoop:
         self.step_count = 0
         self.cycle = 0
         self.frames_processed = 0
+        self.frames_dropped = 0
         self.peak_velocity_ratio = 0.0
         self.peak_acceleration_ratio = 0.0
         self._pending: deque[Frame] = deque()
+        self._fates: dict[int, float] = {}  # frame -> extra latency (s), inf if lost
         self._next_exposure = 1
-        self._next_exposure_s = self._exposure_s(1)
+        self._next_exposure_s = self._exposure_s(1) if self.sensor is not None else math.inf
         self.frame: Frame | None = None
 
     def reset(self, q0, T_world_tob, seed: int) -> None:
         """Arm at rest at ``q0``, TOB at ``T_world_tob``, time 0, the initial frame available."""
         self.rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
-        if hasattr(self.sensor, "reset"):
+        self.disturbance_rng = np.random.default_rng([seed, 1])
+        if self.sensor is not None and hasattr(self.sensor, "reset"):
             self.sensor.reset()
         self.world.set_tob_pose(T_world_tob)
         self.world.set_joint_state(q0)
         self.limiter.reset(q0)
         self.reset_counters()
-        self.frame = self._measure(0, 0.0, 0.0)
-        self.frames_processed = 1
+        for hook in self.hooks:
+            if hasattr(hook, "reset"):
+                hook.reset(self, seed)
+        if self.sensor is not None:
+            self.frame = self._measure(0, 0.0, 0.0)
+            self.frames_processed = 1
         self._qvel[0] = 0.0
 
     def command(self, qd_target) -> np.ndarray:
@@ -141,15 +136,45 @@ class ServoLoop:
         self.limiter.stop()
 
     def _measure(self, k: int, exposure_s: float, available_s: float) -> Frame:
+        for hook in self._before_exposure:
+            hook(self)
+        if self._before_exposure:
+            mujoco.mj_kinematics(self.world.model, self.world.data)
         result = self.sensor.measure(self.world)
-        return Frame(k, exposure_s, available_s, result, getattr(self.sensor, "last_image", None))
+        frame = Frame(k, exposure_s, available_s, result, getattr(self.sensor, "last_image", None))
+        for hook in self._after_exposure:
+            hook(self, frame)
+        return frame
+
+    def _extra_latency(self, k: int) -> float:
+        """Frame ``k``'s delay beyond ``latency_s`` (inf: lost), drawn once per frame, in frame order."""
+        fates = self._fates
+        while len(fates) < k:
+            j = len(fates) + 1
+            lost = self.dropout > 0.0 and self.disturbance_rng.random() < self.dropout
+            jitter = self.timing.latency_jitter_s * self.disturbance_rng.random() if self.timing.latency_jitter_s else 0.0
+            fates[j] = math.inf if lost else jitter
+        return fates[k]
+
+    def _available_s(self, k: int) -> float:
+        t = self.timing
+        base = k / t.camera_rate_hz + t.latency_s
+        return base + self._extra_latency(k) if self._disturbed else base
 
     def _frame_needed(self, k: int) -> bool:
+        """Whether some control cycle will read frame ``k`` (none does when a newer frame has
+        arrived by the first cycle after it)."""
         t = self.timing
-        avail = k / t.camera_rate_hz + t.latency_s
-        next_avail = (k + 1) / t.camera_rate_hz + t.latency_s
+        avail = self._available_s(k)
+        if avail == math.inf:
+            return False
         first_cycle = math.ceil(avail / t.control_dt - _EPS) * t.control_dt
-        return first_cycle < next_avail - _EPS
+        j = k + 1
+        while j / t.camera_rate_hz + t.latency_s <= first_cycle + _EPS:
+            if self._available_s(j) <= first_cycle + _EPS:
+                return False
+            j += 1
+        return True
 
     def _exposure_s(self, k: int) -> float:
         """When exposure ``k`` counts as due (``_EPS`` early, against rounding of the step times)."""
@@ -161,16 +186,27 @@ class ServoLoop:
             k = self._next_exposure
             self._next_exposure += 1
             self._next_exposure_s = self._exposure_s(k + 1)
+            if self._disturbed and self._available_s(k) == math.inf:
+                self.frames_dropped += 1
             if self._frame_needed(k):
                 # mj_step leaves xpos/cam_xpos at the pre-step state: bring them to now.
                 mujoco.mj_kinematics(self.world.model, self.world.data)
                 ex = k / t.camera_rate_hz
-                self._pending.append(self._measure(k, ex, ex + t.latency_s))
+                self._pending.append(self._measure(k, ex, self._available_s(k)))
                 self.frames_processed += 1
 
     def _deliver_frames(self) -> None:
-        while self._pending and self._pending[0].available_s <= self.time + _EPS:
-            self.frame = self._pending.popleft()
+        pending, now = self._pending, self.time + _EPS
+        if not self._disturbed:
+            while pending and pending[0].available_s <= now:
+                self.frame = pending.popleft()
+            return
+        arrived = [f for f in pending if f.available_s <= now]
+        if arrived:
+            newest = max(arrived, key=lambda f: f.index)
+            if self.frame is None or newest.index > self.frame.index:
+                self.frame = newest
+            self._pending = deque(f for f in pending if f.available_s > now and f.index > self.frame.index)
 
     def run_cycle(self) -> None:
         """Advance one control period: physics substeps, exposures, frames that became available.
@@ -197,6 +233,8 @@ class ServoLoop:
         if track:
             self._track_peaks()
         self._deliver_frames()
+        for hook in self._after_cycle:
+            hook(self)
 
     def _track_peaks(self) -> None:
         """Peak |qd| and |qdd| (finite differences over one physics step) over the last cycle's

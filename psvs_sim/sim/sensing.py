@@ -13,15 +13,28 @@
 ``measure(world)`` returns a :class:`psvs_sim.perception.result.PerceptionResult`. Each
 sensor draws its noise from the generator it was given (the run's single generator, reseeded
 in place by the loop).
+
+Belief against truth: the world is seen with the true PSVS (``config``); perception is given
+``belief`` (default: the truth), the calibration a user would have, so calibration errors
+reach the pose as they would on a real rig. ``hide(mask)`` hides LEDs from views until the
+next call (``mask[view, led]``, views left, right): an occluded LED.
 The renderer is created on the first image (lazily), so that a sensor can be built in a
 parent process and used in a spawned or forked worker.
 """
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
+from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import invert_pose, transform_points
+from psvs_sim.optics.projection import project_pinhole_unchecked
+from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
+from psvs_sim.sensor.complex_camera import ComplexCamera
+from psvs_sim.sensor.effects import SensorEffects
+from psvs_sim.sensor.exposure import LIT_SCENE_GAIN, led_exposure_model
+from psvs_sim.sim.world import TOB_BODY
 
 #: Centroid noise (px, 1 sigma per axis) of the fast path with the default sensor noise: the
 #: frame-to-frame standard deviation of the six LED centroids detected in 60 complex images
@@ -60,13 +73,12 @@ class FastSensor:
 
     mode = "fast"
 
-    def __init__(self, config, target, rng: np.random.Generator, sigma_px: float = DEFAULT_CENTROID_SIGMA_PX):
-        # imported here (once, not per frame): the module stays light for users of TobPoseCache
-        from psvs_sim.optics.projection import project_pinhole_unchecked
-        from psvs_sim.perception.pipeline import estimate_from_pixels
-
+    def __init__(self, config, target, rng: np.random.Generator, sigma_px: float = DEFAULT_CENTROID_SIGMA_PX,
+                 belief=None):
         self._project, self._perceive = project_pinhole_unchecked, estimate_from_pixels
         self.config, self.target, self.rng, self.sigma_px = config, target, rng, float(sigma_px)
+        self.belief = config if belief is None else belief
+        self.hidden = None
         self._leds = target.led_positions()
         self._leds_world = TobPoseCache(lambda T_world_tob: transform_points(T_world_tob, self._leds))
         self.last_pixels = None
@@ -82,16 +94,22 @@ class FastSensor:
         proj = self._project(self.config, self.leds_cam(world))
         uv = proj.uv  # a new array of this projection's own
         uv[~proj.visible] = np.nan
+        if self.hidden is not None:
+            uv[self.hidden] = np.nan
         if self.sigma_px > 0:
             uv += self.rng.normal(0.0, self.sigma_px, uv.shape)
         return uv
 
     def measure(self, world):
         self.last_pixels = self.pixels(world)
-        return self._perceive(self.config, self.last_pixels, max(self.sigma_px, _MIN_MATCH_SIGMA_PX), self.target)
+        return self._perceive(self.belief, self.last_pixels, max(self.sigma_px, _MIN_MATCH_SIGMA_PX), self.target)
+
+    def hide(self, mask) -> None:
+        self.hidden = None if mask is None or not np.any(mask) else np.asarray(mask, dtype=bool)
 
     def reset(self) -> None:
         self.last_pixels = None
+        self.hidden = None
 
     def close(self) -> None:
         pass
@@ -105,8 +123,11 @@ class ImageSensor:
     mode = "image"
 
     def __init__(self, config, target, rng: np.random.Generator, effects=None, rgb: bool = False,
-                 lit_scene_gain: float | None = None):
+                 lit_scene_gain: float | None = None, belief=None):
         self.config, self.target, self.rng, self.effects, self.rgb = config, target, rng, effects, rgb
+        self.belief = config if belief is None else belief
+        self.hidden = None
+        self._led_rgba = None
         self.lit_scene_gain = lit_scene_gain
         self._camera = None
         self._camera_model = None
@@ -114,10 +135,6 @@ class ImageSensor:
         self.last_image = None
 
     def camera(self, world):
-        from psvs_sim.sensor.complex_camera import ComplexCamera
-        from psvs_sim.sensor.effects import SensorEffects
-        from psvs_sim.sensor.exposure import LIT_SCENE_GAIN, led_exposure_model
-
         if self._camera is None or self._camera_model is not world.model:
             effects = SensorEffects() if self.effects is None else self.effects
             gain = LIT_SCENE_GAIN if self.lit_scene_gain is None else self.lit_scene_gain
@@ -131,14 +148,36 @@ class ImageSensor:
         return self.camera(world).render(world.data).image
 
     def measure(self, world):
-        from psvs_sim.perception.pipeline import LedTracker
-
         if self._tracker is None:
-            self._tracker = LedTracker(self.config, self.target)
+            self._tracker = LedTracker(self.belief, self.target)
+        self._show_leds(world)
         self.last_image = self.render(world)
         return self._tracker.process(self.last_image)
 
+    def hide(self, mask) -> None:
+        """Hide LEDs (``mask[view, led]``). A rendered complex image shows both views of one
+        scene, so an LED is hidden from both or neither: a mask that hides it from one view only
+        is an error."""
+        if mask is None or not np.any(mask):
+            self.hidden = None
+            return
+        mask = np.asarray(mask, dtype=bool)
+        if np.any(mask[0] != mask[1]):
+            raise InvalidInputError("the rendered sensor can hide an LED from both views only (view 'both')")
+        self.hidden = mask[0]
+
+    def _show_leds(self, world) -> None:
+        """Give the LED geoms of the camera's model the transparency the mask asks for."""
+        model = self.camera(world).model
+        if self._led_rgba is None:
+            ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{TOB_BODY}_led{i}") for i in range(3)]
+            self._led_ids = np.array(ids)
+            self._led_rgba = model.geom_rgba[self._led_ids].copy()
+        alpha = self._led_rgba[:, 3] if self.hidden is None else np.where(self.hidden, 0.0, self._led_rgba[:, 3])
+        model.geom_rgba[self._led_ids, 3] = alpha
+
     def reset(self) -> None:
+        self.hidden = None
         if self._tracker is not None:
             self._tracker.reset()
 

@@ -1,33 +1,27 @@
-"""The PBVS servo on the simulated arm: controller, paradigm-1 set-up, and a recorded run.
+"""The PBVS servo on the simulated arm: controller, set-up of a scenario, and a recorded run.
 
-Paradigm 1 (paper Section VI-E, Figs. 14-16): the arm starts at the paper's initial state
-(flange pose in the base frame), the TOB is fixed where the paper's final state is the
-servo goal, ``T_base_tob = T_base_flange_final T_flange_cam T_cam_tob_desired`` with the TOB
-frame parallel to the camera frame 550 mm along the camera Z axis.
-
-Hand-eye transform of paradigm 1. The paper does not give it. With the optical axis along
-the flange axis, the TOB would lie 13 degrees off axis at the initial state, outside the
-16 mm lens's +-11 x +-8 degree field of view, whereas the paper's Fig. 14 shows it in both
-views. :func:`paradigm1_hand_eye` therefore keeps the configuration's camera position on
-the flange and tilts the camera (smallest rotation of its Z axis) so that the TOB is at the
-image centre at the initial state; since the TOB's place depends on the camera mount
-through the goal, this is solved as a fixed point (a few iterations).
+Paradigm 1 (paper Section VI-E, Figs. 14-16; the bundled scenario ``paradigm1``): the arm
+starts at the paper's initial state (flange pose in the base frame), the TOB is fixed where
+the paper's final state is the servo goal, ``T_base_tob = T_base_flange_final T_flange_cam
+T_cam_tob_desired`` with the TOB frame parallel to the camera frame 550 mm along the camera
+Z axis, and the camera mount is aimed so that the TOB is centred at the start
+(:func:`psvs_sim.scenario.placement.aimed_hand_eye`).
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from psvs_sim.control.dls import CameraTwistResolver
 from psvs_sim.control.pbvs import pbvs_error, pbvs_twist_unchecked, saturate_twist
-from psvs_sim.geometry import invert_pose, make_pose, pose_to_state, rotation_angle, skew, state_to_pose
-from psvs_sim.sim.loop import ServoLoop, Timing
-from psvs_sim.sim.sensing import DEFAULT_CENTROID_SIGMA_PX, FastSensor, ImageSensor
-from psvs_sim.sim.world import build_world
+from psvs_sim.geometry import make_pose, pose_to_state, rotation_angle, state_to_pose
+from psvs_sim.scenario import Scenario, load_scenario
+from psvs_sim.scenario.placement import aimed_hand_eye
+from psvs_sim.sim.loop import ServoLoop
+from psvs_sim.sim.session import Session, build_session
 
 PAPER_INITIAL_STATE = (25.125, 1050.125, 299.875, 160.005, 0.003, 9.992)
 PAPER_FINAL_STATE = (125.000, 1126.500, 121.375, 162.971, 1.293, 0.405)
@@ -46,23 +40,11 @@ DEFAULT_GAIN = 1.0
 TWIST_LIMITS = np.array([0.05, 0.05, 0.05, 0.05, 0.05, 0.05])
 
 
-def paradigm1_hand_eye(T_flange_cam: np.ndarray, max_iterations: int = 1000) -> np.ndarray:
-    """The camera mount of paradigm 1 (see the module docstring)."""
-    T0, T1 = state_to_pose(PAPER_INITIAL_STATE), state_to_pose(PAPER_FINAL_STATE)
-    D = invert_pose(T0) @ T1
-    t_fc = np.asarray(T_flange_cam, dtype=float)[:3, 3]
-    ez = np.array([0.0, 0.0, 1.0])
-    R = np.eye(3)
-    for _ in range(max_iterations):
-        p = (D @ make_pose(R, t_fc) @ T_CAM_TOB_DESIRED)[:3, 3]  # TOB origin, initial flange frame
-        d = (p - t_fc) / np.linalg.norm(p - t_fc)
-        v, c = np.cross(ez, d), float(ez @ d)
-        R_next = np.eye(3) + skew(v) + skew(v) @ skew(v) / (1.0 + c)
-        done = np.max(np.abs(R_next - R)) < 1e-14
-        R = R_next
-        if done:
-            break
-    return make_pose(R, t_fc)
+def paradigm1_hand_eye(T_flange_cam: np.ndarray) -> np.ndarray:
+    """The camera mount of paradigm 1: ``T_flange_cam``'s camera position, aimed at the TOB
+    from the paper's initial state."""
+    return aimed_hand_eye(T_flange_cam, state_to_pose(PAPER_INITIAL_STATE), state_to_pose(PAPER_FINAL_STATE),
+                          T_CAM_TOB_DESIRED)
 
 
 def pose_errors(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
@@ -73,8 +55,7 @@ def pose_errors(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
 class PBVSController:
     """PBVS on the newest frame -> camera twist -> joint velocities; brakes when the TOB is lost."""
 
-    def __init__(self, resolver: CameraTwistResolver, gain=DEFAULT_GAIN, T_cam_tob_desired=T_CAM_TOB_DESIRED,
-                 twist_limits=TWIST_LIMITS):
+    def __init__(self, resolver, gain=DEFAULT_GAIN, T_cam_tob_desired=T_CAM_TOB_DESIRED, twist_limits=TWIST_LIMITS):
         self.resolver, self.gain, self.desired, self.twist_limits = resolver, gain, T_cam_tob_desired, twist_limits
         self.twist = np.zeros(6)
 
@@ -91,78 +72,35 @@ class PBVSController:
 
 
 @dataclass
-class ServoSetup:
-    """Everything a servo run needs, built once (world, kinematics, loop, controller)."""
+class ServoSetup(Session):
+    """A session with the PBVS controller of a servo run."""
 
-    world: object
-    kin: object
-    loop: ServoLoop
-    controller: PBVSController
-    sensor: object
-    q0: np.ndarray
-    T_world_tob: np.ndarray
-    T_world_flange_goal: np.ndarray
-    initial_ik: object
-    rng: np.random.Generator = field(repr=False)
-    _figure_sensor: object = field(default=None, repr=False)
-
-    def complex_image(self) -> np.ndarray:
-        """The complex image of the current scene (rendered also in fast mode, for figures)."""
-        if isinstance(self.sensor, ImageSensor):
-            return self.sensor.render(self.world)
-        if self._figure_sensor is None:
-            # its own generator: rendering a figure must not change the run's noise draws
-            self._figure_sensor = ImageSensor(self.world.config, self.world.target, np.random.default_rng(0))
-        return self._figure_sensor.render(self.world)
-
-    def close(self) -> None:
-        self.sensor.close()
-        if self._figure_sensor is not None:
-            self._figure_sensor.close()
+    controller: PBVSController | None = None
 
 
-def paradigm1_tob_pose(config) -> np.ndarray:
-    """Where paradigm 1 puts the TOB: the servo goal seen from the paper's final state,
-    ``T_base_flange(final) @ T_flange_cam @ T_cam_tob_desired``, with the paradigm's hand-eye
-    transform derived from ``config``."""
-    T_flange_cam = paradigm1_hand_eye(config.T_flange_cam)
-    return state_to_pose(PAPER_FINAL_STATE) @ T_flange_cam @ T_CAM_TOB_DESIRED
+def servo_setup(scenario: Scenario, gain=DEFAULT_GAIN, rgb_images: bool = False, track_peaks: bool = True,
+                extras=None, motion=None, hooks=()) -> ServoSetup:
+    """The scenario's session with a PBVS controller (its resolver has the believed hand-eye transform)."""
+    setup = build_session(scenario, extras=extras, motion=motion, hooks=hooks, track_peaks=track_peaks,
+                          rgb_images=rgb_images, session_class=ServoSetup)
+    setup.controller = PBVSController(setup.resolver, gain, setup.T_cam_tob_desired)
+    return setup
 
 
-def paradigm1_setup(mode: str = "fast", noise: bool = True, timing: Timing | None = None, gain=DEFAULT_GAIN,
+def paradigm1_setup(mode: str = "fast", noise: bool = True, timing=None, gain=DEFAULT_GAIN,
                     config=None, rgb_images: bool = False, track_peaks: bool = True, extras=None) -> ServoSetup:
-    """Paradigm 1: world, arm at the paper's initial state (IK), TOB at the goal placement.
+    """Paradigm 1 (the bundled scenario) with the sensor ``mode``/``noise``, ``timing`` and PSVS
+    ``config`` changed: world, arm at the paper's initial state (IK), TOB at the goal placement.
 
     ``extras(spec)`` adds task objects to the scene before it is compiled (see :func:`build_world`).
     """
-    from psvs_sim.errors import InvalidInputError, UnreachableError
-    from psvs_sim.optics.config import PSVSConfig
-    from psvs_sim.robot import Kinematics, load_limits, solve_ik
-    from psvs_sim.sensor.effects import SensorEffects
-    from psvs_sim.targets import LedTarget
-
-    if mode not in ("fast", "image"):
-        raise InvalidInputError(f"mode must be 'image' or 'fast', got {mode!r}")
-    base = PSVSConfig() if config is None else config
-    config = base.replace(T_flange_cam=paradigm1_hand_eye(base.T_flange_cam))
-    target = LedTarget()
-    world = build_world("puma761", config, target, extras)
-    kin = Kinematics("puma761")
-    limits = load_limits("puma761")
-    T_goal = state_to_pose(PAPER_FINAL_STATE)
-    ik0 = solve_ik(kin, state_to_pose(PAPER_INITIAL_STATE))
-    if not ik0.success:
-        raise UnreachableError(f"the paper's initial state is out of reach of the PUMA 761: {ik0.message}")
-    rng = np.random.default_rng(0)
-    if mode == "fast":
-        sensor = FastSensor(config, target, rng, sigma_px=DEFAULT_CENTROID_SIGMA_PX if noise else 0.0)
-    else:
-        sensor = ImageSensor(config, target, rng, effects=SensorEffects() if noise else SensorEffects.noiseless(),
-                             rgb=rgb_images)
-    loop = ServoLoop(world, limits, sensor, rng, timing, track_peaks=track_peaks)
-    resolver = CameraTwistResolver(kin, config.T_flange_cam, limits.lower, limits.upper)
-    T_world_tob = paradigm1_tob_pose(base)
-    return ServoSetup(world, kin, loop, PBVSController(resolver, gain), sensor, ik0.q, T_world_tob, T_goal, ik0, rng)
+    changes = {"sensor": {"mode": mode, "noise": bool(noise)}}
+    if timing is not None:
+        changes["timing"] = timing.to_dict()
+    if config is not None:
+        changes["psvs"] = config.to_dict()
+    return servo_setup(load_scenario("paradigm1", **changes), gain=gain, rgb_images=rgb_images,
+                       track_peaks=track_peaks, extras=extras)
 
 
 #: Columns of the run log (one row per control cycle); units in the names.
@@ -199,7 +137,9 @@ def run_servo(setup: ServoSetup, duration_s: float = 20.0, seed: int = 0, tol_mm
     ``convergence_time_s`` is the time after which it stays there until the end.
     """
     loop, world, ctl = setup.loop, setup.world, setup.controller
-    loop.reset(setup.q0, setup.T_world_tob, seed)
+    q0 = setup.start_q(np.random.default_rng(seed))
+    ik = setup.initial_ik if setup.q0 is not None else None
+    setup.reset(q0, seed)
     initial_image = setup.complex_image() if images else None
     rows, inside_since = [], None
     n_cycles = int(round(duration_s / loop.timing.control_dt))
@@ -241,11 +181,11 @@ def run_servo(setup: ServoSetup, duration_s: float = 20.0, seed: int = 0, tol_mm
         "final_position_error_mm": pos_err * 1e3,
         "final_orientation_error_deg": float(np.degrees(rot_err)),
         "final_state": [float(x) for x in pose_to_state(world.T_world_flange())],
-        "goal_state": list(PAPER_FINAL_STATE),
-        "initial_state": [float(x) for x in pose_to_state(setup.kin.forward(setup.q0))],
+        "goal_state": list(setup.scenario.goal_flange_state_mm_deg),
+        "initial_state": [float(x) for x in pose_to_state(setup.kin.forward(q0))],
         "paper_initial_state": list(PAPER_INITIAL_STATE),
-        "initial_ik_position_error_mm": float(setup.initial_ik.position_error_m * 1e3),
-        "initial_ik_orientation_error_deg": float(np.degrees(setup.initial_ik.orientation_error_rad)),
+        "initial_ik_position_error_mm": None if ik is None else float(ik.position_error_m * 1e3),
+        "initial_ik_orientation_error_deg": None if ik is None else float(np.degrees(ik.orientation_error_rad)),
         "max_joint_velocity_ratio": float(loop.peak_velocity_ratio),
         "max_joint_acceleration_ratio": float(loop.peak_acceleration_ratio),
         "lost_cycles": int(lost_cycles),
@@ -255,6 +195,8 @@ def run_servo(setup: ServoSetup, duration_s: float = 20.0, seed: int = 0, tol_mm
         "mode": loop.sensor.mode,
         "timing": loop.timing.to_dict(),
         "T_flange_cam": world.config.T_flange_cam.tolist(),
+        "scenario": setup.scenario.name,
+        "frames_dropped": int(loop.frames_dropped),
         "T_base_tob": world.T_world_tob.tolist(),
     }
     return ServoRun(rows, summary, initial_image, final_image)

@@ -26,8 +26,8 @@ Pipeline (all of it before the arm moves, then the run):
    trajectory between the two states is sampled at every physics step and fed to the
    position actuators of the MuJoCo arm, with an inverse-dynamics feed-forward through the
    servo gains (:class:`PositionStreamer`). The cycle runs in CONTROL's
-   :class:`psvs_sim.sim.loop.ServoLoop`; only its limiter is swapped for the position
-   streamer (the loop's camera sees nothing during replay).
+   :class:`psvs_sim.sim.loop.ServoLoop`, built without a camera and with the position
+   streamer as its reference generator.
 
 Accuracy is measured where the paper measures it: the tool's tracked pose (from the
 simulated joint angles) at each recorded sample's replay time against the recorded pose.
@@ -296,13 +296,6 @@ class PositionStreamer:
         return (force - b[:, 0] - b[:, 1] * self.q - b[:, 2] * self.qd) / self._gain
 
 
-class _NoCamera:
-    """The loop's sensor during replay: nothing is looked at."""
-
-    def measure(self, world):
-        return None
-
-
 @dataclass
 class ReplayResult:
     plan: ReplayPlan
@@ -324,9 +317,9 @@ def run_replay(plan: ReplayPlan, world, kin, settle_s: float = 0.5, feedforward:
     from psvs_sim.sim.loop import ServoLoop, Timing
 
     timing = Timing(physics_dt=float(world.model.opt.timestep), control_dt=plan.cycle_s)
-    loop = ServoLoop(world, kin.limits, _NoCamera(), np.random.default_rng(0), timing=timing)
     streamer = PositionStreamer(world, kin.limits, plan.cycle_s, timing.physics_dt, feedforward=feedforward)
-    loop.limiter = streamer  # the loop's only hook we need: position streaming instead of velocity
+    # no camera during replay; the loop streams positions instead of limiting velocities
+    loop = ServoLoop(world, kin.limits, None, np.random.default_rng(0), timing=timing, limiter=streamer)
     lead_q, lead_qd, lead_qdd = plan.lead
     L = len(lead_q)
     q_all = np.concatenate([lead_q, plan.q])
@@ -400,25 +393,38 @@ TRACK_COLUMNS = (["t_s"] + [f"{k}_mm" for k in "xyz"] + [f"th{k}_deg" for k in "
                  + ["position_error_mm", "orientation_error_deg"])
 
 
-def replay_setup(taught: TaughtPath, tool: str = "taught", tool_length_m: float = 0.40):
+def replay_scenario(taught: TaughtPath, scenario=None):
+    """The scenario a path is replayed in: ``scenario`` when given, else the one the path was
+    taught in (its provenance: the scenario, or the robot and PSVS configuration of older
+    files), else paradigm 2."""
+    from psvs_sim.optics import PSVSConfig
+    from psvs_sim.scenario import Scenario, load_scenario
+
+    if scenario is not None:
+        return scenario
+    prov = taught.provenance
+    if isinstance(prov.get("scenario"), dict):
+        return Scenario.from_dict(prov["scenario"], "the path file's provenance.scenario")
+    if isinstance(prov.get("psvs_config"), dict):
+        cfg = PSVSConfig.from_record(prov["psvs_config"], "the path file's provenance.psvs_config")
+        return load_scenario("paradigm2", robot=prov.get("robot", "puma761"), psvs=cfg.to_dict(),
+                             hand_eye={"kind": "config"})
+    return load_scenario("paradigm2")
+
+
+def replay_setup(taught: TaughtPath, tool: str = "taught", tool_length_m: float = 0.40, scenario=None):
     """(kinematics, world, T_flange_tool, T_tob_tool, q_seed) for replaying ``taught``.
 
-    The PSVS configuration (hand-eye transform) and starting joint angles come from the
-    file's provenance when it has them (a file from ``psvs-sim teach``), else the paradigm-1
-    defaults; the seed of the IK chain is the joint configuration of the teach run, so the
-    replay keeps its arm configuration.
+    The robot and the PSVS as mounted (hand-eye transform) are those of
+    :func:`replay_scenario`; the seed of the IK chain is the joint configuration of the teach
+    run, so the replay keeps its arm configuration.
     """
-    from psvs_sim.optics import PSVSConfig
     from psvs_sim.robot import Kinematics, solve_ik
-    from psvs_sim.sim.servo import paradigm1_hand_eye
     from psvs_sim.sim.world import build_world
 
     prov = taught.provenance
-    robot = prov.get("robot", "puma761")
-    cfg = PSVSConfig.from_dict(prov["psvs_config"]) if isinstance(prov.get("psvs_config"), dict) else None
-    if cfg is None:
-        base = PSVSConfig()
-        cfg = base.replace(T_flange_cam=paradigm1_hand_eye(base.T_flange_cam))
+    scn = replay_scenario(taught, scenario)
+    robot, cfg = scn.robot, scn.true_config()
     kin = Kinematics(robot)
     pin = prov.get("operator", {}).get("pin_length_m", 0.060) if isinstance(prov.get("operator"), dict) else 0.060
     T_flange_tool, T_tob_tool = tool_frames(tool, cfg.T_flange_cam, pin_length_m=float(pin), tool_length_m=tool_length_m)
@@ -460,7 +466,7 @@ def equal_axes(ax, points_mm: np.ndarray, xlabel: str, ylabel: str, zlabel: str,
 
 
 def replay_file(path, out, speed: float = 1.0, tool: str = "taught", tool_length_m: float = 0.40,
-                progress: bool = True) -> tuple[dict, dict]:
+                progress: bool = True, scenario=None) -> tuple[dict, dict]:
     """Load, check, replay and write ``tracked.csv``, ``replay.json`` and ``fig17.png`` into ``out``.
 
     Every check (file, reachability, limits) happens before the arm moves and before any
@@ -472,7 +478,7 @@ def replay_file(path, out, speed: float = 1.0, tool: str = "taught", tool_length
     from psvs_sim.teach.pathfile import load_path
 
     taught = load_path(path)
-    kin, world, T_flange_tool, T_tob_tool, q_seed = replay_setup(taught, tool, tool_length_m)
+    kin, world, T_flange_tool, T_tob_tool, q_seed = replay_setup(taught, tool, tool_length_m, scenario)
     t0 = time.perf_counter()
     plan = plan_replay(taught, kin, T_flange_tool, T_tob_tool, q_seed, speed=speed)
     plan_s = time.perf_counter() - t0
@@ -490,6 +496,7 @@ def replay_file(path, out, speed: float = 1.0, tool: str = "taught", tool_length
     rows = [[float(t), *pose_to_state(a), *pose_to_state(b), float(p), float(g)]
             for t, a, b, p, g in zip(plan.tau_s, res.tracked_tool, plan.tool_targets, pos, ang)]
     written = {"csv": atomic_write_csv(out / "tracked.csv", TRACK_COLUMNS, rows)}
+    written["scenario"] = replay_scenario(taught, scenario).save(out / "scenario.json")
     written["summary"] = write_json_document(out / "replay.json", REPLAY_SCHEMA, REPLAY_VERSION, REPLAY_UNITS, s)
     title = (f"Fig. 17: recorded (x) and tracked (line) path, {tool} tool\n"
              f"RMS {s['rms_error_mm']:.3f} mm, max {s['max_error_mm']:.3f} mm, replay cycle {plan.cycle_s * 1000:.0f} ms")

@@ -1,17 +1,17 @@
 """The teach run: the servo loop keeps the moving TOB at the goal while its pose is recorded.
 
-Set-up: CONTROL's paradigm 1 (:func:`psvs_sim.sim.servo.paradigm1_setup`: world, PSVS with
-its hand-eye mount, sensor, loop, PBVS controller), with the loop cycle set to the paper's
-teaching cycle, 70 ms ("servo loop (control plus recording)"). The arm starts at the
-paper's final state (the end of paradigm 1), converged: the TOB at the servo goal. The pin
+Set-up: the scenario ``paradigm2`` (:func:`psvs_sim.sim.servo.servo_setup`: world, PSVS with
+its hand-eye mount, sensor, loop, PBVS controller), whose loop cycle is the paper's teaching
+cycle, 70 ms ("servo loop (control plus recording)"). The arm starts at the paper's final
+state (the end of paradigm 1), converged: the TOB at the servo goal. The pin
 reaches from the TOB frame along its +z (tilted like the camera at the goal) down to the top
 of the piece lying on the table; the path (:mod:`psvs_sim.teach.shapes`) starts there.
 
-Moving target: the loop's camera exposures are where the TOB is seen, so the sensor is
-wrapped (:class:`MovingTargetSensor`) to put the TOB at the operator's pose of the exposure
-instant first; this is exact for a mocap body, which no physics touches. The wrapper also
-stamps each frame with the arm's joint angles at that instant (the robot controller's
-encoders) and the TOB's true pose.
+Moving target: the loop's camera exposures are where the TOB is seen, so the operator's
+motion is a loop hook (:class:`psvs_sim.sim.disturbances.MovingTarget`) that puts the TOB at
+the operator's pose of the exposure instant first; this is exact for a mocap body, which no
+physics touches. A second hook (:class:`ExposureStamps`) stamps each frame with the arm's
+joint angles at that instant (the robot controller's encoders) and the TOB's true pose.
 
 Recording, every cycle (exactly k * 70 ms in simulated time): ``T_base_tob = FK(q_exposure)
 @ T_flange_cam @ T_cam_tob`` (robot kinematics, hand-eye transform, vision) from the newest
@@ -43,41 +43,34 @@ from psvs_sim.teach.shapes import make_shape
 RECORD_CYCLE_S = 0.070
 
 
-class MovingTargetSensor:
-    """Wraps a loop sensor: moves the TOB to ``operator.pose(t)`` before each exposure, stamps the frame."""
+class OperatorMotion:
+    """The TOB's motion for the loop's moving-target hook: the present operator's hand."""
 
-    def __init__(self, inner, operator: Operator, clock, keep: int = 16):
-        self.inner, self.operator, self.clock, self.keep = inner, operator, clock, keep
-        self.mode = inner.mode
+    def __init__(self, operator: Operator | None = None):
+        self.operator = operator
+
+    def reset(self, seed: int) -> None:
+        pass  # an operator is drawn by whoever makes it (the teach run, Track's reset)
+
+    def pose(self, t: float) -> np.ndarray:
+        return self.operator.pose(t)
+
+
+class ExposureStamps:
+    """Loop hook: (scene time, joint angles, true T_base_tob) of each frame's exposure, by frame index."""
+
+    def __init__(self, keep: int = 16):
+        self.keep = keep
         self.stamps: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
 
-    def measure(self, world):
-        t = self.clock()
-        world.set_tob_pose(self.operator.pose(t))
-        mujoco.mj_kinematics(world.model, world.data)  # the renderer reads body poses, not mocap
-        res = self.inner.measure(world)
-        self.stamps[id(res)] = (t, world.q.copy(), world.T_world_tob)
+    def reset(self, loop, seed: int) -> None:
+        self.stamps.clear()
+
+    def after_exposure(self, loop, frame) -> None:
+        world = loop.world
+        self.stamps[frame.index] = (loop.time, world.q.copy(), world.T_world_tob)
         if len(self.stamps) > self.keep:
             self.stamps.pop(next(iter(self.stamps)))
-        return res
-
-    def stamp(self, result) -> tuple[float, np.ndarray, np.ndarray]:
-        """(scene time, joint angles, true T_base_tob) of the exposure that gave ``result``."""
-        return self.stamps[id(result)]
-
-    def reset(self) -> None:
-        self.stamps.clear()
-        if hasattr(self.inner, "reset"):
-            self.inner.reset()
-
-    def close(self) -> None:
-        self.inner.close()
-
-    def __getattr__(self, name):
-        # Everything else (``last_image``, ``last_pixels``, ``render``...) is the wrapped sensor's.
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
 
 
 class FeedForwardPBVS:
@@ -124,7 +117,7 @@ class TeachSetup:
     servo: object  # psvs_sim.sim.servo.ServoSetup
     operator: Operator
     controller: object
-    sensor: MovingTargetSensor
+    stamps: ExposureStamps
     q0: np.ndarray
     shape: str
     piece: object
@@ -163,52 +156,53 @@ def make_operator(model, T_goal_tob, shape: str, params: OperatorParams | None, 
 
 def teach_setup(shape: str = "trapezium", seed: int = 0, noise: bool = True, mode: str = "fast",
                 feedforward: bool = True, params: OperatorParams | None = None,
-                record_cycle_s: float = RECORD_CYCLE_S) -> TeachSetup:
+                record_cycle_s: float = RECORD_CYCLE_S, scenario=None) -> TeachSetup:
     """The teach scene of ``shape`` (a name of :data:`~psvs_sim.teach.shapes.SHAPES` or a
-    :class:`~psvs_sim.teach.shapes.UserShape`; see the module docstring)."""
-    from psvs_sim.optics.config import PSVSConfig
-    from psvs_sim.robot import model_path, solve_ik
-    from psvs_sim.sim.loop import Timing
-    from psvs_sim.sim.servo import paradigm1_setup, paradigm1_tob_pose
+    :class:`~psvs_sim.teach.shapes.UserShape`) in ``scenario`` (default ``paradigm2``, with the
+    sensor ``mode``/``noise`` and the ``record_cycle_s`` given; see the module docstring)."""
+    from psvs_sim.errors import ConfigError
+    from psvs_sim.robot import model_path
+    from psvs_sim.scenario import load_scenario
+    from psvs_sim.sim.servo import servo_setup
     from psvs_sim.teach.shapes import SHAPES, UserShape
     from psvs_sim.validation import int_in_range
 
     seed = int_in_range(seed, "seed", 0, 2**63 - 1)
     if not isinstance(shape, UserShape) and shape not in SHAPES:
-        from psvs_sim.errors import ConfigError
-
         raise ConfigError(f"shape must be one of {list(SHAPES)} or a UserShape, got {shape!r}")
+    if scenario is None:
+        scenario = load_scenario("paradigm2", sensor={"mode": mode, "noise": bool(noise)},
+                                 timing={"control_dt_s": record_cycle_s})
     # The piece is part of the simulated scene, so its pose (from the table and the servo
     # goal) is found before the world is compiled.
-    bare_scene = mujoco.MjModel.from_xml_path(str(model_path("puma761", scene=True)))
-    operator, piece, T_piece = make_operator(bare_scene, paradigm1_tob_pose(PSVSConfig()), shape, params, seed)
+    bare_scene = mujoco.MjModel.from_xml_path(str(model_path(scenario.robot, scene=True)))
+    operator, piece, T_piece = make_operator(bare_scene, scenario.T_world_tob(), shape, params, seed)
     extras = None if piece is None else (lambda spec: piece.add_to_spec(spec, T_piece))
-    servo = paradigm1_setup(mode=mode, noise=noise, timing=Timing(control_dt=record_cycle_s), extras=extras)
-    world, kin = servo.world, servo.kin
-    ik = solve_ik(kin, servo.T_world_flange_goal, "flange", q0=servo.q0)
+    stamps = ExposureStamps()
+    servo = servo_setup(scenario, extras=extras, motion=OperatorMotion(operator), hooks=(stamps,))
+    world = servo.world
     params = operator.params
     path = operator.path
-    sensor = MovingTargetSensor(servo.loop.sensor, operator, lambda: servo.loop.time)
-    servo.loop.sensor = sensor
-    controller = FeedForwardPBVS(servo.controller, world.config.T_flange_cam) if feedforward else servo.controller
+    controller = FeedForwardPBVS(servo.controller, servo.belief_config.T_flange_cam) if feedforward else servo.controller
     provenance = {
         "created_by": "psvs-sim teach",
         "shape": shape.to_dict() if hasattr(shape, "to_dict") else shape,
         "seed": int(seed),
-        "sensor_noise": bool(noise),
-        "sensor_mode": mode,
+        "sensor_noise": bool(scenario.sensor.noise),
+        "sensor_mode": scenario.sensor.mode,
         "feedforward": bool(feedforward),
         "robot": world.robot,
         "psvs_config": world.config.to_dict(),
         "operator": params.to_dict(),
         "timing": servo.loop.timing.to_dict(),
-        "q_start_rad": ik.q.tolist(),
+        "q_start_rad": servo.q0.tolist(),
         "T_base_piece": None if T_piece is None else T_piece.tolist(),
         "path_length_m": path.length,
+        "scenario": scenario.to_dict(),
     }
     name = shape if isinstance(shape, str) else "points"
-    return TeachSetup(servo, operator, controller, sensor, ik.q, name, piece, T_piece, params.pin_length_m,
-                      seed, noise, provenance)
+    return TeachSetup(servo, operator, controller, stamps, servo.q0, name, piece, T_piece, params.pin_length_m,
+                      seed, scenario.sensor.noise, provenance)
 
 
 @dataclass
@@ -225,8 +219,8 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
 
     loop, world, kin = setup.servo.loop, setup.servo.world, setup.servo.kin
     op, ctl = setup.operator, setup.controller
-    T_fc = world.config.T_flange_cam
-    loop.reset(setup.q0, op.pose(0.0), setup.seed)
+    T_fc = setup.servo.belief_config.T_flange_cam
+    setup.servo.reset(setup.q0, setup.seed)
     times, recorded, truth = [], [], []
     track_pos, track_rot = [], []
     lost = 0
@@ -235,11 +229,10 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
     wall0 = time.perf_counter()
     for _ in range(n_cycles):
         ctl.act(loop)
-        loop.run_cycle()
-        world.set_tob_pose(op.pose(loop.time))  # the scene at the cycle's end (for logs and renders)
+        loop.run_cycle()  # the moving-target hook puts the TOB where the operator holds it now
         res = loop.frame.result
         if res.status == "found":
-            _, q_exp, T_true = setup.sensor.stamp(res)
+            _, q_exp, T_true = setup.stamps.stamps[loop.frame.index]
             T_rec = kin.forward(q_exp, "flange") @ T_fc @ res.T_cam_tob
             if last is not None and isinstance(ctl, FeedForwardPBVS):
                 ctl.observe(last[0], last[1], loop.time, T_rec)
@@ -249,7 +242,6 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
             truth.append(T_true)
         else:
             lost += 1
-        mujoco.mj_kinematics(world.model, world.data)
         E = invert_pose(T_CAM_TOB_DESIRED) @ true_T_cam_tob(world)
         track_pos.append(np.linalg.norm(E[:3, 3]) * 1000.0)
         track_rot.append(np.degrees(rotation_angle(E[:3, :3])))
@@ -319,8 +311,10 @@ def true_path_mm(operator: Operator, dt: float = 0.01) -> np.ndarray:
 
 
 def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = True, mode: str = "fast",
-                  feedforward: bool = True, progress: bool = True) -> tuple[dict, dict]:
-    """Teach ``shape`` and write the path file ``out`` and its figure beside it (``<out stem>.png``).
+                  feedforward: bool = True, progress: bool = True, scenario=None) -> tuple[dict, dict]:
+    """Teach ``shape`` and write the path file ``out`` and its figure beside it (``<out stem>.png``);
+    the scenario it ran is in the file's provenance (``scenario``). ``scenario`` (default
+    paradigm 2 with ``mode`` and ``noise``) sets the world, sensor and cycle.
 
     Returns (summary, written paths). Nothing is written unless the run finished.
     """
@@ -330,11 +324,12 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
     from psvs_sim.teach.pathfile import save_path
 
     out = Path(out)
-    setup = teach_setup(shape, seed=seed, noise=noise, mode=mode, feedforward=feedforward)
-    shape = setup.shape
+    setup = teach_setup(shape, seed=seed, noise=noise, mode=mode, feedforward=feedforward, scenario=scenario)
+    shape, spec = setup.shape, setup.servo.scenario.sensor
     if progress:
-        print(f"teach: {shape}, {setup.operator.path.length * 1000:.0f} mm path, "
-              f"{setup.operator.duration:.1f} s, sensor {mode}, noise {'on' if noise else 'off'}", file=sys.stderr)
+        print(f"teach: {shape}, {setup.operator.path.length * 1000:.0f} mm path, {setup.operator.duration:.1f} s, "
+              f"scenario {setup.servo.scenario.name}, sensor {spec.mode}, noise {'on' if spec.noise else 'off'}",
+              file=sys.stderr)
     try:
         run = run_teach(setup, progress=progress)
     finally:

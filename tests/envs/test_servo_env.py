@@ -7,7 +7,7 @@ import psvs_sim
 from psvs_sim.envs.servo import ServoEnv
 from psvs_sim.errors import InvalidInputError
 
-ENV_ID = "psvs_sim/Servo-v0"
+ENV_ID = "psvs_sim/Servo-v1"
 
 
 @pytest.fixture(scope="module")
@@ -19,10 +19,21 @@ def env():
 
 @pytest.mark.parametrize("obs_mode", ["pose", "features", "image", "state"])
 def test_check_env(obs_mode):
-    e = ServoEnv(obs_mode=obs_mode, render_mode="rgb_array")
-    check_env(e)
+    e = gym.make(ENV_ID, obs_mode=obs_mode, render_mode="rgb_array")
+    check_env(e.unwrapped)  # with the registry's spec: Gymnasium checks determinism and render modes too
     obs, _ = e.reset(seed=0)
     assert e.observation_space.contains(obs)
+    e.close()
+
+
+def test_small_image_observations_for_training():
+    e = gym.make(ENV_ID, obs_mode="image", sensor={"observation_image_size_px": [160, 120]})
+    obs, _ = e.reset(seed=0)
+    assert obs.shape == (120, 160, 1) and obs.dtype == np.uint8 and e.observation_space.contains(obs)
+    full = e.unwrapped._loop.frame.image
+    # area averaging: each observed pixel is the mean of a 4 x 4 block of the complex image
+    assert abs(int(obs[60, 80, 0]) - full[240:244, 320:324].mean()) <= 0.5
+    assert obs.max() > 10  # the LEDs survive the averaging
     e.close()
 
 
@@ -118,9 +129,18 @@ def test_bad_arguments():
         ServoEnv(obs_mode="pixels")
     with pytest.raises(InvalidInputError, match="action_mode"):
         ServoEnv(action_mode="torque")
+    with pytest.raises(InvalidInputError, match="neither an argument"):
+        ServoEnv(gian=2.0)
     e = ServoEnv()
     with pytest.raises(InvalidInputError, match="options"):
         e.reset(seed=0, options={"start": 1})
+    with pytest.raises(InvalidInputError, match="must be a dict"):
+        e.reset(seed=0, options="notadict")
+    e.reset(seed=0)
+    with pytest.raises(InvalidInputError, match="real numbers"):
+        e.step(np.zeros(6) + 1j)
+    with pytest.raises(InvalidInputError, match="real numbers"):
+        e.step(np.array(["a"] * 6))
     with pytest.raises(InvalidInputError, match="not reachable"):
         e.reset(seed=0, options={"initial_state": (5000, 0, 0, 0, 0, 0)})
     e.close()
@@ -141,16 +161,17 @@ def test_joint_action_mode_moves_the_joint_within_limits():
 
 
 def test_render_rgb_array():
-    e = ServoEnv(render_mode="rgb_array")
+    e = gym.make(ENV_ID, render_mode="rgb_array", render_camera="psvs")
     e.reset(seed=0)
     img = e.render()
     # the LEDs' glows, below full scale (half a view's peak in eq. 1), on the dark scene of the LED exposure
     assert img.shape == (480, 640, 3) and img.dtype == np.uint8 and 80 < img.max() < 255 and np.median(img) < 10
     e.close()
-    e = ServoEnv(render_mode="rgb_array", render_camera="overview")
+    e = gym.make(ENV_ID, render_mode="rgb_array")  # the default camera: a picture a person can read
     e.reset(seed=0)
     img = e.render()
-    assert img.shape == (480, 640, 3) and img.std() > 5
+    assert img.shape == (480, 640, 3) and img.std() > 5 and np.median(img) > 20
+    assert e.metadata["render_fps"] == pytest.approx(1 / 0.028)
     e.close()
 
 

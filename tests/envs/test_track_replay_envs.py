@@ -1,4 +1,4 @@
-"""Track-v0 and Replay-v0: Gymnasium checks, determinism, baselines, bad actions."""
+"""Track-v1 and Replay-v1: Gymnasium checks, determinism, baselines, bad actions."""
 
 import gymnasium as gym
 import numpy as np
@@ -24,16 +24,17 @@ def _rollout(env, seed, n=15):
     return np.array(out).tobytes() + np.array(rewards).tobytes()
 
 
-# ---------------------------------------------------------------- Track-v0
+# ---------------------------------------------------------------- Track-v1
 @pytest.fixture(scope="module")
 def track():
-    e = TrackEnv(shape="circle")
+    e = gym.make("psvs_sim/Track-v1", shape="circle").unwrapped
     yield e
     e.close()
 
 
 def test_track_check_env(track):
     check_env(track, skip_render_check=True)
+    assert track.metadata["render_fps"] == pytest.approx(1 / 0.07)  # one frame per 70 ms step plays in real time
 
 
 def test_track_is_deterministic_and_seed_draws_the_operator(track):
@@ -45,7 +46,7 @@ def test_track_is_deterministic_and_seed_draws_the_operator(track):
 
 
 def test_track_pbvs_keeps_the_moving_target_to_the_end():
-    env = gym.make("psvs_sim/Track-v0")
+    env = gym.make("psvs_sim/Track-v1")
     obs, info = env.reset(seed=0)
     assert info["true_position_error_mm"] < 5.0  # at the goal up to the wobble about the 126 mm pin
     policy = psvs_sim.PBVSPolicy.for_env(env)
@@ -75,7 +76,7 @@ def test_track_image_observations_see_the_moving_target():
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_track_make_vec(mode):
-    v = gym.make_vec("psvs_sim/Track-v0", num_envs=2, vectorization_mode=mode, shape="circle")
+    v = gym.make_vec("psvs_sim/Track-v1", num_envs=2, vectorization_mode=mode, shape="circle")
     try:
         obs, _ = v.reset(seed=[0, 1])
         for _ in range(3):
@@ -94,7 +95,7 @@ def test_track_bad_arguments(track):
         track.reset(options={"initial_state": "paper"})
 
 
-# ---------------------------------------------------------------- Replay-v0
+# ---------------------------------------------------------------- Replay-v1
 @pytest.fixture(scope="module")
 def short_path():
     """The TOB moved 30, -20, 10 mm from the paradigm-1 goal with a cosine profile, at rest at both ends."""
@@ -113,7 +114,7 @@ def short_path():
 
 @pytest.fixture(scope="module")
 def replay(short_path):
-    e = ReplayEnv(path=short_path, K=4)
+    e = gym.make("psvs_sim/Replay-v1", path=short_path, K=4).unwrapped
     yield e
     e.close()
 
@@ -155,7 +156,7 @@ def test_replay_registered_and_builds_from_a_file(tmp_path, short_path):
     from psvs_sim.teach.pathfile import save_path
 
     f = save_path(tmp_path / "p.json", short_path)
-    env = gym.make("psvs_sim/Replay-v0", path=str(f))
+    env = gym.make("psvs_sim/Replay-v1", path=str(f))
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     env.close()
