@@ -23,3 +23,13 @@ class FileFormatError(PsvsSimError, ValueError):
 
 class UnreachableError(PsvsSimError):
     """A pose or a path cannot be reached by the arm."""
+
+
+class ControllerError(PsvsSimError):
+    """A controller under test failed on a step: it raised, or returned an action of the
+    wrong shape or with a NaN/inf. ``reason`` names the kind for an episode's record:
+    ``controller_raised``, ``controller_bad_shape`` or ``controller_nonfinite``."""
+
+    def __init__(self, reason: str, message: str):
+        super().__init__(message)
+        self.reason = reason

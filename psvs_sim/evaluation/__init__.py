@@ -1,0 +1,1 @@
+"""Evaluating visual-servo controllers: controller specs and the per-episode metrics."""

@@ -1,0 +1,323 @@
+"""Controllers under test: the ``Controller`` protocol, one adapter over its two forms, the
+per-step guard, and the specs that name them (``psvs-sim evaluate --controller SPEC``).
+
+A controller maps one observation of the Servo env to one action. It comes in either form:
+
+* a callable ``obs -> action`` (a function, or an object with ``__call__``: the built-in
+  policies are of this form), or
+* an object with ``act(obs) -> action`` and, optionally, ``reset(info)``, called with the
+  ``info`` dict of ``env.reset`` at the start of every episode (:class:`Controller`).
+
+It may declare the observation it needs as ``obs_mode`` (``"pose"``, the default,
+``"features"``, ``"image"`` or ``"state"``) and the action it gives as ``action_mode``
+(``"twist"``, the default, or ``"joint"``): class or instance attributes.
+
+Specs (:func:`parse_controller_spec`):
+
+| spec | controller | needs |
+| --- | --- | --- |
+| ``pbvs[:gain=G]`` | ViSP's PBVS, constant gain (default 1.0) | ``pose`` |
+| ``pbvs-adaptive[:gain_at_0=,gain_at_inf=,slope_at_0=]`` | PBVS with ViSP's ``vpAdaptiveGain`` (defaults 4, 0.4, 30) | ``pose`` |
+| ``ibvs[:gain=G,interaction=current\\|desired\\|mean]`` | IBVS on the six LED image points (defaults 1.0, current) | ``features`` |
+| ``module:attr`` | a user's controller: an object of either form, or a class (built per env with no arguments, or by its ``for_env(env)``) | its ``obs_mode`` |
+| ``sb3:PATH.zip[:algo=PPO,obs_mode=pose,action_mode=twist,deterministic=true]`` | a saved Stable-Baselines3 model (``pip install -e ".[rl]"``) | ``obs_mode`` |
+
+Parameters are typed ``key=value`` pairs separated by commas; an unknown key or a bad value
+is an ``InvalidInputError`` naming the controller and the key. A spec is a small frozen
+value (picklable: worker processes rebuild the controller from it).
+
+Every step of a built controller is guarded: an exception, an action of the wrong shape or
+one with a NaN/inf is a :class:`psvs_sim.errors.ControllerError` with a ``reason``, never a
+crash of the run.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from psvs_sim.control.ibvs import INTERACTIONS
+from psvs_sim.control.pbvs import AdaptiveGain
+from psvs_sim.control.policy import IBVSPolicy, PBVSPolicy
+from psvs_sim.errors import ControllerError, InvalidInputError
+from psvs_sim.evaluation.env_facts import servo_env_facts
+from psvs_sim.sim.servo import DEFAULT_GAIN
+
+OBS_MODES = ("pose", "features", "image", "state")
+ACTION_MODES = ("twist", "joint")
+ACTION_SHAPE = (6,)
+SB3_ALGORITHMS = ("A2C", "DDPG", "DQN", "PPO", "SAC", "TD3")
+SB3_INSTALL = 'pip install -e ".[rl]"'
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A controller object: ``reset(info)`` at the start of each episode, ``act(obs)`` each step.
+
+    ``act`` returns the env's action, a (6,) array in [-1, 1] (values outside are clipped
+    by the env). A plain callable ``obs -> action`` is the other accepted form.
+    """
+
+    def reset(self, info: dict) -> None: ...
+
+    def act(self, obs) -> np.ndarray: ...
+
+
+class GuardedController:
+    """One interface over both forms of a controller, with every call guarded.
+
+    ``reset(info)`` and ``act(obs)`` raise :class:`ControllerError` (naming the controller
+    ``name``) when the controller raises, or its action is not a finite array of
+    ``action_shape``; ``KeyboardInterrupt`` and ``SystemExit`` pass through.
+    """
+
+    def __init__(self, controller, name: str, action_shape: tuple[int, ...] = ACTION_SHAPE):
+        act = getattr(controller, "act", None)
+        if callable(act):
+            reset = getattr(controller, "reset", None)
+            if reset is not None and not callable(reset):
+                raise InvalidInputError(f"controller {name!r}: its 'reset' attribute is not callable")
+        elif callable(controller):
+            act, reset = controller, None
+        else:
+            raise InvalidInputError(f"controller {name!r} ({type(controller).__name__}) is neither a callable "
+                                    "obs -> action nor an object with act(obs) and reset(info)")
+        self.controller, self.name, self.action_shape = controller, name, tuple(action_shape)
+        self._act, self._reset = act, reset
+
+    def reset(self, info: dict) -> None:
+        if self._reset is not None:
+            try:
+                self._reset(info)
+            except Exception as exc:
+                raise ControllerError("controller_raised",
+                                      f"controller {self.name!r} raised in reset: {type(exc).__name__}: {exc}") from exc
+
+    def act(self, obs) -> np.ndarray:
+        try:
+            action = self._act(obs)
+        except Exception as exc:
+            raise ControllerError("controller_raised",
+                                  f"controller {self.name!r} raised: {type(exc).__name__}: {exc}") from exc
+        try:
+            a = np.array(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ControllerError("controller_bad_shape", f"controller {self.name!r} returned a "
+                                  f"{type(action).__name__}, not a numeric action of shape {self.action_shape}") from None
+        if a.shape != self.action_shape:
+            raise ControllerError("controller_bad_shape", f"controller {self.name!r} returned an action of shape "
+                                  f"{a.shape}, expected {self.action_shape}")
+        if not np.isfinite(a).all():
+            raise ControllerError("controller_nonfinite",
+                                  f"controller {self.name!r} returned a non-finite action {a.tolist()}")
+        return a
+
+
+# ---------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class _Param:
+    name: str
+    kind: str  # "positive" | "nonnegative" | "choice" | "bool"
+    default: Any
+    choices: tuple[str, ...] = ()
+
+    def parse(self, controller: str, text: str):
+        bad = f"controller {controller!r}: {self.name}="
+        if self.kind in ("positive", "nonnegative"):
+            try:
+                x = float(text)
+            except ValueError:
+                raise InvalidInputError(f"{bad}{text!r} is not a number") from None
+            if not math.isfinite(x) or x < 0 or (x == 0 and self.kind == "positive"):
+                raise InvalidInputError(f"{bad}{text} must be {'>' if self.kind == 'positive' else '>='} 0 and finite")
+            return x
+        if self.kind == "bool":
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise InvalidInputError(f"{bad}{text!r} must be true or false")
+            return text.lower() in ("true", "1")
+        if text not in self.choices:
+            raise InvalidInputError(f"{bad}{text!r} must be one of {list(self.choices)}")
+        return text
+
+
+@dataclass(frozen=True)
+class _Kind:
+    obs_mode: str
+    params: tuple[_Param, ...]
+
+
+_KINDS = {
+    "pbvs": _Kind("pose", (_Param("gain", "positive", DEFAULT_GAIN),)),
+    "pbvs-adaptive": _Kind("pose", (_Param("gain_at_0", "positive", AdaptiveGain.l0),
+                                    _Param("gain_at_inf", "positive", AdaptiveGain.linf),
+                                    _Param("slope_at_0", "nonnegative", AdaptiveGain.slope0))),
+    "ibvs": _Kind("features", (_Param("gain", "positive", 1.0),
+                               _Param("interaction", "choice", "current", INTERACTIONS))),
+    "sb3": _Kind("pose", (_Param("algo", "choice", "PPO", SB3_ALGORITHMS),
+                          _Param("obs_mode", "choice", "pose", OBS_MODES),
+                          _Param("action_mode", "choice", "twist", ACTION_MODES),
+                          _Param("deterministic", "bool", True))),
+}
+_BUILTIN = ("pbvs", "pbvs-adaptive", "ibvs")
+_DOTTED = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+
+
+def _parse_params(controller: str, kind: _Kind, text: str) -> dict:
+    values = {p.name: p.default for p in kind.params}
+    by_name = {p.name: p for p in kind.params}
+    seen = set()
+    for item in text.split(",") if text else ():
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise InvalidInputError(f"controller {controller!r}: parameter {item!r} is not key=value")
+        if key not in by_name:
+            raise InvalidInputError(f"controller {controller!r}: unknown parameter {key!r}; known: {sorted(by_name)}")
+        if key in seen:
+            raise InvalidInputError(f"controller {controller!r}: parameter {key!r} given twice")
+        seen.add(key)
+        values[key] = by_name[key].parse(controller, value.strip())
+    return values
+
+
+# ---------------------------------------------------------------------- specs
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A parsed controller spec: call ``build(env)`` for a :class:`GuardedController`.
+
+    ``kind``: ``pbvs``, ``pbvs-adaptive``, ``ibvs``, ``module`` or ``sb3``; ``target``: the
+    ``module:attr`` or the model path; ``params``: the typed parameters (defaults filled
+    in); ``obs_mode`` / ``action_mode``: what the controller needs of the env.
+    """
+
+    text: str
+    kind: str
+    obs_mode: str
+    action_mode: str
+    params: tuple[tuple[str, Any], ...] = ()
+    target: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.text
+
+    def build(self, env) -> GuardedController:
+        """The controller for ``env`` (a Servo env or a wrapper of one) whose observation and
+        action modes must be this spec's."""
+        facts = servo_env_facts(env)
+        for what, need, have in (("obs_mode", self.obs_mode, facts.obs_mode),
+                                 ("action_mode", self.action_mode, facts.action_mode)):
+            if need != have:
+                raise InvalidInputError(f"controller {self.name!r} needs {what}={need!r}, the env has {have!r}")
+        p = dict(self.params)
+        if self.kind == "pbvs":
+            controller = PBVSPolicy(p["gain"], facts.twist_scale)
+        elif self.kind == "pbvs-adaptive":
+            controller = PBVSPolicy(_adaptive_gain(self.name, p), facts.twist_scale)
+        elif self.kind == "ibvs":
+            controller = IBVSPolicy(facts.config, facts.leds_tob, facts.T_cam_tob_desired, p["gain"],
+                                    p["interaction"], facts.twist_scale)
+        elif self.kind == "module":
+            obj = _import_target(self.target)
+            controller = (obj.for_env(env) if callable(getattr(obj, "for_env", None)) else obj()) \
+                if isinstance(obj, type) else obj
+        else:
+            controller = _SB3Controller(self.target, p, env.observation_space.shape, self.name)
+        return GuardedController(controller, self.name)
+
+    __call__ = build
+
+
+def _adaptive_gain(name: str, p: dict) -> AdaptiveGain:
+    try:
+        return AdaptiveGain(p["gain_at_0"], p["gain_at_inf"], p["slope_at_0"])
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"controller {name!r}: {exc}") from None
+
+
+def parse_controller_spec(spec: str) -> ControllerSpec:
+    """Parse ``spec`` (module docstring), checking everything that can be checked before an
+    env exists: the kind, the parameters and their values, that a ``module:attr`` imports
+    and is a controller, that an SB3 model file exists and Stable-Baselines3 is installed."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise InvalidInputError(f"a controller spec must be a non-empty string, got {spec!r}")
+    text = spec.strip()
+    head, _, rest = text.partition(":")
+    if head in _BUILTIN:
+        kind = _KINDS[head]
+        params = _parse_params(head, kind, rest)
+        if head == "pbvs-adaptive":
+            _adaptive_gain(text, params)
+        return ControllerSpec(text, head, kind.obs_mode, "twist", tuple(params.items()))
+    if head == "sb3":
+        return _parse_sb3(text, rest)
+    if rest and _DOTTED.fullmatch(head) and _DOTTED.fullmatch(rest):
+        obj = _import_target(text)
+        obs_mode, action_mode = (getattr(obj, a, d) for a, d in (("obs_mode", "pose"), ("action_mode", "twist")))
+        if obs_mode not in OBS_MODES or action_mode not in ACTION_MODES:
+            raise InvalidInputError(f"controller {text!r} declares obs_mode={obs_mode!r}, action_mode={action_mode!r}; "
+                                    f"use one of {list(OBS_MODES)} and {list(ACTION_MODES)}")
+        if not isinstance(obj, type):
+            GuardedController(obj, text)  # the form check, before any episode
+        return ControllerSpec(text, "module", obs_mode, action_mode, target=text)
+    raise InvalidInputError(f"unknown controller spec {text!r}: use {', '.join(_BUILTIN)} (with :key=value,... "
+                            "parameters), module:attr or sb3:PATH.zip")
+
+
+def _import_target(target: str):
+    module_name, _, attr = target.partition(":")
+    try:
+        obj = importlib.import_module(module_name)
+    except Exception as exc:  # the user's module may fail in any way while importing
+        raise InvalidInputError(f"controller {target!r}: module {module_name!r} does not import: "
+                                f"{type(exc).__name__}: {exc}") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise InvalidInputError(f"controller {target!r}: {module_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if not (isinstance(obj, type) or callable(obj) or callable(getattr(obj, "act", None))):
+        raise InvalidInputError(f"controller {target!r} ({type(obj).__name__}) is neither a callable obs -> action, "
+                                "an object with act(obs), nor a class of either")
+    return obj
+
+
+def _parse_sb3(text: str, rest: str) -> ControllerSpec:
+    path, sep, tail = rest.rpartition(":")
+    if not sep or "=" not in tail:  # no parameters: the whole rest is the path
+        path, tail = rest, ""
+    if not path.endswith(".zip"):
+        raise InvalidInputError(f"controller {text!r}: an SB3 model must be a saved .zip file, got {path!r}")
+    if not Path(path).is_file():
+        raise InvalidInputError(f"controller {text!r}: no SB3 model file at {path!r}")
+    params = _parse_params(text, _KINDS["sb3"], tail)
+    _sb3_algorithm(text, params["algo"])
+    return ControllerSpec(text, "sb3", params["obs_mode"], params["action_mode"], tuple(params.items()), path)
+
+
+def _sb3_algorithm(name: str, algo: str):
+    try:
+        sb3 = importlib.import_module("stable_baselines3")
+    except ImportError:
+        raise InvalidInputError(f"controller {name!r} needs Stable-Baselines3, an optional extra: {SB3_INSTALL}") from None
+    return getattr(sb3, algo)
+
+
+class _SB3Controller:
+    """A saved Stable-Baselines3 model as a callable ``obs -> action``."""
+
+    def __init__(self, path: str, params: dict, obs_shape, name: str):
+        self.model = _sb3_algorithm(name, params["algo"]).load(path, device="cpu")
+        shape = self.model.observation_space.shape
+        if tuple(shape) != tuple(obs_shape):
+            raise InvalidInputError(f"controller {name!r}: the model observes shape {tuple(shape)}, "
+                                    f"the env gives {tuple(obs_shape)}")
+        self.deterministic = params["deterministic"]
+
+    def __call__(self, obs) -> np.ndarray:
+        return self.model.predict(obs, deterministic=self.deterministic)[0]
