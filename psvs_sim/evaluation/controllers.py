@@ -17,7 +17,7 @@ Specs (:func:`parse_controller_spec`):
 | spec | controller | needs |
 | --- | --- | --- |
 | ``pbvs[:gain=G]`` | ViSP's PBVS, constant gain (default 1.0) | ``pose`` |
-| ``pbvs-adaptive[:gain_at_0=,gain_at_inf=,slope_at_0=]`` | PBVS with ViSP's ``vpAdaptiveGain`` (defaults 4, 0.4, 30) | ``pose`` |
+| ``pbvs-adaptive[:gain_at_0=,gain_at_inf=,slope_at_0=]`` | PBVS with ViSP's ``vpAdaptiveGain`` (defaults 2.5, 0.8, 10: ``ADAPTIVE_DEFAULTS``) | ``pose`` |
 | ``ibvs[:gain=G,interaction=current\\|desired\\|mean]`` | IBVS on the six LED image points (defaults 1.0, current) | ``features`` |
 | ``module:attr`` | a user's controller: an object of either form, or a class (built per env with no arguments, or by its ``for_env(env)``) | its ``obs_mode`` |
 | ``sb3:PATH.zip[:algo=PPO,obs_mode=pose,action_mode=twist,deterministic=true]`` | a saved Stable-Baselines3 model (``pip install -e ".[rl]"``) | ``obs_mode`` |
@@ -54,6 +54,11 @@ ACTION_MODES = ("twist", "joint")
 ACTION_SHAPE = (6,)
 SB3_ALGORITHMS = ("A2C", "DDPG", "DQN", "PPO", "SAC", "TD3")
 SB3_INSTALL = 'pip install -e ".[rl]"'
+#: ``pbvs-adaptive``'s (gain_at_0, gain_at_inf, slope_at_0). ViSP's example values (4, 0.4,
+#: 30) make the jerk-limited PUMA 761 oscillate about the goal (9 of Servo-v0's seeds 0-19
+#: succeed); with these, 30 of seeds 0-29 succeed in a median of 118 steps (constant gain 1:
+#: 173) and the paper's start converges in 193 steps (gain 1: 257).
+ADAPTIVE_DEFAULTS = (2.5, 0.8, 10.0)
 
 
 @runtime_checkable
@@ -154,9 +159,9 @@ class _Kind:
 
 _KINDS = {
     "pbvs": _Kind("pose", (_Param("gain", "positive", DEFAULT_GAIN),)),
-    "pbvs-adaptive": _Kind("pose", (_Param("gain_at_0", "positive", AdaptiveGain.l0),
-                                    _Param("gain_at_inf", "positive", AdaptiveGain.linf),
-                                    _Param("slope_at_0", "nonnegative", AdaptiveGain.slope0))),
+    "pbvs-adaptive": _Kind("pose", (_Param("gain_at_0", "positive", ADAPTIVE_DEFAULTS[0]),
+                                    _Param("gain_at_inf", "positive", ADAPTIVE_DEFAULTS[1]),
+                                    _Param("slope_at_0", "nonnegative", ADAPTIVE_DEFAULTS[2]))),
     "ibvs": _Kind("features", (_Param("gain", "positive", 1.0),
                                _Param("interaction", "choice", "current", INTERACTIONS))),
     "sb3": _Kind("pose", (_Param("algo", "choice", "PPO", SB3_ALGORITHMS),
@@ -235,10 +240,10 @@ class ControllerSpec:
 
 
 def _adaptive_gain(name: str, p: dict) -> AdaptiveGain:
-    try:
-        return AdaptiveGain(p["gain_at_0"], p["gain_at_inf"], p["slope_at_0"])
-    except InvalidInputError as exc:
-        raise InvalidInputError(f"controller {name!r}: {exc}") from None
+    if not p["gain_at_0"] > p["gain_at_inf"]:
+        raise InvalidInputError(f"controller {name!r}: gain_at_0 ({p['gain_at_0']}) must exceed "
+                                f"gain_at_inf ({p['gain_at_inf']})")
+    return AdaptiveGain(p["gain_at_0"], p["gain_at_inf"], p["slope_at_0"])
 
 
 def parse_controller_spec(spec: str) -> ControllerSpec:

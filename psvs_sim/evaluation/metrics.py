@@ -37,8 +37,8 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     centre = p + z2 / (2 * n)
     half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n))
     d = 1.0 + z2 / n
-    # k = 0 and k = n make centre == half exactly in real arithmetic: clamp the rounding.
-    return max(0.0, (centre - half) / d), min(1.0, (centre + half) / d)
+    # k = 0 (k = n) puts the lower (upper) end at 0 (1) exactly, which rounding would miss.
+    return (0.0 if k == 0 else (centre - half) / d), (1.0 if k == n else (centre + half) / d)
 
 
 def convergence_time(t, position_error, orientation_error, tol_position: float, tol_orientation: float) -> float:

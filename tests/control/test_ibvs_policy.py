@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+
+from psvs_sim.control.ibvs import IBVSGoal, ibvs_twist
+from psvs_sim.control.policy import IBVSPolicy
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.geometry import make_pose, rot_z, transform_points
+from psvs_sim.optics import PSVSConfig, project_pinhole
+from psvs_sim.targets import LedTarget
+
+CONFIG = PSVSConfig()
+LEDS = LedTarget().led_positions()
+DESIRED = make_pose(t=[0.0, 0.0, 0.55])
+SCALE = np.array([0.05] * 3 + [0.05] * 3)
+
+
+def features_obs(T_cam_tob, hide=None):
+    """The Servo env's 18-value features observation: 12 pixels (left LEDs 0-2, right), 6 flags."""
+    uv = project_pinhole(CONFIG, transform_points(T_cam_tob, LEDS)).uv.reshape(6, 2)
+    valid = np.ones(6)
+    if hide is not None:
+        uv[hide], valid[hide] = 0.0, 0.0
+    return np.concatenate([uv.ravel(), valid])
+
+
+def test_policy_is_the_ibvs_twist_scaled_to_the_action_space():
+    T = make_pose(rot_z(0.01), [0.002, -0.001, 0.56])
+    policy = IBVSPolicy(CONFIG, LEDS, DESIRED, gain=0.7, interaction="mean", twist_scale=SCALE)
+    uv = project_pinhole(CONFIG, transform_points(T, LEDS)).uv
+    expect = ibvs_twist(CONFIG, uv, IBVSGoal.at_pose(CONFIG, LEDS, DESIRED), 0.7, "mean")
+    np.testing.assert_allclose(policy(features_obs(T)) * SCALE, expect, rtol=1e-6, atol=1e-9)
+    # the camera 4 mm to the right of its goal (the TOB seen 4 mm to the left): the analytic
+    # twist -lambda d (tests/control/test_ibvs.py), here -0.7 * 4 mm / 50 mm/s of action
+    a = policy(features_obs(make_pose(t=[-0.004, 0.0, 0.55])))
+    np.testing.assert_allclose(a, [-0.7 * 0.004 / 0.05, 0, 0, 0, 0, 0], atol=1e-6)
+
+
+def test_large_errors_saturate_with_the_direction_kept():
+    T = make_pose(rot_z(0.3), [0.03, -0.02, 0.7])
+    policy = IBVSPolicy(CONFIG, LEDS, DESIRED, gain=1.0, twist_scale=SCALE)
+    a = policy(features_obs(T))
+    twist = ibvs_twist(CONFIG, project_pinhole(CONFIG, transform_points(T, LEDS)).uv, policy.goal, 1.0)
+    assert np.max(np.abs(a)) == pytest.approx(1.0)
+    np.testing.assert_allclose(a / np.linalg.norm(a), (twist / SCALE) / np.linalg.norm(twist / SCALE), atol=1e-6)
+
+
+def test_brakes_unless_all_six_features_are_valid_and_batches_work():
+    policy = IBVSPolicy(CONFIG, LEDS, DESIRED, twist_scale=SCALE)
+    T = make_pose(t=[0.0, 0.0, 0.6])
+    for hidden in range(6):
+        np.testing.assert_array_equal(policy(features_obs(T, hide=hidden)), 0.0)
+    out = policy(np.stack([features_obs(T), features_obs(T, hide=2)]))
+    assert out.shape == (2, 6) and np.all(out[1] == 0) and out[0, 2] > 0  # advance toward the TOB
+    with pytest.raises(InvalidInputError, match="features"):
+        policy(np.zeros(20))
+    with pytest.raises(InvalidInputError, match="interaction"):
+        IBVSPolicy(CONFIG, LEDS, DESIRED, interaction="middle")
