@@ -206,3 +206,15 @@ def test_builtin_controllers_match_their_policies_and_reach_the_goal(pose_env, f
                        (features_env, ibvs)):
             success, steps = run_episode(env, c, seed)
             assert success and steps < 300, (c.name, seed, steps)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", ["pbvs", "pbvs-adaptive", "ibvs", "ibvs:interaction=mean", "ibvs:interaction=desired"])
+def test_every_builtin_controller_reaches_the_goal_from_30_random_starts(spec):
+    # Measured (scripts/compare_controllers.py --seeds 30): 30/30 for each, slowest 197-221 steps.
+    s = parse_controller_spec(spec)
+    env = gym.make("psvs_sim/Servo-v0", obs_mode=s.obs_mode)
+    controller = s.build(env)
+    results = [run_episode(env, controller, seed) for seed in range(30)]
+    env.close()
+    assert all(ok for ok, _ in results) and max(steps for _, steps in results) < 300, results
