@@ -20,8 +20,16 @@ import numpy as np
 from psvs_sim.errors import FileFormatError
 
 
+def default_mode(mode: int = 0o666) -> int:
+    """``mode`` less the process's umask: what ``open`` or ``mkdir`` would give a new file or folder."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mode & ~mask
+
+
 def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename)."""
+    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename), with the mode
+    a plain ``open`` would give (``mkstemp`` alone makes every file 0600)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -29,6 +37,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
+            os.fchmod(fh.fileno(), default_mode())
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:

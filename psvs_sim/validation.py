@@ -60,7 +60,7 @@ def int_in_range(value, name: str, lo: int, hi: int) -> int:
     """An integer in the closed interval [lo, hi] (rejects bools and floats with a fraction)."""
     try:
         integral = not isinstance(value, bool) and float(value).is_integer()
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         integral = False
     if not integral:
         raise InvalidInputError(f"{name} must be an integer, got {value!r}")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from psvs_sim.errors import PsvsSimError
@@ -44,13 +45,49 @@ def _load(module: str):
     return importlib.import_module(f"psvs_sim.cli.{module}")
 
 
+# A value that starts with a minus and holds a comma, like ``--tob-pose -25,10,720,-6,5,-12``:
+# argparse reads it as an option (its negative-number rule knows single numbers only).
+_NEGATIVE_LIST = re.compile(r"^-[0-9.][^,]*,")
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``["--opt", "-1,2"]`` -> ``["--opt=-1,2"]`` for every long option followed by such a value."""
+    out: list[str] = []
+    for token in argv:
+        if out and _NEGATIVE_LIST.match(token) and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The parsed command line (argparse exits 2 with its usage line on bad syntax)."""
+    return build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    from psvs_sim.cli.outputs import Outputs, Terminated, raise_on_sigterm
+
+    args = parse_args(argv)
+    raise_on_sigterm()
+    args.outputs = Outputs(args.command)
+    name = f"psvs-sim {args.command}"
     try:
-        return int(_load(args._module).run(args) or 0)
+        code = int(_load(args._module).run(args) or 0)
+        args.outputs.commit()
+        return code
     except PsvsSimError as exc:
-        print(f"psvs-sim {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted (SIGINT); unfinished outputs removed", file=sys.stderr)
+        return 130
+    except Terminated:
+        print(f"{name}: terminated (SIGTERM); unfinished outputs removed", file=sys.stderr)
+        return 143
+    finally:
+        args.outputs.discard()
 
 
 if __name__ == "__main__":

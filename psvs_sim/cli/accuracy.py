@@ -212,7 +212,7 @@ def run(args) -> int:
     repeats = args.repeats if args.repeats is not None else (8 if args.noise else 1)
     if not 1 <= repeats <= 1000:
         raise InvalidInputError(f"--repeats must lie in [1, 1000], got {repeats}")
-    out = Path(args.out)
+    out = args.outputs.folder("--out", args.out)
     # A wide board (a printed sheet on a plate): the two views of the circles then lie on
     # board in both views, away from the floor's grid lines.
     pattern = CirclePattern(board_margin_m=0.12)
@@ -280,5 +280,6 @@ def run(args) -> int:
          "config": config.to_dict(), "rows": rows, "z2_law": fit},
     )
     _plot(out / "accuracy.png", rows, fit, bool(args.noise), rig.name)
-    print(f"accuracy: wrote {out / 'accuracy.csv'}, {out / 'accuracy.json'}, {out / 'accuracy.png'}", file=sys.stderr)
+    final = Path(args.out)
+    print(f"accuracy: wrote {final / 'accuracy.csv'}, {final / 'accuracy.json'}, {final / 'accuracy.png'}", file=sys.stderr)
     return 0

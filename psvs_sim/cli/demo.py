@@ -45,7 +45,7 @@ def run(args) -> int:
     robot = DEFAULT_ROBOT
     width = int_in_range(args.width, "--width", 16, 4096)
     height = int_in_range(args.height, "--height", 16, 4096)
-    out = Path(args.out)
+    out = args.outputs.folder("--out", args.out)
     log = lambda msg: print(f"demo: {msg}", file=sys.stderr)  # noqa: E731
 
     spec = load_spec(robot, scene=True)
@@ -116,7 +116,7 @@ def run(args) -> int:
     atomic_write_text(out / "report.md", report)
     log(f"reached the initial state to {np.linalg.norm(T_flange[:3, 3] - target[:3, 3]) * 1e3:.4f} mm; "
         f"tracking error max {tracking.max_error_rad:.2e} rad")
-    log(f"wrote {png}, {summary} and {out / 'report.md'}")
+    log(f"wrote {args.outputs.final(png)}, {args.outputs.final(summary)} and {args.outputs.final(out / 'report.md')}")
     return 0
 
 

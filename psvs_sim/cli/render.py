@@ -69,6 +69,11 @@ def run(args) -> int:
     from psvs_sim.sensor.effects import SensorEffects
     from psvs_sim.sensor.render_file import write_render
 
+    from psvs_sim.validation import int_in_range
+
+    out = args.outputs.folder("--out", args.out, ("complex.png", "left.png", "right.png", "render.json"))
+    save_config = args.outputs.file("--save-config", args.save_config) if args.save_config else None
+    seed = int_in_range(args.seed, "--seed", 0, 2**63 - 1)
     config = PSVSConfig.load(args.config) if args.config else PSVSConfig()
     if args.case is not None:
         config = config.replace(case=args.case)
@@ -76,13 +81,13 @@ def run(args) -> int:
     effects = SensorEffects() if args.noise else SensorEffects.noiseless()
     scene = BenchScene(config)
     scene.place("tob", T)
-    with ComplexCamera(scene.model, config, effects=effects, rgb=args.rgb, rng=args.seed) as cam:
+    with ComplexCamera(scene.model, config, effects=effects, rgb=args.rgb, rng=seed) as cam:
         frame = cam.render(scene.data, views=True, tob="tob", target=scene.led_target)
-    path = write_render(args.out, frame, config, T, scene.led_target, effects, args.seed)
-    if args.save_config:
-        config.save(args.save_config)
+    write_render(out, frame, config, T, scene.led_target, effects, seed)
+    if save_config:
+        config.save(save_config)
     hidden = [f"{view} LED {i}" for v, view in enumerate(("left", "right")) for i in range(3) if not frame.leds.visible[v, i]]
     if hidden:
         print(f"render: warning: not visible: {', '.join(hidden)}", file=sys.stderr)
-    print(f"render: wrote {path.parent}/complex.png, left.png, right.png, render.json", file=sys.stderr)
+    print(f"render: wrote {args.out}/complex.png, left.png, right.png, render.json", file=sys.stderr)
     return 0

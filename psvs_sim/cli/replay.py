@@ -22,9 +22,10 @@ def run(args) -> int:
     from psvs_sim.validation import in_range, positive
 
     speed = in_range(args.speed, "--speed", 0.1, 10.0)
-    summary, written = replay_file(args.path, args.out, speed=speed, tool=args.tool,
-                                   tool_length_m=positive(args.tool_length_mm, "--tool-length-mm") / 1000.0)
+    tool_length_m = positive(args.tool_length_mm, "--tool-length-mm") / 1000.0
+    out = args.outputs.folder("--out", args.out)
+    summary, written = replay_file(args.path, out, speed=speed, tool=args.tool, tool_length_m=tool_length_m)
     for path in written.values():
-        print(f"replay: wrote {path}", file=sys.stderr)
+        print(f"replay: wrote {args.outputs.final(path)}", file=sys.stderr)
     print(to_json(summary), end="")
     return 0

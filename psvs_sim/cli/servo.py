@@ -66,11 +66,12 @@ def run_paradigm1(out, mode="fast", noise=True, duration=20.0, gain=None, seed=0
     s = run.summary
     print(f"servo: {'converged' if s['converged'] else 'NOT converged'} after {s['sim_time_s']:.2f} s "
           f"({s['cycles']} cycles); final error {s['final_position_error_mm']:.3f} mm, "
-          f"{s['final_orientation_error_deg']:.3f} deg; wrote {len(paths)} files to {out}", file=sys.stderr)
+          f"{s['final_orientation_error_deg']:.3f} deg; {len(paths)} files written", file=sys.stderr)
     return s
 
 
 def run(args) -> int:
-    s = run_paradigm1(args.out, args.mode, args.noise, args.duration, parse_gain(args.gain), args.seed, args.latency,
+    out = args.outputs.folder("--out", args.out)
+    s = run_paradigm1(out, args.mode, args.noise, args.duration, parse_gain(args.gain), args.seed, args.latency,
                       args.tol_mm, args.tol_deg)
     return 0 if s["converged"] else 1

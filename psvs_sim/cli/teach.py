@@ -27,14 +27,16 @@ def run(args) -> int:
     import sys
 
     from psvs_sim.fileio import to_json
-    from psvs_sim.teach.teach import teach_to_file
+    from psvs_sim.teach.teach import figure_path, teach_to_file
 
     from psvs_sim.teach.shapes import load_points_csv
 
+    out = args.outputs.file("--out", args.out)
+    args.outputs.file("the figure of --out", figure_path(args.out))
     shape = args.shape if args.points is None else load_points_csv(args.points, smooth=args.smooth, closed=args.closed)
-    summary, written = teach_to_file(args.out, shape, seed=args.seed, noise=args.noise, mode=args.mode,
+    summary, written = teach_to_file(out, shape, seed=args.seed, noise=args.noise, mode=args.mode,
                                      feedforward=args.feedforward)
     for name, path in written.items():
-        print(f"teach: wrote {path}", file=sys.stderr)
+        print(f"teach: wrote {args.outputs.final(path)}", file=sys.stderr)
     print(to_json(summary), end="")
     return 0

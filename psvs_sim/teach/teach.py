@@ -318,6 +318,13 @@ def true_path_mm(operator: Operator, dt: float = 0.01) -> np.ndarray:
     return operator.poses(t)[:, :3, 3] * 1000.0
 
 
+def figure_path(out) -> "Path":
+    """Where :func:`teach_to_file` puts the figure of the path file ``out``: beside it, ``<stem>.png``."""
+    from pathlib import Path
+
+    return Path(out).with_suffix(".png")
+
+
 def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = True, mode: str = "fast",
                   feedforward: bool = True, progress: bool = True) -> tuple[dict, dict]:
     """Teach ``shape`` and write the path file ``out`` and its figure beside it (``<out stem>.png``).
@@ -330,6 +337,10 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
     from psvs_sim.teach.pathfile import save_path
 
     out = Path(out)
+    if figure_path(out) == out:
+        from psvs_sim.errors import InvalidInputError
+
+        raise InvalidInputError(f"the path file {out} and its figure would be the same file; give the path file a .json name")
     setup = teach_setup(shape, seed=seed, noise=noise, mode=mode, feedforward=feedforward)
     shape = setup.shape
     if progress:
@@ -345,5 +356,5 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
              f"{s['record_cycle_s'] * 1000:.0f} ms")
     fig = path_figure(run.taught, true_path_mm(setup.operator), title)
     written = {"path": save_path(out, run.taught)}
-    written["figure"] = atomic_write_figure(out.with_suffix(".png"), fig)
+    written["figure"] = atomic_write_figure(figure_path(out), fig)
     return s, written
