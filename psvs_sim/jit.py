@@ -14,22 +14,29 @@ are therefore written as loops and compiled with :func:`njit`. One set of option
   (numba#1833): editing ``optics/reconstruction.py`` would leave the perception kernels
   built on it running the old code, silently. So the cache lives in a directory named after
   the stamps (modification time and size) of every source file of the package,
-  :func:`cache_dir`, and any edit starts a fresh one.
+  :func:`cache_dir`, and any edit starts a fresh one. A cache file that cannot be read
+  (truncated by a full disk or a killed process, garbled) counts as a miss: that kernel's
+  files are removed, it is compiled and cached again, and one line on stderr says so
+  (:class:`RecoveringCache`); Numba alone would fail on every call until the folder was
+  deleted by hand.
 
 ``NUMBA_DISABLE_JIT=1`` runs the same kernels as plain Python (slow; for debugging).
 """
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import os
 import shutil
+import sys
 import time
 from pathlib import Path
 
 import numba
 import numpy as np
 from numba.core import config as _numba_config
+from numba.core.caching import FunctionCache
 
 _PACKAGE = Path(__file__).resolve().parent
 #: Stale cache directories (other source stamps) older than this are removed.
@@ -69,6 +76,26 @@ if not _CACHE_DIR.exists():
     _prune_stale(_CACHE_DIR)
 
 
+class RecoveringCache(FunctionCache):
+    """Numba's disk cache of one kernel, reading an unreadable file as a miss (module docstring)."""
+
+    reported = False  # one line per process, however many kernels were hit
+
+    def load_overload(self, sig, target_context):
+        try:
+            return super().load_overload(sig, target_context)
+        except Exception as exc:  # pickle's EOFError/UnpicklingError, or whatever garbled bytes decode to
+            index = Path(self._cache_file._index_path)
+            for path in [index, *map(Path, glob.glob(glob.escape(str(index)[:-len(".nbi")]) + ".*.nbc"))]:
+                path.unlink(missing_ok=True)
+            if not RecoveringCache.reported:
+                RecoveringCache.reported = True
+                print(f"psvs_sim: the compiled-kernel cache in {index.parent} was unreadable "
+                      f"({type(exc).__name__}); compiling the kernels again (about 15 s) and caching them anew",
+                      file=sys.stderr)
+            return None
+
+
 def njit(func):
     """Compile ``func`` with psvs_sim's options (module docstring), cached in :func:`cache_dir`."""
     dispatcher = numba.njit(nogil=True, error_model="numpy")(func)
@@ -79,7 +106,7 @@ def njit(func):
     previous = _numba_config.CACHE_DIR
     _numba_config.CACHE_DIR = str(_CACHE_DIR)
     try:
-        dispatcher.enable_caching()
+        dispatcher._cache = RecoveringCache(dispatcher.py_func)  # what enable_caching() does, with recovery
     finally:
         _numba_config.CACHE_DIR = previous
     return dispatcher

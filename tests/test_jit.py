@@ -60,3 +60,26 @@ def test_the_packages_kernels_use_the_stamped_cache():
         assert kernels, f"{module.__name__} defines no compiled kernel"
         for k in kernels:
             assert str(k._cache._cache_path).startswith(str(jit._CACHE_DIR)), k
+
+
+def test_a_corrupt_cache_file_is_rebuilt_and_said_once(monkeypatch, tmp_path, capsys):
+    # issue 18, defect 11: with the .nbc files truncated every call failed with EOFError
+    monkeypatch.setattr(jit, "_CACHE_DIR", tmp_path / "cache")
+    if hasattr(jit, "RecoveringCache"):  # one line per process: as if this were the first hit
+        monkeypatch.setattr(jit.RecoveringCache, "reported", False)
+    path = tmp_path / "kern.py"
+    path.write_text("def thrice(x):\n    return 3.0 * x\n")
+    ns = {}
+    exec(compile(path.read_text(), str(path), "exec"), ns)
+    assert jit.njit(ns["thrice"])(2.0) == 6.0  # compiled and cached
+    data = sorted((tmp_path / "cache").rglob("*.nbc"))
+    assert data, "nothing was cached"
+    for f in data:
+        f.write_bytes(f.read_bytes()[: len(f.read_bytes()) // 2])
+    capsys.readouterr()
+    assert jit.njit(ns["thrice"])(2.0) == 6.0  # a fresh dispatcher reads the truncated cache
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unreadable" in err and ("EOFError" in err or "UnpicklingError" in err), err
+    fresh = jit.njit(ns["thrice"])
+    assert fresh(4.0) == 12.0 and capsys.readouterr().err == ""
+    assert fresh.stats.cache_hits and not fresh.stats.cache_misses  # rebuilt: loaded, not compiled

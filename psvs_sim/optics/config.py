@@ -383,13 +383,18 @@ class PSVSConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PSVSConfig":
-        """Build from :meth:`to_dict` output; unknown keys are a ConfigError, missing keys take defaults."""
+        """Build from :meth:`to_dict` output: every field must be there (a file that silently
+        took a default for a forgotten field would describe another sensor), none unknown;
+        either is a ConfigError naming the fields. ``PSVSConfig(**changes)`` takes defaults."""
         if not isinstance(d, dict):
             raise ConfigError(f"a PSVS configuration must be a mapping, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
+        unknown = sorted(set(d) - names, key=str)
         if unknown:
             raise ConfigError(f"unknown PSVSConfig field(s) {unknown}; known: {sorted(names)}")
+        missing = sorted(names - set(d))
+        if missing:
+            raise ConfigError(f"PSVSConfig field(s) {missing} missing (a configuration record carries every field)")
         return cls(**d)
 
     def derived(self) -> dict:
@@ -429,6 +434,9 @@ class PSVSConfig:
         from psvs_sim.fileio import read_json_document, require
 
         doc = read_json_document(path, SCHEMA, (SCHEMA_VERSION,))
+        for key, unit in UNITS.items():  # the values are read in these units: a file saying otherwise contradicts itself
+            if doc["units"].get(key) != unit:
+                raise FileFormatError(f"{path}: field 'units.{key}' must be {unit!r}, got {doc['units'].get(key)!r}")
         return cls.from_record(require(doc, "config", str(path)), str(path))
 
     @classmethod

@@ -142,6 +142,20 @@ def estimate_from_pixels(
     return res
 
 
+def _with_range_hint(reason: str | None, image: np.ndarray) -> str | None:
+    """``reason`` plus the image's range when a uint16 image never leaves the 8-bit range:
+    an 8-bit image stored in a 16-bit file (a PNG saved as 16 bits) is nearly black at the
+    16-bit full scale, so its LEDs are below the detection threshold."""
+    if image.dtype != np.uint16:
+        return reason
+    top = int(image.max())
+    if top > 255:
+        return reason
+    hint = (f"the uint16 image only reaches {top} of 65535: an 8-bit image stored as 16 bits? "
+            "(convert it to uint8, or scale it to the 16-bit range)")
+    return hint if not reason else f"{reason}; {hint}"
+
+
 class LedTracker:
     """Stateful perception of the TOB in a stream of complex images.
 
@@ -196,6 +210,8 @@ class LedTracker:
                 res = None
         if res is None:
             res, _ = self._once(image, None)
+            if not res.found:
+                res.reason = _with_range_hint(res.reason, image)
         res.timing_ms["total_ms"] = (time.perf_counter() - t0) * 1e3
         self.roi = self._next_roi(res)
         self.last = res

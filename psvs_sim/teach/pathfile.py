@@ -7,7 +7,7 @@ Schema ``psvs_sim.taught_path``, version 1::
       "schema_version": 1,
       "units": {"length": "mm", "angle": "deg", "time": "s"},
       "frame": "robot_base",            # poses are T_base_tob, the paper's state vector
-      "record_cycle_s": 0.07,           # nominal spacing of the samples
+      "record_cycle_s": 0.07,           # nominal spacing: the median step of t_s, within 25 %
       "samples": [                      # >= 2, t_s strictly increasing
         {"t_s": 0.0, "x_mm": ..., "y_mm": ..., "z_mm": ..., "thx_deg": ..., "thy_deg": ..., "thz_deg": ...},
         ...
@@ -19,6 +19,8 @@ Schema ``psvs_sim.taught_path``, version 1::
 Angles follow the paper's state vector: ``R = Rz(thz) Ry(thy) Rx(thx)``
 (:func:`psvs_sim.geometry.state_to_pose`). Every error on load is a
 :class:`~psvs_sim.errors.FileFormatError` naming the file, the field and the sample index.
+Files larger than :data:`MAX_FILE_BYTES` (64 MB, about three hours of teaching at 70 ms
+with its truth) are refused before they are read.
 """
 
 from __future__ import annotations
@@ -39,6 +41,10 @@ SCHEMA_VERSION = 1
 UNITS = {"length": "mm", "angle": "deg", "time": "s"}
 FRAME = "robot_base"
 STATE_KEYS = ("x_mm", "y_mm", "z_mm", "thx_deg", "thy_deg", "thz_deg")
+#: Largest path file read (bytes); a teach run writes about 20 MB an hour with its truth.
+MAX_FILE_BYTES = 64 * 1024 * 1024
+#: ``record_cycle_s`` must match the median sample step to this fraction.
+CYCLE_TOLERANCE = 0.25
 SAMPLE_KEYS = ("t_s",) + STATE_KEYS
 
 
@@ -124,6 +130,10 @@ def _parse_rows(rows, name: str, src: str) -> np.ndarray:
 def load_path(path) -> TaughtPath:
     """Read and validate a taught-path file; raises :class:`FileFormatError` naming the field and sample."""
     src = str(path)
+    size = Path(path).stat().st_size if Path(path).is_file() else 0
+    if size > MAX_FILE_BYTES:
+        raise FileFormatError(f"{src}: {size / 2**20:.0f} MB is more than the {MAX_FILE_BYTES / 2**20:.0f} MB a path file "
+                              "may hold (about three hours of teaching at 70 ms); split the path")
     # JSON itself cannot hold NaN; Python's reader accepts the token, so the check below still matters.
     doc = read_json_document(path, SCHEMA, (SCHEMA_VERSION,))
     units = doc["units"]
@@ -145,6 +155,10 @@ def load_path(path) -> TaughtPath:
         raise FileFormatError(
             f"{src}: samples[{i}].t_s = {table[i, 0]} is not after samples[{i - 1}].t_s = {table[i - 1, 0]} (timestamps must increase strictly)"
         )
+    step = float(np.median(steps))
+    if abs(step - cycle) > CYCLE_TOLERANCE * cycle:
+        raise FileFormatError(f"{src}: field 'record_cycle_s' = {cycle:g} s contradicts the samples, which are "
+                              f"{step:g} s apart (median step)")
     truth = None
     if "truth" in doc:
         truth_table = _parse_rows(doc["truth"], "truth", src)

@@ -53,6 +53,11 @@ TOOLS = ("taught", "pin")
 MAX_JOINT_STEP_RAD = 0.5
 #: The joint reference keeps within this fraction of the velocity, acceleration and jerk limits.
 LIMIT_MARGIN = 0.8
+#: A recorded sample farther than this from the smoothed path (position, orientation of the
+#: tool) is an outlier the replay would smooth away unseen: the path is refused, naming it.
+#: Measured on taught paths (default noise): at most 0.4 mm and 0.3 deg, rendered images included.
+MAX_SAMPLE_DEVIATION_M = 0.005
+MAX_SAMPLE_DEVIATION_DEG = 3.0
 
 
 def joint_reference(tau, q, a_max: float, j_max: float, margin: float = LIMIT_MARGIN):
@@ -92,7 +97,7 @@ class ReplayPlan:
     lead: tuple = ()  # (q, qd, qdd) of the run-up before tau = 0 (see lead_in)
 
 
-def _ik_chain(kin, targets, q_seed, what: str, times) -> tuple[np.ndarray, list[str]]:
+def _ik_chain(kin, targets, q_seed, what: str, times, progress: bool = False) -> tuple[np.ndarray, list[str]]:
     """Warm-started IK along a sequence of flange targets; returns (q (N, n), problems)."""
     from psvs_sim.robot import solve_ik
 
@@ -110,7 +115,42 @@ def _ik_chain(kin, targets, q_seed, what: str, times) -> tuple[np.ndarray, list[
                             f"{np.degrees(r.q[j] - q[j]):.1f} deg (the arm would change configuration)")
         qs[i] = r.q
         q = r.q
+        if progress and i % 2000 == 1999:
+            print(f"replay: inverse kinematics of {what}s, {i + 1} of {len(targets)}", file=sys.stderr)
     return qs, problems
+
+
+def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int = 10):
+    """The smoothed, resampled path ``(tau, tool poses)``, after checking that every recorded
+    sample lies on it (within :data:`MAX_SAMPLE_DEVIATION_M` and ``_DEG``).
+
+    An outlier (a misread pose, an edited file) would be smoothed away unseen, and it drags
+    the smoothing of its neighbours with it; so the worst sample beyond the limits is set
+    aside and the rest smoothed again, up to ``most`` times, and the ones set aside are
+    refused by name before any IK.
+    """
+    keep = np.ones(len(t_s), dtype=bool)
+    outliers: list[str] = []
+    while True:
+        tau, grid, smoothed = resample_poses(t_s[keep], recorded_tool[keep], cycle_s, speed, smooth=True, at_samples=True)
+        rec = recorded_tool[keep]
+        pos = np.linalg.norm(rec[:, :3, 3] - smoothed[:, :3, 3], axis=1)
+        ang = np.degrees([rotation_angle(a[:3, :3].T @ b[:3, :3]) for a, b in zip(rec, smoothed)])
+        score = np.maximum(pos / MAX_SAMPLE_DEVIATION_M, ang / MAX_SAMPLE_DEVIATION_DEG)
+        j = int(np.argmax(score))
+        if score[j] <= 1.0 or len(outliers) == most or keep.sum() <= 2:
+            break
+        i = int(np.flatnonzero(keep)[j])
+        outliers.append(f"samples[{i}] (t = {t_s[i]:.3f} s): {pos[j] * 1000:.1f} mm and {ang[j]:.1f} deg "
+                        f"off the smoothed path")
+        keep[i] = False
+    if outliers:
+        more = " (the first ones found; there are more)" if score[j] > 1.0 else ""
+        raise UnreachableError(
+            f"{len(outliers)} of {len(t_s)} recorded samples are outliers{more}: farther than "
+            f"{MAX_SAMPLE_DEVIATION_M * 1000:g} mm or {MAX_SAMPLE_DEVIATION_DEG:g} deg from the smoothed path, which "
+            f"would pass them by; the arm did not move (correct or remove them):\n  " + "\n  ".join(outliers))
+    return tau, grid
 
 
 def _raise_problems(problems: list[str], n_total: int, what: str) -> None:
@@ -120,7 +160,7 @@ def _raise_problems(problems: list[str], n_total: int, what: str) -> None:
 
 
 def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycle_s: float = 0.028,
-                speed: float = 1.0, max_deviation_m: float = 0.002) -> ReplayPlan:
+                speed: float = 1.0, max_deviation_m: float = 0.002, progress: bool = False) -> ReplayPlan:
     """Resample, solve IK and check reachability and joint limits of the whole path (see module docstring)."""
     from scipy.interpolate import CubicSpline
 
@@ -128,8 +168,8 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
     speed = positive(speed, "speed factor")
     T_tool_flange = invert_pose(T_flange_tool)
     recorded_tool = taught.poses() @ T_tob_tool
-    tau, tool_targets = resample_poses(taught.t_s, recorded_tool, cycle_s, speed, smooth=True)
-    q, problems = _ik_chain(kin, tool_targets @ T_tool_flange, q_seed, "replay sample", tau)
+    tau, tool_targets = _check_outliers(taught.t_s, recorded_tool, cycle_s, speed)
+    q, problems = _ik_chain(kin, tool_targets @ T_tool_flange, q_seed, "replay sample", tau, progress)
     if problems:
         # Name the recorded samples a user can look up in the file, when they are the cause.
         _, rec_problems = _ik_chain(kin, recorded_tool @ T_tool_flange, q_seed, "recorded sample", taught.t_s)
@@ -153,6 +193,15 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
         "acceleration": float(np.max(np.abs(qdd) / lim.acceleration)),
         "jerk": float(np.max(np.abs(qddd) / lim.jerk)),
     }
+    # The smoothing keeps within LIMIT_MARGIN; a path too short to smooth (fewer than
+    # MIN_SMOOTHING_SAMPLES replay samples) is interpolated and must fit the limits as it is.
+    over = {k: v for k, v in ratios.items() if v > 1.0 + 1e-9}
+    if over:
+        k, v = max(over.items(), key=lambda kv: kv[1])
+        raise UnreachableError(
+            f"at speed factor {speed:g} the path ({len(taught)} samples, {tau[-1]:.3f} s of replay) needs "
+            f"{v:.2f} times the joints' {k} limit; the arm did not move (try a smaller --speed or a longer path)"
+        )
     # What the smoothing costs at the tool: too much means the path is too fast for the arm.
     smoothed_tool = np.array([kin.forward(qq, "flange") for qq in q_ref]) @ T_flange_tool
     dev = np.linalg.norm(smoothed_tool[:, :3, 3] - tool_targets[:, :3, 3], axis=1)
@@ -471,10 +520,14 @@ def replay_file(path, out, speed: float = 1.0, tool: str = "taught", tool_length
     from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_document
     from psvs_sim.teach.pathfile import load_path
 
+    t0 = time.perf_counter()
     taught = load_path(path)
+    if progress:
+        print(f"replay: read {len(taught)} samples ({taught.t_s[-1] - taught.t_s[0]:.1f} s) from {path} "
+              f"in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
     kin, world, T_flange_tool, T_tob_tool, q_seed = replay_setup(taught, tool, tool_length_m)
     t0 = time.perf_counter()
-    plan = plan_replay(taught, kin, T_flange_tool, T_tob_tool, q_seed, speed=speed)
+    plan = plan_replay(taught, kin, T_flange_tool, T_tob_tool, q_seed, speed=speed, progress=progress)
     plan_s = time.perf_counter() - t0
     if progress:
         print(f"replay: {len(taught)} samples -> {len(plan.tau_s)} cycles of {plan.cycle_s * 1000:.0f} ms, "

@@ -41,12 +41,16 @@ def least_smoothing_spline(x, y, max_acceleration: float | None, max_jerk: float
     constant, at the interval midpoints) stay within the bounds, for every column of ``y``.
 
     ``lam`` is bisected in log10 between ``lam0`` and 1e6 (14 halvings: within 0.3 % of the
-    boundary); if even 1e6 is not enough, that spline is returned.
+    boundary); if even 1e6 is not enough, that spline is returned. Fewer than
+    :data:`MIN_SMOOTHING_SAMPLES` points (too few to tell noise from motion) get the
+    interpolating cubic spline, bounds unchecked: the caller checks what it needs.
     """
-    from scipy.interpolate import make_smoothing_spline
+    from scipy.interpolate import CubicSpline, make_smoothing_spline
 
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
+    if len(x) < MIN_SMOOTHING_SAMPLES:
+        return CubicSpline(x, y)
     mid = 0.5 * (x[1:] + x[:-1])
 
     def fit(lam):
@@ -81,11 +85,13 @@ def _continuous_quaternions(q: np.ndarray) -> np.ndarray:
 
 
 def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smooth: bool = False,
-                   max_angular_jerk: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+                   max_angular_jerk: float = 0.3, at_samples: bool = False):
     """(tau (M,), poses (M, 4, 4)) on the replay grid from recorded times (N,) and poses (N, 4, 4).
 
     ``tau`` starts at 0 (the first recorded sample). Without ``smooth`` both interpolants pass
     through the samples, so a grid point on a recorded time reproduces that recorded pose.
+    ``at_samples``: also return the resampled path at the recorded samples' own times
+    (N, 4, 4), what a check of the smoothing against the samples needs.
     """
     from scipy.interpolate import CubicSpline, make_smoothing_spline
     from scipy.spatial.transform import Rotation, RotationSpline, Slerp
@@ -98,6 +104,8 @@ def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smoot
     n = int(np.ceil(tau_rec[-1] / cycle - 1e-9)) + 1
     tau = np.arange(n) * cycle
     tq = np.minimum(tau, tau_rec[-1])
+    if at_samples:
+        tq = np.concatenate([tq, tau_rec])
     rotations = Rotation.from_matrix(P[:, :3, :3])
     if smooth and len(t) >= MIN_SMOOTHING_SAMPLES:
         pos_splines = [make_smoothing_spline(tau_rec, P[:, k, 3]) for k in range(3)]
@@ -113,7 +121,9 @@ def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smoot
     else:
         positions = CubicSpline(tau_rec, P[:, :3, 3], bc_type="clamped")(tq)
         orientations = Slerp(tau_rec, rotations)(tq)
-    out = np.tile(np.eye(4), (n, 1, 1))
+    out = np.tile(np.eye(4), (len(tq), 1, 1))
     out[:, :3, 3] = positions
     out[:, :3, :3] = orientations.as_matrix()
+    if at_samples:
+        return tau, out[:n], out[n:]
     return tau, out

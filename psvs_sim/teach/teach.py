@@ -41,6 +41,11 @@ from psvs_sim.teach.pathfile import TaughtPath
 from psvs_sim.teach.shapes import make_shape
 
 RECORD_CYCLE_S = 0.070
+#: A teach run that lost the TOB in more of its cycles than this, or for longer at a stretch,
+#: did not follow the path: it is refused (nothing written). The default runs lose none on the
+#: fast path and a few isolated cycles on rendered images.
+MAX_LOST_FRACTION = 0.05
+MAX_LOST_STRETCH_S = 1.0
 
 
 class MovingTargetSensor:
@@ -229,7 +234,8 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
     loop.reset(setup.q0, op.pose(0.0), setup.seed)
     times, recorded, truth = [], [], []
     track_pos, track_rot = [], []
-    lost = 0
+    lost = stretch = longest = 0
+    longest_end = 0.0
     last = None
     n_cycles = int(np.ceil(op.duration / loop.timing.control_dt - 1e-9))
     wall0 = time.perf_counter()
@@ -247,8 +253,12 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
             times.append(loop.time)
             recorded.append(T_rec)
             truth.append(T_true)
+            stretch = 0
         else:
             lost += 1
+            stretch += 1
+            if stretch > longest:
+                longest, longest_end = stretch, loop.time
         mujoco.mj_kinematics(world.model, world.data)
         E = invert_pose(T_CAM_TOB_DESIRED) @ true_T_cam_tob(world)
         track_pos.append(np.linalg.norm(E[:3, 3]) * 1000.0)
@@ -261,10 +271,19 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
 
     if len(times) < 2:
         raise PsvsSimError(f"the TOB was lost in {lost} of {n_cycles} cycles: fewer than 2 samples recorded")
+    cycle = loop.timing.control_dt
+    if lost > MAX_LOST_FRACTION * n_cycles or longest * cycle > MAX_LOST_STRETCH_S:
+        from psvs_sim.errors import UnreachableError
+
+        raise UnreachableError(
+            f"the arm could not follow the path: the TOB was lost in {lost} of {n_cycles} cycles "
+            f"({100 * lost / n_cycles:.1f} %, at most {100 * MAX_LOST_FRACTION:g} % allowed), the longest stretch "
+            f"{longest * cycle:.2f} s up to t = {longest_end:.2f} s (at most {MAX_LOST_STRETCH_S:g} s); "
+            f"the samples cover {times[-1] - times[0]:.1f} of {op.duration:.1f} s; nothing written "
+            "(keep the path within the arm's reach and the camera's view)")
     recorded, truth = np.array(recorded), np.array(truth)
     pos = np.linalg.norm(recorded[:, :3, 3] - truth[:, :3, 3], axis=1) * 1000.0
     ang = np.degrees([rotation_angle(a[:3, :3].T @ b[:3, :3]) for a, b in zip(recorded, truth)])
-    cycle = loop.timing.control_dt
     t = np.array(times)
     summary = {
         "shape": setup.shape,
