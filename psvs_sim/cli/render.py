@@ -61,7 +61,12 @@ def tob_pose(args, config):
 
 
 def run(args) -> int:
+    import dataclasses
+    import math
     import sys
+
+    from psvs_sim.errors import InvalidInputError
+    from psvs_sim.sensor.ground_truth import drawn_leds
 
     from psvs_sim.optics.config import PSVSConfig
     from psvs_sim.sensor.bench_scene import BenchScene
@@ -80,9 +85,16 @@ def run(args) -> int:
     T = tob_pose(args, config)
     effects = SensorEffects() if args.noise else SensorEffects.noiseless()
     scene = BenchScene(config)
+    far = float(scene.model.vis.map.zfar * scene.model.stat.extent)
+    distance = math.hypot(*T[:3, 3])  # hypot: no overflow on the way for absurd values
+    if distance > far:
+        raise InvalidInputError(f"the TOB at {distance * 1000:.4g} mm lies beyond the renderer's far clipping "
+                                f"plane ({far * 1000:g} mm): nothing there is drawn")
     scene.place("tob", T)
     with ComplexCamera(scene.model, config, effects=effects, rgb=args.rgb, rng=seed) as cam:
         frame = cam.render(scene.data, views=True, tob="tob", target=scene.led_target)
+    # render.json's visibility follows what is drawn (facing, size on the sensor, occlusion)
+    frame = dataclasses.replace(frame, leds=drawn_leds(frame, config, T, scene.led_target))
     write_render(out, frame, config, T, scene.led_target, effects, seed)
     if save_config:
         config.save(save_config)

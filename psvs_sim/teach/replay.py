@@ -55,7 +55,8 @@ MAX_JOINT_STEP_RAD = 0.5
 LIMIT_MARGIN = 0.8
 #: A recorded sample farther than this from the smoothed path (position, orientation of the
 #: tool) is an outlier the replay would smooth away unseen: the path is refused, naming it.
-#: Measured on taught paths (default noise): at most 0.4 mm and 0.3 deg, rendered images included.
+#: Measured (``psvs-sim teach``, default noise, seed 0; trapezium and circle on the fast path,
+#: trapezium on rendered images; both tools): at most 0.60 mm and 0.17 deg.
 MAX_SAMPLE_DEVIATION_M = 0.005
 MAX_SAMPLE_DEVIATION_DEG = 3.0
 

@@ -42,8 +42,8 @@ from psvs_sim.teach.shapes import make_shape
 
 RECORD_CYCLE_S = 0.070
 #: A teach run that lost the TOB in more of its cycles than this, or for longer at a stretch,
-#: did not follow the path: it is refused (nothing written). The default runs lose none on the
-#: fast path and a few isolated cycles on rendered images.
+#: did not follow the path: it is refused (nothing written). The default runs lose none
+#: (seed 0: trapezium and circle on the fast path, trapezium on rendered images).
 MAX_LOST_FRACTION = 0.05
 MAX_LOST_STRETCH_S = 1.0
 
