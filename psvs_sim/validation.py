@@ -11,7 +11,7 @@ def finite_array(value, name: str, shape: tuple[int | None, ...] | None = None) 
     """Return ``value`` as a float64 array, checking its shape (None = any length) and finiteness."""
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: an integer beyond any float
         raise InvalidInputError(f"{name} must be numeric, got {type(value).__name__}: {exc}") from None
     if shape is not None:
         ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))

@@ -179,8 +179,8 @@ class PSVSConfig:
             raise ConfigError(f"PSVSConfig.{name} must be a number, got {v!r}")
         try:
             x = float(v)
-        except (TypeError, ValueError):
-            raise ConfigError(f"PSVSConfig.{name} must be a number, got {v!r}") from None
+        except (TypeError, ValueError, OverflowError):  # OverflowError: a JSON integer beyond any float
+            raise ConfigError(f"PSVSConfig.{name} must be a number, got {repr(v):.40}") from None
         if not math.isfinite(x):
             raise ConfigError(f"PSVSConfig.{name} must be finite, got {x}")
         if lo is not None and (x <= lo if strict else x < lo):
@@ -190,7 +190,7 @@ class PSVSConfig:
     def _array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
         try:
             arr = np.array(getattr(self, name), dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ConfigError(f"PSVSConfig.{name} must be numeric with shape {shape}") from None
         if arr.shape != shape:
             raise ConfigError(f"PSVSConfig.{name} must have shape {shape}, got {arr.shape}")

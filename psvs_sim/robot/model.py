@@ -87,7 +87,10 @@ def read_limits_file(path) -> JointLimits:
                       ("acceleration", "rad/s^2"), ("jerk", "rad/s^3")):
         if doc["units"].get(key) != unit:
             raise FileFormatError(f"{where}: units.{key} must be {unit!r}, got {doc['units'].get(key)!r}")
-        arr = np.asarray(require(doc, key, where), dtype=float)
+        try:
+            arr = np.asarray(require(doc, key, where), dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            arr = np.empty((0, 0))  # refused just below, like any other non-list
         if arr.ndim != 1 or not np.all(np.isfinite(arr)):
             raise FileFormatError(f"{where}: field {key!r} must be a list of finite numbers")
         arrays[key] = arr

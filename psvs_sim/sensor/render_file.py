@@ -78,6 +78,6 @@ def read_render(path) -> dict:
         config = PSVSConfig.from_dict(require(require(doc, "sensor", where), "config", f"{where}: sensor"))
     except FileFormatError:
         raise
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: a JSON integer beyond any float
         raise FileFormatError(f"{where}: invalid render document: {exc}") from None
     return {**doc, "config": config, "T_cam_tob": T, "leds_uv": uv}

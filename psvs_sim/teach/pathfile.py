@@ -107,9 +107,13 @@ def save_path(path, taught: TaughtPath) -> Path:
 def _number(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise FileFormatError(f"{where} must be a number, got {value!r}")
-    if not math.isfinite(value):
+    try:
+        x = float(value)
+    except OverflowError:  # a JSON integer beyond any float
+        raise FileFormatError(f"{where} is not finite ({repr(value):.40}...)") from None
+    if not math.isfinite(x):
         raise FileFormatError(f"{where} is not finite ({value!r})")
-    return float(value)
+    return x
 
 
 def _parse_rows(rows, name: str, src: str) -> np.ndarray:
