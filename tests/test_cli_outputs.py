@@ -51,6 +51,9 @@ def test_teach_figure_cannot_overwrite_the_path_file(tmp_path, capsys):
     (["servo", "--out", "{file}"], ("--out", "is a file")),
     (["accuracy", "--out", "{file}"], ("--out", "is a file")),
     (["demo", "--out", "{file}"], ("--out", "is a file")),
+    (["edges", "--scene", "pliers", "--out", "{file}"], ("--out", "is a file")),
+    (["compare", "--out", "{file}"], ("--out", "is a file")),
+    (["calibrate-lut", "--sensor", "psvs", "--out", "{file}"], ("--out", "is a file")),
 ])
 def test_bad_outputs_are_refused_before_any_work(tmp_path, capsys, argv, words):
     # defect 4: these used to fail after the work (or half of the files), with a traceback

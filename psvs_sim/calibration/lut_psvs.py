@@ -111,5 +111,4 @@ def run(out_dir, depths_mm=tuple(range(600, 1201, 100)), test_depths_mm=tuple(ra
            "depth_errors_between_planes": summary, "flagged": flags,
            "board": {"spacing_mm": 1e3 * board.spacing_m, "diameter_mm": 1e3 * board.diameter_m}}
     write_json_document(out / "lut.json", "psvs_sim.lut_report", 1, {"depth": "mm", "error": "mm and % of depth"}, doc)
-    _log(f"wrote {out / 'tables.npz'}, {out / 'lut.json'}, {out / 'fig4_1.png'}")
     return doc

@@ -26,14 +26,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     import json
+    import sys
 
     from psvs_sim.validation import int_in_range
 
     seed = int_in_range(args.seed, "--seed", 0, 2**31 - 1)
+    out = args.outputs.folder("--out", args.out)
     if args.sensor == "psvs":
         from psvs_sim.calibration.lut_psvs import run as run_psvs
 
-        doc = run_psvs(args.out, seed=seed)
+        doc = run_psvs(out, seed=seed)
+        print(f"calibrate-lut: wrote {args.out}/tables.npz, lut.json, fig4_1.png", file=sys.stderr)
         print(json.dumps({"depth_errors_between_planes": doc["depth_errors_between_planes"], "flagged": doc["flagged"]}, indent=2))
         return 0
     from psvs_sim.prism.lut_experiment import run as run_prism
@@ -57,7 +60,8 @@ def run(args) -> int:
     peaks = dict(zip(("red", "green", "blue"), args.led_nm))
     for band, nm in peaks.items():
         Illumination.band(band, nm)  # ConfigError for a peak outside 400-700 nm
-    doc = run_prism(args.out, w, h, seed=seed, with_edges=not args.no_edges, prism=prism, board=board, peaks_nm=peaks)
+    doc = run_prism(out, w, h, seed=seed, with_edges=not args.no_edges, prism=prism, board=board, peaks_nm=peaks)
+    print(f"calibrate-lut: wrote {args.out}/tables.npz, lut.json, fig4_1.png and the images", file=sys.stderr)
     print(json.dumps({"depth_errors": doc["depth_errors"], "averaging_helps": doc["averaging_helps"],
                       "edge_widths": doc.get("edge_widths")}, indent=2))
     return 0

@@ -27,7 +27,8 @@ def run(args) -> int:
     if args.views < MIN_VIEWS:
         raise InvalidInputError(f"--views must be at least {MIN_VIEWS} (Zhang's method), got {args.views}")
     distances = fig18.DISTANCES_M[::3] if args.quick else fig18.DISTANCES_M
-    result = experiments.run(args.out, args.views, args.seed, distances, progress=not args.quiet)
+    out = args.outputs.folder("--out", args.out)
+    result = experiments.run(out, args.views, args.seed, distances, progress=not args.quiet)
     short = {"summary": {k: {q: round(v, 4) for q, v in s.items() if q.endswith("_pct")} for k, s in result["summary"].items()},
              "ratios": {k: round(v, 3) for k, v in result["ratios"].items()},
              "focal_fit": result["focal_fit"]}

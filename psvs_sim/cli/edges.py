@@ -68,6 +68,7 @@ def run(args) -> int:
     from psvs_sim.edges.report import GroundTruth, write_outputs
     from psvs_sim.optics.config import PSVSConfig
 
+    out = args.outputs.folder("--out", args.out)
     corr = CorrespondenceParams(selected_points=args.points, pairs=args.pairs, row_deviation_px=args.deviation,
                                 pixel_excess_pct=args.excess)
     recipe = args.recipe or ("pliers" if args.image else args.scene)
@@ -104,7 +105,7 @@ def run(args) -> int:
         correspondence=dataclasses.asdict(result.params),
         runtime_ms=runtime_ms,
     )
-    summary = write_outputs(args.out, result, config, image, info, truth, args.lines)
+    summary = write_outputs(out, result, config, image, info, truth, args.lines)
     for e in summary["edges"]:
         acc = f", mean error {e['mean_error_mm']:.2f} mm (bound {e['mean_bound_mm']:.2f} mm)" if "mean_error_mm" in e else ""
         print(f"edge {e['edge_left']}: {e['status']}: {e['pairs']} pairs{acc}; {e['message']}", file=sys.stderr)

@@ -101,6 +101,11 @@ class Mirror(NamedTuple):
     thickness: float
 
 
+#: No length of a PSVS (baseline, plate, mirror distances) comes near this; a larger value is a
+#: typo or a hostile file, and would overflow the layout's arithmetic.
+MAX_LENGTH_M = 10.0
+
+
 @dataclass(frozen=True, eq=False)
 class PSVSConfig:
     """Physical parameters of a PSVS (SI units). See the module docstring for the frame,
@@ -127,9 +132,9 @@ class PSVSConfig:
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
         for name in ("baseline_m", "focal_length_m", "pixel_pitch_m", "splitter_distance_m", "mirror3_distance_m"):
-            set_(name, self._number(name, lo=0.0, strict=True))
+            set_(name, self._number(name, lo=0.0, strict=True, hi=MAX_LENGTH_M))
         for name in ("plate_thickness_m", "mirror_margin_m"):
-            set_(name, self._number(name, lo=0.0, strict=False))
+            set_(name, self._number(name, lo=0.0, strict=False, hi=MAX_LENGTH_M))
         k = self._number("k")
         if not 0.0 < k < 1.0:
             raise ConfigError(f"PSVSConfig.k must lie in the open interval (0, 1) (beam-splitter ratio of eq. 1), got {k}")
@@ -173,7 +178,7 @@ class PSVSConfig:
             )
         self._check_layout()
 
-    def _number(self, name: str, lo: float | None = None, strict: bool = True) -> float:
+    def _number(self, name: str, lo: float | None = None, strict: bool = True, hi: float | None = None) -> float:
         v = getattr(self, name)
         if isinstance(v, bool):
             raise ConfigError(f"PSVSConfig.{name} must be a number, got {v!r}")
@@ -185,6 +190,8 @@ class PSVSConfig:
             raise ConfigError(f"PSVSConfig.{name} must be finite, got {x}")
         if lo is not None and (x <= lo if strict else x < lo):
             raise ConfigError(f"PSVSConfig.{name} must be {'>' if strict else '>='} {lo}, got {x}")
+        if hi is not None and x > hi:
+            raise ConfigError(f"PSVSConfig.{name} must be at most {hi:g} (a length of a hand-held sensor), got {x:g}")
         return x
 
     def _array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:

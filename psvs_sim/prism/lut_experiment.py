@@ -197,7 +197,6 @@ def run(out_dir, width: int = 960, height: int = 720, depths_mm=tuple(range(600,
     figure_4_1(out / "fig4_1.png", tables, peaks_nm)
     write_json_document(out / "lut.json", "psvs_sim.lut_report", 1,
                         {"depth": "mm", "error": "mm (rms/mean/max) and % of depth", "edge width": "px (10-90 %)"}, doc)
-    _log(f"wrote {out / 'tables.npz'}, {out / 'lut.json'}, {out / 'fig4_1.png'}")
     return doc
 
 

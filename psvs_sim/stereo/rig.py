@@ -160,7 +160,7 @@ class StereoRigConfig:
             return cls(np.array(require(d, "K_left_px", where), float), np.array(require(d, "K_right_px", where), float),
                        pose("T_rig_left_R_t_mm"), pose("T_rig_right_R_t_mm"),
                        require(d, "width_px", where), require(d, "height_px", where), pose("T_flange_rig_R_t_mm"))
-        except (InvalidInputError, TypeError, ValueError) as exc:
+        except (InvalidInputError, TypeError, ValueError, OverflowError) as exc:  # OverflowError: a JSON integer beyond any float
             from psvs_sim.errors import FileFormatError
 
             raise FileFormatError(f"{where}: {exc}") from None

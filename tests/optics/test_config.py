@@ -104,6 +104,7 @@ def test_mirrors_are_sized_by_eq3_plus_margin():
         ({"focal_length_m": float("nan")}, "focal_length_m"),
         ({"pixel_pitch_m": float("inf")}, "pixel_pitch_m"),
         ({"plate_thickness_m": -0.001}, "plate_thickness_m"),
+        ({"plate_thickness_m": 1.5e308}, "plate_thickness_m"),  # found by the property tests: overflowed the layout
         ({"case": 3}, "case"),
         ({"centre_model": "paraxial"}, "centre_model"),
         ({"width_px": 640.5}, "width_px"),
