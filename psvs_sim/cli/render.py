@@ -61,7 +61,12 @@ def tob_pose(args, config):
 
 
 def run(args) -> int:
+    import dataclasses
+    import math
     import sys
+
+    from psvs_sim.errors import InvalidInputError
+    from psvs_sim.sensor.ground_truth import drawn_leds
 
     from psvs_sim.optics.config import PSVSConfig
     from psvs_sim.sensor.bench_scene import BenchScene
@@ -69,20 +74,32 @@ def run(args) -> int:
     from psvs_sim.sensor.effects import SensorEffects
     from psvs_sim.sensor.render_file import write_render
 
+    from psvs_sim.validation import int_in_range
+
+    out = args.outputs.folder("--out", args.out, ("complex.png", "left.png", "right.png", "render.json"))
+    save_config = args.outputs.file("--save-config", args.save_config) if args.save_config else None
+    seed = int_in_range(args.seed, "--seed", 0, 2**63 - 1)
     config = PSVSConfig.load(args.config) if args.config else PSVSConfig()
     if args.case is not None:
         config = config.replace(case=args.case)
     T = tob_pose(args, config)
     effects = SensorEffects() if args.noise else SensorEffects.noiseless()
     scene = BenchScene(config)
+    far = float(scene.model.vis.map.zfar * scene.model.stat.extent)
+    distance = math.hypot(*T[:3, 3])  # hypot: no overflow on the way for absurd values
+    if distance > far:
+        raise InvalidInputError(f"the TOB at {distance * 1000:.4g} mm lies beyond the renderer's far clipping "
+                                f"plane ({far * 1000:g} mm): nothing there is drawn")
     scene.place("tob", T)
-    with ComplexCamera(scene.model, config, effects=effects, rgb=args.rgb, rng=args.seed) as cam:
+    with ComplexCamera(scene.model, config, effects=effects, rgb=args.rgb, rng=seed) as cam:
         frame = cam.render(scene.data, views=True, tob="tob", target=scene.led_target)
-    path = write_render(args.out, frame, config, T, scene.led_target, effects, args.seed)
-    if args.save_config:
-        config.save(args.save_config)
+    # render.json's visibility follows what is drawn (facing, size on the sensor, occlusion)
+    frame = dataclasses.replace(frame, leds=drawn_leds(frame, config, T, scene.led_target))
+    write_render(out, frame, config, T, scene.led_target, effects, seed)
+    if save_config:
+        config.save(save_config)
     hidden = [f"{view} LED {i}" for v, view in enumerate(("left", "right")) for i in range(3) if not frame.leds.visible[v, i]]
     if hidden:
         print(f"render: warning: not visible: {', '.join(hidden)}", file=sys.stderr)
-    print(f"render: wrote {path.parent}/complex.png, left.png, right.png, render.json", file=sys.stderr)
+    print(f"render: wrote {args.out}/complex.png, left.png, right.png, render.json", file=sys.stderr)
     return 0

@@ -24,9 +24,11 @@ def run(args) -> int:
         for name in bundled_names():
             print(f"{name}: {load_scenario(name).description}")
         return 0
+    save = args.outputs.file("--save", args.save) if args.save else None
     scenario = load_scenario(args.scenario)
     print(to_json({"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "units": UNITS, "scenario": scenario.to_dict()}),
           end="")
-    if args.save:
-        print(f"scenario: wrote {scenario.save(args.save)}", file=sys.stderr)
+    if save is not None:
+        scenario.save(save)
+        print(f"scenario: wrote {args.save}", file=sys.stderr)
     return 0

@@ -95,7 +95,8 @@ the target has not been tracked for ``lost_timeout_s`` (1.0 s). Truncated by ``T
 
 ``scenario`` (default ``"paradigm1_random"``) and keyword overrides of its fields,
 ``obs_mode``, ``action_mode``, ``sensor`` (``"fast"``/``"image"``; default the scenario's, and
-``"image"`` for image observations), ``render_mode`` (``"rgb_array"``), ``render_camera``
+``"image"`` for image observations; or a dict: an override of the scenario's ``sensor`` record,
+like ``sensor={"observation_image_size_px": [160, 120]}``), ``render_mode`` (``"rgb_array"``), ``render_camera``
 (``"overview"``: an external view of the arm, default; ``"psvs"``: the complex image), the
 tolerances, scales and reward weights above, ``horizon_steps`` (default the registered
 ``max_episode_steps``, else 500).
@@ -140,7 +141,7 @@ DEFAULT_SCENARIO = "paradigm1_random"
 class ServoEnv(BaseEnv):
     _name = "Servo-v1"
 
-    def __init__(self, scenario=None, *, obs_mode: str = "pose", action_mode: str = "twist", sensor: str | None = None,
+    def __init__(self, scenario=None, *, obs_mode: str = "pose", action_mode: str = "twist", sensor: str | dict | None = None,
                  render_mode: str | None = None, render_camera: str = "overview",
                  max_linear_speed: float = 0.05, max_angular_speed: float = 0.05,
                  success_tol_mm: float = 1.0, success_tol_deg: float = 0.5, success_hold_s: float = 0.28,
@@ -153,6 +154,8 @@ class ServoEnv(BaseEnv):
                 raise InvalidInputError(f"{name} must be one of {list(allowed)}, got {value!r}")
         if render_mode not in (None, "rgb_array"):
             raise InvalidInputError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if isinstance(sensor, dict):  # the scenario's sensor record (the name is both an argument and a field)
+            scenario_fields["sensor"], sensor = sensor, sensor.get("mode")
         scn = scenario_of(scenario, scenario_fields, self._default_scenario())
         sensor = ("image" if obs_mode == "image" else scn.sensor.mode) if sensor is None else sensor
         if sensor not in ("fast", "image"):

@@ -33,7 +33,10 @@ def _edit(path, fn):
         (lambda d: d["samples"][3].__setitem__("t_s", 0.0), "samples[3].t_s = 0.0 is not after samples[2]"),
         (lambda d: d["units"].__setitem__("length", "inch"), "'units.length' must be 'mm'"),
         (lambda d: d.__setitem__("samples", d["samples"][:1]), "at least 2 samples"),
-        (lambda d: d["samples"][4].__setitem__("y_mm", d["samples"][4]["y_mm"] + 5000.0), "recorded sample 4"),
+        # one sample 5 m off is an outlier the smoothing would pass by: refused by name
+        (lambda d: d["samples"][4].__setitem__("y_mm", d["samples"][4]["y_mm"] + 5000.0), "samples[4] (t = 0.280 s)"),
+        # the whole path 5 m off is no outlier but out of reach: the recorded samples are named
+        (lambda d: [s.__setitem__("y_mm", s["y_mm"] + 5000.0) for s in d["samples"]], "recorded sample 0"),
     ],
 )
 def test_bad_path_file(tmp_path, good_file, capsys, monkeypatch, fn, message):

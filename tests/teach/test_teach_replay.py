@@ -21,9 +21,11 @@ def test_unreachable_sample_is_named_and_nothing_moves(kin, goal):
     q, T_fc, T_goal = goal
     taught = _line_path(T_goal, n=10)
     states = taught.states.copy()
-    states[6, 0] += 3000.0  # 3 m away: out of reach
+    # The whole path 3 m away: out of reach, and no outlier (a single sample off is one, refused
+    # before any IK: tests/teach/test_teach_hardening.py).
+    states[:, 0] += 3000.0
     bad = TaughtPath(taught.t_s, states, 0.07)
-    with pytest.raises(UnreachableError, match=r"recorded sample 6 \(t = 0\.420 s\).*arm did not move|arm did not move[\s\S]*recorded sample 6"):
+    with pytest.raises(UnreachableError, match=r"recorded sample 0 \(t = 0\.000 s\).*arm did not move|arm did not move[\s\S]*recorded sample 0"):
         plan_replay(bad, kin, *tool_frames("taught", T_fc), q)
 
 
