@@ -6,6 +6,8 @@ _ENVS = {
     "psvs_sim/Servo-v1": ("psvs_sim.envs.servo:ServoEnv", 500),
     "psvs_sim/Track-v1": ("psvs_sim.envs.track:TrackEnv", 1300),
     "psvs_sim/Replay-v1": ("psvs_sim.envs.replay:ReplayEnv", 2600),
+    # the server's Servo-v1 truncates its episodes; no second limit on this side
+    "psvs_sim/Remote-v1": ("psvs_sim.remote.env:RemoteEnv", None),
 }
 
 

@@ -23,6 +23,7 @@ SUBCOMMANDS = {
     "locate": ("locate", "perception alone on a complex image: LEDs, pairs, 3-D points, TOB pose (JSON)"),
     "render": ("render", "one complex image of the LED target with its two views and ground truth (render.json)"),
     "scenario": ("scenario", "the bundled scenarios: list them, print one, save one to edit"),
+    "serve": ("serve", "the robot server: an outside controller drives the arm over TCP (protocol psvs_sim.remote v1)"),
     "bench": ("bench", "benchmarks, printed as JSON"),
     "compare": ("compare", "PSVS vs two-camera rig (Fig. 18), calibration, seed 002's focal fit and shutter offset"),
     "calibrate-lut": ("calibrate_lut", "seed 001: model-free look-up-table calibration of the prism sensor or the PSVS (tables, depth errors, Fig. 4.1)"),
