@@ -121,6 +121,11 @@ class Server:
         self._envs[key] = env
         return env
 
+    @property
+    def serving(self) -> bool:
+        """Whether a client is connected."""
+        return self._link is not None
+
     # ------------------------------------------------------------------ loop
     def stop(self) -> None:
         """Ask :meth:`serve_forever` to return (thread-safe; it returns within :data:`POLL_S`)."""
@@ -324,17 +329,20 @@ class _Link:
         options = msg.get("options")
         if options is not None:
             P.obj(options, "options")
-        self._brake()
+        # a refused reset leaves the running episode as it was: Servo-v1 checks its options
+        # before it touches the arm
         try:
             env = self.server.env_for(self.action_mode, overrides)
         except (PsvsSimError, TypeError, ValueError) as exc:
             raise P.ProtocolError("bad_scenario", str(exc), "scenario") from None
         self._check_image(env, self.want_image)
-        self.env = env
         try:
             obs, info = env.reset(seed=seed, options=options)
         except (PsvsSimError, TypeError, ValueError) as exc:
             raise P.ProtocolError("bad_field", str(exc), "options") from None
+        if env is not self.env:
+            self._brake()  # the previous scenario's arm
+            self.env = env
         self.cycle, self.active = 0, True
         self.episodes += 1
         self._command, self._held, self._misses_in_row = None, np.zeros(6), 0
