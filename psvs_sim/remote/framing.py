@@ -12,7 +12,7 @@ RECV_BYTES = 65536
 
 class Connection:
     """One socket's message stream. ``fill()`` reads what has arrived (False at end of
-    stream); ``next_line()`` returns the next complete line, None if there is none yet, or a
+    stream; a socket timeout raises ``TimeoutError``); ``next_line()`` returns the next complete line, None if there is none yet, or a
     :class:`ProtocolError` for a line over ``max_line`` bytes (reported once, the moment the
     limit is passed; the rest of that line is skipped up to its newline)."""
 
@@ -24,7 +24,9 @@ class Connection:
     def fill(self) -> bool:
         try:
             data = self.sock.recv(RECV_BYTES)
-        except (ConnectionError, TimeoutError, OSError):
+        except TimeoutError:
+            raise TimeoutError(f"nothing arrived within the socket's timeout ({self.sock.gettimeout()} s)") from None
+        except OSError:  # reset by the peer, or closed
             return False
         self._buf += data
         return bool(data)

@@ -217,7 +217,11 @@ class _Link:
             self.drop("the client stopped taking messages")
 
     def on_readable(self) -> None:
-        if not self.conn.fill():
+        try:
+            alive = self.conn.fill()
+        except TimeoutError:  # readable yet nothing came: look again at the next select
+            return
+        if not alive:
             self.drop("the client disconnected")
             return
         while not self.finished:

@@ -59,3 +59,10 @@ class Raw:
     def close(self) -> None:
         self.file.close()
         self.sock.close()
+
+
+def connect(server, **kwargs):
+    """A Client with a patient timeout: the first reset after an edit of the package compiles the kernels."""
+    from psvs_sim.remote import Client
+
+    return Client(address(server), timeout_s=300.0, **kwargs)
