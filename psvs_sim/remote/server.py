@@ -21,7 +21,6 @@ its limits.
 
 from __future__ import annotations
 
-import hmac
 import ipaddress
 import json
 import selectors
@@ -33,17 +32,15 @@ from collections import OrderedDict
 import gymnasium as gym
 import numpy as np
 
-import psvs_sim
 from psvs_sim.errors import InvalidInputError, PsvsSimError
+from psvs_sim.remote import messages as M
 from psvs_sim.remote import protocol as P
 from psvs_sim.remote.arm import arm_state, brake_to_rest
 from psvs_sim.remote.framing import Connection
-from psvs_sim.remote.observation import OBSERVATION_LAYOUT, image_of, observation_message
 from psvs_sim.scenario import load_scenario
 from psvs_sim.validation import int_in_range
 
 MODES = ("lockstep", "realtime")
-ACTION_MODES = ("twist", "joint")
 ENV_ID = "psvs_sim/Servo-v1"
 DEFAULT_SCENARIO = "paradigm1_random"
 DEFAULT_WATCHDOG_CYCLES = 3
@@ -53,8 +50,6 @@ SEND_TIMEOUT_S = 2.0
 POLL_S = 0.1
 #: Envs kept (one per action mode and scenario override, most recently used last).
 ENV_CACHE_SIZE = 4
-_BRAKE = np.full(6, np.nan)  # Servo-v1's brake action: a non-finite action never reaches the actuators
-MAX_SEED = 2**63 - 1
 
 
 def is_loopback(host: str) -> bool:
@@ -264,101 +259,41 @@ class _Link:
 
     # ------------------------------------------------------------------ messages
     def handle(self, msg: dict) -> None:
-        kind = msg["type"]
-        if kind not in P.CLIENT_TYPES:
-            raise P.ProtocolError("unknown_type", f"unknown message type {kind!r}; known: {list(P.CLIENT_TYPES)}",
-                                  "type")
-        if kind != "hello" and self.env is None:
-            raise P.ProtocolError("out_of_order", f"{kind} before hello: send hello first", "type")
+        kind = M.message_type(msg, self.env is not None)
         getattr(self, f"_on_{kind}")(msg)
 
     def _on_hello(self, msg: dict) -> None:
-        P.known_fields(msg, ("protocol", "version", "token", "action_mode", "image"))
-        if self.env is not None:
-            raise P.ProtocolError("out_of_order", "hello was already sent on this connection", "type")
-        if P.string(P.require(msg, "protocol"), "protocol") != P.PROTOCOL:
-            raise P.ProtocolError("bad_field", f"protocol must be {P.PROTOCOL!r}, got {msg['protocol']!r}", "protocol")
-        version = P.integer(P.require(msg, "version"), "version", 0, 2**31 - 1)
-        if version != P.VERSION:
-            raise P.ProtocolError("bad_field", f"this server speaks version {P.VERSION}, not {version}", "version")
-        if self.server.token is not None:
-            given = msg.get("token")
-            if not isinstance(given, str) or not hmac.compare_digest(given.encode(), self.server.token.encode()):
-                raise P.ProtocolError("unauthorized", "a valid token is required", "token")
-        action_mode = P.choice(msg.get("action_mode", "twist"), "action_mode", ACTION_MODES)
-        want_image = P.boolean(msg.get("image", False), "image")
+        action_mode, want_image = M.parse_hello(msg, self.server.token)
         env = self.server.env_for(action_mode, {})
-        self._check_image(env, want_image)
+        self.image_hw = M.image_size(env, want_image)
         self.action_mode, self.want_image, self.env = action_mode, want_image, env
-        self.send(self._hello_reply())
-
-    def _check_image(self, env, want_image: bool) -> None:
-        base = env.unwrapped
-        if want_image and base.scenario.sensor.mode != "image":
-            raise P.ProtocolError("bad_field", f"image: the scenario's sensor is {base.scenario.sensor.mode!r} (no "
-                                  "rendered image); serve a scenario with sensor.mode 'image'", "image")
-        if want_image:
-            size = base.scenario.sensor.observation_image_size_px
-            cfg = base.session.world.config
-            w, h = (cfg.width_px, cfg.height_px) if size is None else size
-            self.image_hw = (h, w)
-
-    def _hello_reply(self) -> dict:
-        base = self.env.unwrapped
-        s, lim = base.session, base.session.limits
-        cfg = s.world.config
-        scale = base.twist_scale if self.action_mode == "twist" else np.asarray(lim.velocity, dtype=float)
-        return {
-            "type": "hello", "protocol": P.PROTOCOL, "version": P.VERSION, "package_version": psvs_sim.__version__,
-            "mode": self.server.mode, "control_dt_s": self.dt, "watchdog_cycles": self.server.watchdog_cycles,
-            "max_line_bytes": P.MAX_LINE_BYTES, "max_episode_steps": self.env.spec.max_episode_steps,
-            "scenario": base.scenario.to_dict(),
-            "action": {"mode": self.action_mode, "shape": [6], "low": -1.0, "high": 1.0, "scale": scale.tolist(),
-                       "units": ("camera twist vx, vy, vz (m/s), wx, wy, wz (rad/s), camera frame, at action 1.0"
-                                 if self.action_mode == "twist" else "joint velocities q1..q6 (rad/s) at action 1.0")},
-            "observation": {"layout": OBSERVATION_LAYOUT, "sensor_px": [cfg.width_px, cfg.height_px],
-                            "joint_lower_rad": list(lim.lower), "joint_upper_rad": list(lim.upper),
-                            "joint_velocity_limit_rad_s": list(lim.velocity)},
-            "image": None if self.image_hw is None else {"width_px": self.image_hw[1], "height_px": self.image_hw[0],
-                                                         "format": "gray8"},
-            "arm": arm_state(s.loop),
-        }
+        self.send(M.hello_reply(env, self.server.mode, action_mode, self.image_hw, self.server.watchdog_cycles))
 
     def _on_reset(self, msg: dict) -> None:
-        P.known_fields(msg, ("seed", "scenario", "options"))
-        seed = msg.get("seed")
-        if seed is not None:
-            P.integer(seed, "seed", 0, MAX_SEED)
-        overrides = P.obj(msg.get("scenario", {}), "scenario")
-        options = msg.get("options")
-        if options is not None:
-            P.obj(options, "options")
+        seed, overrides, options = M.parse_reset(msg)
         # a refused reset leaves the running episode as it was: Servo-v1 checks its options
         # before it touches the arm
         try:
             env = self.server.env_for(self.action_mode, overrides)
         except (PsvsSimError, TypeError, ValueError) as exc:
             raise P.ProtocolError("bad_scenario", str(exc), "scenario") from None
-        self._check_image(env, self.want_image)
+        image_hw = M.image_size(env, self.want_image)
         try:
             obs, info = env.reset(seed=seed, options=options)
         except (PsvsSimError, TypeError, ValueError) as exc:
             raise P.ProtocolError("bad_field", str(exc), "options") from None
         if env is not self.env:
             self._brake()  # the previous scenario's arm
-            self.env = env
+            self.env, self.image_hw = env, image_hw
         self.cycle, self.active = 0, True
         self.episodes += 1
         self._command, self._held, self._misses_in_row = None, np.zeros(6), 0
-        self._reply(obs, None, False, False, info, missed=False)
+        self._reply(obs, None, False, False, info, missed=False, episode={"seed": seed})
         if self.realtime:
             self._deadline = time.monotonic() + self.dt
 
     def _on_act(self, msg: dict) -> None:
-        P.known_fields(msg, ("cycle", "action"))
-        cycle = P.integer(P.require(msg, "cycle"), "cycle", 0, MAX_SEED)
-        raw = P.require(msg, "action")
-        action = _BRAKE if raw is None else np.array(P.number_list(raw, "action", 6))
+        cycle, action = M.parse_act(msg)
         if not self.active:
             raise P.ProtocolError("out_of_order", "no episode is running: send reset", "type")
         if cycle > self.cycle or (not self.realtime and cycle != self.cycle):
@@ -394,7 +329,7 @@ class _Link:
             self._misses_in_row += 1
             if self._misses_in_row == self.server.watchdog_cycles:
                 self.watchdog_trips += 1
-            action = _BRAKE if self._misses_in_row >= self.server.watchdog_cycles else self._held
+            action = M.BRAKE if self._misses_in_row >= self.server.watchdog_cycles else self._held
         self._command = None
         self._deadline += self.dt
         self._step(action, missed)
@@ -413,18 +348,11 @@ class _Link:
         if terminated or truncated:
             self._brake()
 
-    def _reply(self, obs, reward, terminated: bool, truncated: bool, info: dict, missed: bool) -> None:
-        msg = observation_message(self.env, obs, self.cycle)
-        msg.update(reward=reward, terminated=terminated, truncated=truncated, info=info)
+    def _reply(self, obs, reward, terminated: bool, truncated: bool, info: dict, missed: bool, **extra) -> None:
         if self.realtime:
-            msg.update(deadline_missed=missed, watchdog_braking=self._misses_in_row >= self.server.watchdog_cycles)
-        payload = b""
-        if self.image_hw is not None:
-            img = image_of(self.env, self.image_hw)
-            payload = img.tobytes()
-            msg["image"] = {"width_px": img.shape[1], "height_px": img.shape[0], "format": "gray8",
-                            "bytes": len(payload)}
-        self.send(msg, payload)
+            extra.update(deadline_missed=missed, watchdog_braking=self._misses_in_row >= self.server.watchdog_cycles)
+        self.send(*M.observation_reply(self.env, obs, self.cycle, reward, terminated, truncated, info, self.image_hw,
+                                       **extra))
 
     # ------------------------------------------------------------------ figures
     def timing(self) -> dict:

@@ -4,7 +4,7 @@ constant time; the command line refuses before it listens."""
 import hmac
 
 import pytest
-from conftest import Raw, address, running
+from conftest import Raw, address, connect, running
 
 from psvs_sim.cli import main
 from psvs_sim.errors import InvalidInputError
@@ -49,5 +49,5 @@ def test_a_token_is_checked_in_constant_time(monkeypatch):
         with pytest.raises(RemoteError) as err:
             Client(address(server))  # no token at all
         assert err.value.code == "unauthorized"
-        assert Client(address(server), token="s3cret").reset(seed=0)["cycle"] == 0
+        assert connect(server, token="s3cret").reset(seed=0)["cycle"] == 0
     assert (b"s3creT", b"s3cret") in compared and (b"s3cret", b"s3cret") in compared

@@ -138,7 +138,7 @@ def test_a_disconnect_inside_a_line_leaves_the_arm_at_rest(lockstep_server):
 CLIENT = textwrap.dedent("""
     import sys
     from psvs_sim.remote import Client
-    c = Client(sys.argv[1])
+    c = Client(sys.argv[1], timeout_s=300)
     obs = c.reset(seed=4)
     for k in range(20):
         obs = c.act(k, [-1, 1, 1, -1, 1, 1])

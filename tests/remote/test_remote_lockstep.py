@@ -4,7 +4,7 @@ checks, one client at a time."""
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import Raw, address
+from conftest import Raw, address, connect
 from gymnasium.utils.env_checker import check_env
 
 import psvs_sim  # noqa: F401  (registers the envs)
@@ -27,7 +27,7 @@ def _pbvs_episode(env, seed):
 
 
 def test_pbvs_through_the_server_is_the_in_process_run(lockstep_server):
-    remote = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server))
+    remote = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server), timeout_s=300)
     local = gym.make("psvs_sim/Servo-v1", scenario="paradigm1")
     try:
         obs_r, total_r, info_r = _pbvs_episode(remote, seed=3)
@@ -47,7 +47,7 @@ def test_pbvs_through_the_server_is_the_in_process_run(lockstep_server):
 
 
 def test_remote_env_passes_gymnasiums_checks(lockstep_server):
-    env = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server))
+    env = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server), timeout_s=300)
     try:
         # the close check makes a second env while this one is connected: a server serves one
         # client at a time (test_a_second_client_gets_busy), so closing twice is checked here
@@ -62,7 +62,7 @@ def test_remote_env_passes_gymnasiums_checks(lockstep_server):
 
 
 def test_features_observation_matches_servo_v1(lockstep_server):
-    remote = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server), obs_mode="features")
+    remote = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server), timeout_s=300, obs_mode="features")
     local = gym.make("psvs_sim/Servo-v1", scenario="paradigm1", obs_mode="features")
     try:
         a = np.array([0.5, -0.2, 0.1, 0.0, 0.3, -0.1], dtype=np.float32)
@@ -75,7 +75,7 @@ def test_features_observation_matches_servo_v1(lockstep_server):
 
 
 def test_a_nonfinite_action_brakes_as_in_servo_v1(lockstep_server):
-    env = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server))
+    env = gym.make("psvs_sim/Remote-v1", address=address(lockstep_server), timeout_s=300)
     try:
         env.reset(seed=0)
         for _ in range(10):
@@ -89,7 +89,7 @@ def test_a_nonfinite_action_brakes_as_in_servo_v1(lockstep_server):
 
 
 def test_a_second_client_gets_busy(lockstep_server):
-    first = Client(address(lockstep_server))
+    first = connect(lockstep_server)
     try:
         with pytest.raises(RemoteError) as err:
             Client(address(lockstep_server))

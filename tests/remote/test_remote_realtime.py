@@ -1,7 +1,6 @@
 """Realtime mode: the server advances on its own clock; a command missing at a cycle's
 deadline is a miss, the last command is held, and the watchdog brakes after N misses."""
 
-import numpy as np
 import pytest
 from conftest import connect, running
 
