@@ -32,7 +32,7 @@ def address(server) -> str:
 
 
 class Raw:
-    """A bare socket client, to send what a careful client never would."""
+    """A bare socket client (of anything with an ``address``), to send what a careful client never would."""
 
     def __init__(self, server, timeout: float = 300.0):
         self.sock = socket.create_connection(("127.0.0.1", server.address[1]), timeout=timeout)
