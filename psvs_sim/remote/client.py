@@ -118,12 +118,18 @@ class Client:
 
     # ------------------------------------------------------------------ protocol
     def reset(self, seed: int | None = None, scenario: dict | None = None, options: dict | None = None) -> dict:
-        msg = {"type": "reset", "seed": seed}
+        """Start an episode; returns its first observation (``cycle`` 0, with ``episode``), or
+        the ``closed`` message of a scored run whose episodes are all played. Observations
+        of the previous episode still on their way (realtime) are skipped."""
+        msg = {"type": "reset"} if seed is None else {"type": "reset", "seed": int(seed)}
         if scenario:
             msg["scenario"] = scenario
         if options:
             msg["options"] = _plain(options)
-        return self.request(msg)
+        reply = self.request(msg)
+        while reply["type"] == "observation" and "episode" not in reply:
+            reply = self.receive()
+        return reply
 
     def send_act(self, cycle: int, action) -> None:
         """Command cycle ``cycle``; a non-finite action is sent as a brake (``null``)."""

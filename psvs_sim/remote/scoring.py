@@ -59,6 +59,9 @@ class ControllerPort:
     def accept(self, env, timeout_s: float | None = None) -> None:
         """Wait for a controller's connection and valid ``hello`` (its action mode must be
         ``env``'s); a refused hello is answered and waited for again."""
+        if env.unwrapped.obs_mode != "pose":
+            raise InvalidInputError("ControllerPort plays Servo-v1 envs of obs_mode 'pose' (the messages carry every "
+                                    f"observation), got {env.unwrapped.obs_mode!r}")
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
             if self.conn is None:

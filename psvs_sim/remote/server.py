@@ -89,7 +89,7 @@ class Server:
             raise InvalidInputError(f"--host {host} is not the loopback: serving it needs --token")
         self.mode, self.token = mode, token
         self.watchdog_cycles = int_in_range(watchdog_cycles, "watchdog_cycles", 1, 10_000)
-        self.port_requested = int_in_range(port, "port", 0, 65535)
+        port = int_in_range(port, "port", 0, 65535)
         self.scenario = load_scenario(DEFAULT_SCENARIO if scenario is None else scenario)
         self._log = log if log is not None else sys.stderr
         self._envs: OrderedDict = OrderedDict()
