@@ -4,8 +4,8 @@
   of a lockstep client (one control cycle simulated in the server included), and
   ``remote_lockstep_step_ms_p50``, the same cycle of Servo-v1 in-process in this run, with
   ``remote_round_trip_over_step`` their ratio (what the socket and JSON add).
-* ``remote_realtime_{5,40}ms_*``: a realtime server (28 ms cycle) and a client that answers
-  each newest observation after 5 ms or 40 ms of work: ``deadline_misses``, ``cycles``,
+* ``remote_realtime_{5,40}ms_*``: a realtime server (28 ms cycle, warmed up by a first
+  connection) and a client that answers each newest observation after 5 ms or 40 ms of work: ``deadline_misses``, ``cycles``,
   ``miss_ratio``, ``watchdog_trips`` and the server's ``cycle_jitter_ms_p50`` / ``_p99``
   (how late each cycle started against its schedule).
 """
@@ -72,6 +72,11 @@ def _realtime(answer_s: float, cycles: int) -> dict:
 
     proc, port = _server("realtime")
     try:
+        warm = Client(("127.0.0.1", port), timeout_s=300)  # the server's first cycles may compile kernels
+        obs = warm.reset(seed=0)
+        while obs["cycle"] < 5:
+            obs = warm.newest()
+        warm.close()
         c = Client(("127.0.0.1", port), timeout_s=300)
         obs = c.reset(seed=0)
         while obs["cycle"] < cycles and not (obs["terminated"] or obs["truncated"]):

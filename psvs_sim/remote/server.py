@@ -102,7 +102,6 @@ class Server:
         self.address = self._listener.getsockname()[:2]
         self._stopping = False
         self._link: _Link | None = None
-        self.connections = 0
 
     # ------------------------------------------------------------------ envs
     def env_for(self, action_mode: str, overrides: dict):
@@ -172,7 +171,6 @@ class Server:
             conn.close()
             self.log(f"{peer[0]}:{peer[1]} refused: busy")
             return
-        self.connections += 1
         self._link = _Link(self, conn, f"{peer[0]}:{peer[1]}")
         sel.register(sock, selectors.EVENT_READ, "client")
         self.log(f"{self._link.peer} connected")
@@ -236,9 +234,12 @@ class _Link:
             if exc.code == "unauthorized":
                 self.drop("unauthorized")
         except Exception as exc:  # the server must outlive any message; the arm stops
-            self.server.log(f"{self.peer}: internal error on a message: {type(exc).__name__}: {exc}")
-            self._brake()
-            self.send(P.ProtocolError("internal_error", f"{type(exc).__name__}: {exc}; the arm was braked").reply())
+            self._internal_error(exc)
+
+    def _internal_error(self, exc: Exception) -> None:
+        self.server.log(f"{self.peer}: internal error: {type(exc).__name__}: {exc}")
+        self._brake()
+        self.send(P.ProtocolError("internal_error", f"{type(exc).__name__}: {exc}; the arm was braked").reply())
 
     def drop(self, why: str) -> None:
         """End the connection: the arm brakes to rest within its limits."""
@@ -285,7 +286,7 @@ class _Link:
         if env is not self.env:
             self._brake()  # the previous scenario's arm
             self.env, self.image_hw = env, image_hw
-        self.cycle, self.active = 0, True
+        self.cycle, self.active, self.dt = 0, True, env.unwrapped.scenario.timing.control_dt
         self.episodes += 1
         self._command, self._held, self._misses_in_row = None, np.zeros(6), 0
         self._reply(obs, None, False, False, info, missed=False, episode={"seed": seed})
@@ -315,11 +316,15 @@ class _Link:
     # ------------------------------------------------------------------ cycles
     def on_time(self) -> None:
         """Realtime: at a deadline, advance with the command in time, the held one or a brake."""
-        if not (self.active and self.realtime):
+        if not (self.active and self.realtime) or time.monotonic() < self._deadline:
             return
+        try:
+            self._tick()
+        except Exception as exc:  # as on_line: the server outlives it, the arm stops
+            self._internal_error(exc)
+
+    def _tick(self) -> None:
         now = time.monotonic()
-        if now < self._deadline:
-            return
         self.jitter_s.append(now - self._deadline)
         missed = self._command is None
         if not missed:
