@@ -338,10 +338,10 @@ class _Link:
         self._command = None
         self._deadline += self.dt
         self._step(action, missed)
-        behind = time.monotonic() - self._deadline
-        if behind > 0:  # the cycle overran its slot: start afresh from now rather than rush
+        now = time.monotonic()
+        if now > self._deadline:  # the cycle overran its slot: the client gets a whole cycle from now
             self.overruns += 1
-            self._deadline = time.monotonic()
+            self._deadline = now + self.dt
 
     def _step(self, action: np.ndarray, missed: bool) -> None:
         t = time.perf_counter()
