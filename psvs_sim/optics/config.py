@@ -34,6 +34,14 @@ Defaults and why:
   psvs_sim.optics.model_error``): "fit" reconstructs exact projections about twice as
   accurately as "eq11" at every depth from 400 to 1300 mm (case 2: 0.42 vs 0.84 mm at
   400 mm, 1.16 vs 2.41 mm at 1300 mm, largest 3-D error).
+* build tolerances (all zero: the PSVS as drawn, the paper's model): each mirror's tilt
+  about two axes and its position error along its normal, the splitter's tilt and
+  thickness error, the lens's distortion (OpenCV's k1, k2, p1, p2, k3) and the sensor's
+  tilt (OpenCV's tau_x, tau_y). The virtual cameras are then derived by reflecting the
+  camera through the mirror planes as built (:mod:`psvs_sim.optics.tolerances`), the lens
+  model is :mod:`psvs_sim.optics.lens`; :meth:`PSVSConfig.realistic` gives the values a
+  careful builder reaches and :meth:`PSVSConfig.nominal` the drawing of a built PSVS. The
+  mirror sizes and the case-2 mirror spacing stay the drawing's (the builder builds to it).
 * T_flange_cam: camera optical frame parallel to the flange frame, optical centre 0.10 m
   ahead of the flange along flange +z (the housing sits between flange and lens).
 * housing: splitter 40 mm and mirror (3) 75 mm ahead of O; each mirror is sized by
@@ -53,10 +61,12 @@ from typing import NamedTuple
 import numpy as np
 
 from psvs_sim.errors import ConfigError, FileFormatError, PsvsSimError
-from psvs_sim.optics import mirrors, refraction
+from psvs_sim.optics import lens, mirrors, refraction, tolerances
 
 SCHEMA = "psvs_sim.psvs_config"
-SCHEMA_VERSION = 1
+#: v2 adds the build tolerances; a v1 file is a PSVS as drawn (every tolerance zero).
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 CASES = (1, 2)
 CENTRE_MODELS = ("fit", "eq11")
 
@@ -80,7 +90,26 @@ UNITS = {
     "splitter_distance_m": "m",
     "mirror3_distance_m": "m",
     "mirror_margin_m": "m",
+    "*_tilt_rad": "rad (about the camera's +Y axis, then the mirror's in-plane axis; sensor: OpenCV's tau_x, tau_y)",
+    "*_offset_m": "m (along the mirror's nominal normal)",
+    "splitter_thickness_error_m": "m",
+    "lens_distortion": "OpenCV's k1, k2, p1, p2, k3 (normalised image coordinates, dimensionless)",
 }
+
+#: The tolerance fields and their values in the PSVS as drawn.
+TOLERANCES = {
+    "mirror2_tilt_rad": (0.0, 0.0), "mirror3_tilt_rad": (0.0, 0.0), "mirror4_tilt_rad": (0.0, 0.0),
+    "splitter_tilt_rad": (0.0, 0.0), "mirror2_offset_m": 0.0, "mirror3_offset_m": 0.0, "mirror4_offset_m": 0.0,
+    "splitter_thickness_error_m": 0.0, "lens_distortion": (0.0, 0.0, 0.0, 0.0, 0.0), "sensor_tilt_rad": (0.0, 0.0),
+}
+_LENS_FIELDS = ("lens_distortion", "sensor_tilt_rad")
+_VIEW_FIELDS = {"left": ("splitter_tilt_rad", "mirror2_tilt_rad", "mirror2_offset_m"),
+                "right": ("splitter_tilt_rad", "splitter_thickness_error_m", "mirror3_tilt_rad", "mirror4_tilt_rad",
+                          "mirror3_offset_m", "mirror4_offset_m")}
+#: Largest mirror or sensor tilt accepted (rad): 3 deg, far beyond any build error.
+MAX_TILT_RAD = math.radians(3.0)
+#: Depths (m) at which a point on the camera's axis must be seen in both views.
+COMMON_VIEW_DEPTHS_M = (0.5, 1.0, 2.0)
 
 
 class Mirror(NamedTuple):
@@ -122,6 +151,44 @@ class PSVSConfig:
     splitter_distance_m: float = 0.040
     mirror3_distance_m: float = 0.075
     mirror_margin_m: float = 0.002
+    mirror2_tilt_rad: tuple[float, float] = (0.0, 0.0)
+    mirror3_tilt_rad: tuple[float, float] = (0.0, 0.0)
+    mirror4_tilt_rad: tuple[float, float] = (0.0, 0.0)
+    splitter_tilt_rad: tuple[float, float] = (0.0, 0.0)
+    mirror2_offset_m: float = 0.0
+    mirror3_offset_m: float = 0.0
+    mirror4_offset_m: float = 0.0
+    splitter_thickness_error_m: float = 0.0
+    lens_distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    sensor_tilt_rad: tuple[float, float] = (0.0, 0.0)
+
+    @classmethod
+    def realistic(cls, **changes) -> "PSVSConfig":
+        """The paper's PSVS as a careful builder makes it (``changes`` override fields):
+
+        * mirror and splitter tilts of 0.2-0.5 mrad (40-100 arcsec): the flatness and
+          parallelism of a machined mirror seat, 0.01-0.02 mm across a 40-50 mm mirror,
+          without an adjustable mount;
+        * mirror positions within 0.05 mm along their normals (a fine machining tolerance,
+          ISO 2768-f is +-0.05 mm below 6 mm and +-0.15 mm to 120 mm: a careful builder
+          measures and shims);
+        * the splitter plate 0.1 mm thicker than drawn: catalogue plate beam splitters are
+          specified to +-0.1 to +-0.2 mm;
+        * lens distortion k1 = -0.08, k2 = 0.1, p1 = 2e-4, p2 = -1e-4: about -0.5 % barrel
+          at the corner of a 1/2-inch sensor (r = 0.25), what machine-vision 16 mm C-mount
+          lenses specify (< 0.5-1 %), and decentring terms of the size calibrations of such
+          lenses report;
+        * sensor tilt 1.5 / -1.0 mrad (0.09 / 0.06 deg): well within the +-0.5 to +-1 deg die
+          tilt that sensor data sheets allow, as an actively aligned camera reaches.
+        """
+        values = dict(
+            mirror2_tilt_rad=(4.0e-4, -3.0e-4), mirror3_tilt_rad=(-3.0e-4, 2.0e-4), mirror4_tilt_rad=(5.0e-4, 3.0e-4),
+            splitter_tilt_rad=(2.0e-4, -2.0e-4), mirror2_offset_m=5.0e-5, mirror3_offset_m=-4.0e-5, mirror4_offset_m=3.0e-5,
+            splitter_thickness_error_m=1.0e-4, lens_distortion=(-0.08, 0.1, 2.0e-4, -1.0e-4, 0.0),
+            sensor_tilt_rad=(1.5e-3, -1.0e-3),
+        )
+        values.update(changes)
+        return cls(**values)
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self):
@@ -172,6 +239,50 @@ class PSVSConfig:
                 "(from width_px, pixel_pitch_m, focal_length_m) is one 45-degree mirrors cannot serve (must be < 90 deg)"
             )
         self._check_layout()
+        self._check_tolerances()
+
+    def _check_tolerances(self) -> None:
+        """Tolerances must be finite, tilts below ``MAX_TILT_RAD``, the built plate of
+        non-negative thickness, the lens one-to-one over the sensor, and the two views must
+        still share a field of view."""
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
+        for name, default in TOLERANCES.items():
+            if isinstance(default, tuple):
+                arr = self._array(name, (len(default),))
+                if name.endswith("_tilt_rad") and np.abs(arr).max() > MAX_TILT_RAD:
+                    raise ConfigError(f"PSVSConfig.{name} = {arr.tolist()} rad: a tilt above {MAX_TILT_RAD:.4f} rad (3 deg) "
+                                      "is not a build tolerance")
+                set_(name, tuple(float(x) for x in arr))
+            else:
+                set_(name, self._number(name))
+        if self.plate_thickness_m + self.splitter_thickness_error_m < 0.0:
+            raise ConfigError(f"PSVSConfig.splitter_thickness_error_m = {self.splitter_thickness_error_m} m makes the "
+                              f"{self.plate_thickness_m} m plate thinner than nothing")
+        if self.has_lens_model:
+            corner = math.hypot(*(max(c, s - 1 - c) + 0.5 for c, s in zip(self.principal_point, (self.width_px, self.height_px))))
+            fold = lens.radial_fold(self.lens_distortion, corner / self.f_px)
+            if fold is not None:
+                raise ConfigError(
+                    f"PSVSConfig.lens_distortion = {list(self.lens_distortion)} folds the image: the radial map "
+                    f"r (1 + k1 r^2 + k2 r^4 + k3 r^6) stops increasing at normalised radius {fold:.4f}, inside the "
+                    f"sensor's corner (radius {corner / self.f_px:.4f}), so two rays would land on one pixel")
+        if self.has_tolerances:
+            self._check_common_view()
+
+    def _check_common_view(self) -> None:
+        """A point on the camera's axis at each of ``COMMON_VIEW_DEPTHS_M`` must project
+        onto the sensor in both virtual pinholes."""
+        W, H = self.width_px, self.height_px
+        for view, T in self.virtual_camera_poses().items():
+            for z in COMMON_VIEW_DEPTHS_M:
+                p = T[:3, :3].T @ (np.array([0.0, 0.0, z]) - T[:3, 3])
+                u, v = (self.K @ p)[:2] / p[2] if p[2] > 0 else (math.inf, math.inf)
+                if not (-0.5 <= u <= W - 0.5 and -0.5 <= v <= H - 0.5):
+                    fields = ", ".join(f"{n}={getattr(self, n)}" for n in _VIEW_FIELDS[view] if getattr(self, n) != TOLERANCES[n])
+                    raise ConfigError(
+                        f"PSVSConfig tolerances {fields or '(none)'} turn the {view} view away from the other: the point on "
+                        f"the camera axis at {z} m lands at pixel ({u:.1f}, {v:.1f}), off the {W} x {H} sensor, so the two "
+                        "views no longer share a field of view")
 
     def _number(self, name: str, lo: float | None = None, strict: bool = True) -> float:
         v = getattr(self, name)
@@ -297,6 +408,79 @@ class PSVSConfig:
         """delta: mirrors (3)-(4) are b/2 + delta apart; 0 in case 1, the model's l in case 2."""
         return 0.0 if self.case == 1 else self.plate_centre_shift_m[1]
 
+    # ------------------------------------------------------------------ tolerances
+    @cached_property
+    def has_tolerances(self) -> bool:
+        """Whether any mirror, splitter or plate tolerance is non-zero (the virtual cameras
+        are then no longer the drawing's pure translations)."""
+        return any(getattr(self, n) != TOLERANCES[n] for n in TOLERANCES if n not in _LENS_FIELDS)
+
+    @cached_property
+    def has_lens_model(self) -> bool:
+        """Whether the lens distorts or the sensor is tilted."""
+        return any(getattr(self, n) != TOLERANCES[n] for n in _LENS_FIELDS)
+
+    @property
+    def is_ideal(self) -> bool:
+        """True for the PSVS as drawn: every tolerance zero, the paper's equations hold."""
+        return not (self.has_tolerances or self.has_lens_model)
+
+    def nominal(self) -> "PSVSConfig":
+        """The drawing of this PSVS: the same design with every tolerance zero."""
+        return self if self.is_ideal else self.replace(**TOLERANCES)
+
+    def tolerance_values(self) -> dict:
+        """The tolerance fields and their values (SI, as the fields)."""
+        return {n: getattr(self, n) for n in TOLERANCES}
+
+    @cached_property
+    def opencv_distortion(self) -> np.ndarray:
+        """The lens and sensor tilt as OpenCV's 14 distortion coefficients."""
+        return lens.opencv_coefficients(self.lens_distortion, self.sensor_tilt_rad)
+
+    @cached_property
+    def sensor_tilt_matrix(self) -> np.ndarray:
+        """OpenCV's tilted-sensor homography of ``sensor_tilt_rad`` (:func:`lens.tilt_matrix`)."""
+        return lens.tilt_matrix(*self.sensor_tilt_rad)
+
+    @cached_property
+    def plate_normal(self) -> np.ndarray:
+        """Unit normal of the splitter plate as built."""
+        return tolerances.tilted_normal(N_SPLITTER, _U_SPLITTER, self.splitter_tilt_rad)
+
+    @cached_property
+    def plate_thickness_built_m(self) -> float:
+        """Thickness of the splitter plate as built."""
+        return self.plate_thickness_m + self.splitter_thickness_error_m
+
+    @cached_property
+    def unfolding(self) -> dict[str, np.ndarray]:
+        """{"left": S1 S2, "right": S3 S4}: the 4x4 rigid motions that unfold each view
+        through its two mirrors as built (:func:`tolerances.unfolding`); the right one
+        stops before the plate."""
+        m1, m2, m3, m4 = self.mirrors
+        plane = lambda mr, tilt, offset: tolerances.mirror_plane(mr.normal, mr.axis_u, mr.centre, tilt, offset)  # noqa: E731
+        return {
+            "left": tolerances.unfolding((self.plate_normal, m1.centre), plane(m2, self.mirror2_tilt_rad, self.mirror2_offset_m)),
+            "right": tolerances.unfolding(plane(m3, self.mirror3_tilt_rad, self.mirror3_offset_m),
+                                          plane(m4, self.mirror4_tilt_rad, self.mirror4_offset_m)),
+        }
+
+    @cached_property
+    def built_plate_shift_m(self) -> np.ndarray:
+        """(dx, dy, dz) of the right view's apparent centre by the plate as built, in the
+        unfolded frame: ``plate_centre_shift_m`` (per ``centre_model``) when the plate is as
+        drawn, else the least-squares convergence point of the rays through the built plate."""
+        if self.splitter_tilt_rad == (0.0, 0.0) and self.splitter_thickness_error_m == 0.0:
+            dx, dz = self.plate_centre_shift_m
+            return np.array([dx, 0.0, dz])
+        cx, cy = self.principal_point
+        u, v = np.meshgrid(np.linspace(0.0, self.width_px - 1, 17), np.linspace(0.0, self.height_px - 1, 13))
+        rays = np.column_stack([(u.ravel() - cx) / self.f_px, (v.ravel() - cy) / self.f_px, np.ones(u.size)])
+        _, exit_, _ = refraction.trace_plate(rays, self.plate_normal, self.plate_thickness_built_m, self.plate_index,
+                                             (0.0, 0.0, self.splitter_distance_m))
+        return refraction.convergence_point(exit_, rays)
+
     # ------------------------------------------------------------------ virtual cameras
     @cached_property
     def left_translation_m(self) -> np.ndarray:
@@ -312,13 +496,23 @@ class PSVSConfig:
     @cached_property
     def centres_m(self) -> dict[str, np.ndarray]:
         """Virtual optical centres O1 (``left``) and O2 (``right``) in the camera frame."""
+        if self.has_tolerances:
+            return {view: T[:3, 3].copy() for view, T in self.virtual_camera_poses().items()}
         dx, dz = self.plate_centre_shift_m
         return {"left": self.left_translation_m, "right": self.right_translation_m + np.array([dx, 0.0, dz])}
 
     def virtual_camera_poses(self) -> dict[str, np.ndarray]:
         """{"left": T_cam_left, "right": T_cam_right}: 4x4 poses of the virtual cameras in
-        the camera frame; pure translations (identity rotation, same intrinsics K)."""
+        the camera frame, with the real camera's intrinsics K. As drawn: pure translations.
+        Built: T_cam_view = A^-1 of the view's unfolding (:attr:`unfolding`), the right one
+        moved by the plate's apparent-centre shift in the unfolded frame."""
         out = {}
+        if self.has_tolerances:
+            out["left"] = np.linalg.inv(self.unfolding["left"])
+            shift = np.eye(4)
+            shift[:3, 3] = self.built_plate_shift_m
+            out["right"] = np.linalg.inv(self.unfolding["right"]) @ shift
+            return out
         for view, c in self.centres_m.items():
             T = np.eye(4)
             T[:3, 3] = c
@@ -379,6 +573,9 @@ class PSVSConfig:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["T_flange_cam"] = self.T_flange_cam.tolist()
         d["principal_point_px"] = None if self.principal_point_px is None else list(self.principal_point_px)
+        for name, default in TOLERANCES.items():
+            if isinstance(default, tuple):
+                d[name] = list(d[name])
         return d
 
     @classmethod
@@ -406,6 +603,7 @@ class PSVSConfig:
             "centre_shift_fit_m": self.centre_shift_fit_m.tolist(),
             "right_mirror_offset_m": self.right_mirror_offset_m,
             "centres_m": {k: v.tolist() for k, v in self.centres_m.items()},
+            "virtual_camera_poses": {k: v.tolist() for k, v in self.virtual_camera_poses().items()},
             "effective_baseline_m": self.effective_baseline_m,
             "housing_front_m": self.housing_front_m,
             "min_common_view_m": self.min_common_view_m,
@@ -417,7 +615,7 @@ class PSVSConfig:
         }
 
     def save(self, path):
-        """Write the configuration as a JSON document (schema psvs_sim.psvs_config, version 1)."""
+        """Write the configuration as a JSON document (schema psvs_sim.psvs_config, version 2)."""
         from psvs_sim.fileio import write_json_document
 
         return write_json_document(path, SCHEMA, SCHEMA_VERSION, UNITS, {"config": self.to_dict(), "derived": self.derived()})
@@ -428,8 +626,11 @@ class PSVSConfig:
         physically invalid file is a FileFormatError naming the path and the problem."""
         from psvs_sim.fileio import read_json_document, require
 
-        doc = read_json_document(path, SCHEMA, (SCHEMA_VERSION,))
-        return cls.from_record(require(doc, "config", str(path)), str(path))
+        doc = read_json_document(path, SCHEMA, READABLE_VERSIONS)
+        record = require(doc, "config", str(path))
+        if doc["schema_version"] == 1 and isinstance(record, dict):
+            record = {**TOLERANCES, **record}  # a v1 file is a PSVS as drawn
+        return cls.from_record(record, str(path))
 
     @classmethod
     def from_record(cls, record, where: str) -> "PSVSConfig":

@@ -8,6 +8,14 @@
   the real camera ray whose refracted exit from the splitter plate passes through it is
   solved with Snell's law; the pixel is that ray's.
 
+A built PSVS (``PSVSConfig`` tolerances): each view is unfolded through its mirror
+planes as built (``PSVSConfig.unfolding``, a rigid motion instead of a translation), the
+plate has its built normal and thickness, and the pixel of a camera-frame ray goes through
+the lens and the tilted sensor (:func:`psvs_sim.optics.lens.lens_pixel`). The mirror
+apertures of the visibility test stay the drawing's (a tilt of a few tenths of a
+milliradian moves a ray's hit on a mirror by some hundredths of a millimetre, against a
+2 mm margin).
+
 Both return a :class:`Projection` ``(uv, visible)``: ``uv`` (2, N, 2) pixels indexed by view
 (0 = left, 1 = right), NaN where no ray exists (point at or behind the view's camera
 plane); ``visible`` (2, N) is True where the pixel lies on the sensor
@@ -25,6 +33,7 @@ import numpy as np
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.config import N_SPLITTER, PSVSConfig
+from psvs_sim.optics.lens import lens_pixel
 
 VIEWS = ("left", "right")
 
@@ -75,10 +84,26 @@ def _sensor_kernel(K, d, ahead, u_hi, v_hi):
     return uv, on
 
 
+@njit
+def _lens_sensor_kernel(K, dist, M, d, ahead, u_hi, v_hi):
+    """:func:`_sensor_kernel` through the lens and tilted sensor (:func:`lens_pixel`)."""
+    npts = d.shape[1] // 2
+    uv, on = np.empty((2, npts, 2)), np.empty((2, npts), np.bool_)
+    for view in range(2):
+        for k in range(npts):
+            r = view * npts + k
+            uv[view, k, 0], uv[view, k, 1], on[view, k] = lens_pixel(K, dist, M, d[0, r], d[1, r], d[2, r], ahead[r], u_hi, v_hi)
+    return uv, on
+
+
 def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray, npts: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixels (2, N, 2) and on-sensor flags (2, N) of the camera-frame ray directions
     d (3, 2N) (left views, then right views); NaN pixels where ``ahead`` is False
-    (:func:`ray_pixel`). The pixels are contiguous (view, point, u/v), as OpenCV takes them."""
+    (:func:`ray_pixel`, or :func:`lens_pixel` for a lens that distorts or a tilted sensor).
+    The pixels are contiguous (view, point, u/v), as OpenCV takes them."""
+    if config.has_lens_model:
+        return _lens_sensor_kernel(_K(config), kernel_input(np.asarray(config.lens_distortion)), kernel_input(config.sensor_tilt_matrix),
+                                   kernel_input(d), kernel_input(ahead, np.bool_), config.width_px - 0.5, config.height_px - 0.5)
     return _sensor_kernel(_K(config), kernel_input(d), kernel_input(ahead, np.bool_),
                           config.width_px - 0.5, config.height_px - 0.5)
 
@@ -95,16 +120,28 @@ def _K(config: PSVSConfig) -> np.ndarray:
 def project_pinhole(config: PSVSConfig, points_cam) -> Projection:
     """Pinhole projection into both virtual cameras: uv = K (P - O_view), visible where on
     the sensor and beyond the housing front (no mirror-aperture test: the pinhole model
-    has no mirrors)."""
+    has no mirrors). A built PSVS: uv = lens(R_view^T (P - O_view)) with the virtual
+    cameras' rotations and the lens model."""
     return project_pinhole_unchecked(config, _points(points_cam).T)
 
 
 def project_pinhole_unchecked(config: PSVSConfig, points_cam: np.ndarray) -> Projection:
     """:func:`project_pinhole` without input checks, for hot loops whose points are known
     good: ``points_cam`` a finite (N, 3) float array."""
+    if not config.is_ideal:
+        return _project_built_pinhole(config, points_cam)
     tab = _tables(config)
     return Projection(*_pinhole_kernel(kernel_input(points_cam), _K(config), tab.centres,
                                        config.width_px - 0.5, config.height_px - 0.5, float(config.housing_front_m)))
+
+
+def _project_built_pinhole(config: PSVSConfig, points_cam: np.ndarray) -> Projection:
+    p = np.asarray(points_cam, float).T
+    d = np.concatenate([T[:3, :3].T @ (p - T[:3, 3:]) for T in config.virtual_camera_poses().values()], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv, vis = _sensor(config, d, d[2] > 0.0, p.shape[1])
+    vis &= p[2] > config.housing_front_m
+    return Projection(uv, vis)
 
 
 @njit
@@ -181,6 +218,7 @@ class _Tables(NamedTuple):
     n2: np.ndarray  # 0-d index squared
     n2m1: np.ndarray
     faces: tuple[_Faces, _Faces, _Faces] | None  # None: the mirrors serve the whole image
+    unfold: tuple[np.ndarray, np.ndarray] | None  # built PSVS: (A_left, A_right) 4x4; None: the translations
 
 
 def _tables(config: PSVSConfig) -> _Tables:
@@ -189,11 +227,16 @@ def _tables(config: PSVSConfig) -> _Tables:
         return tab
     n = config.plate_index
     faces = (_faces(config, _LEFT_FACES), _faces(config, _RIGHT_ENTRY_FACES), _faces(config, _RIGHT_EXIT_FACES))
+    normal = config.plate_normal if config.has_tolerances else N_SPLITTER
+    # tan(theta_r) of the optical axis, the plate solver's first guess: sin theta_i = |n x z|
+    sin_i = math.hypot(normal[0], normal[1])
     tab = _Tables(
         np.array([config.centres_m["left"], config.centres_m["right"]], dtype=np.float64),
-        config.left_translation_m.reshape(3, 1), config.right_translation_m.reshape(3, 1), N_SPLITTER,
-        N_SPLITTER.reshape(3, 1), np.array(1.0 / math.sqrt(2 * n * n - 1.0)), np.array(config.plate_thickness_m),
-        np.array(n * n), np.array(n * n - 1.0), faces,
+        config.left_translation_m.reshape(3, 1), config.right_translation_m.reshape(3, 1), normal,
+        normal.reshape(3, 1), np.array(1.0 / math.sqrt(2 * n * n - 1.0) if not config.has_tolerances else
+                                       sin_i / math.sqrt(n * n - sin_i * sin_i)),
+        np.array(config.plate_thickness_built_m), np.array(n * n), np.array(n * n - 1.0), faces,
+        (config.unfolding["left"], config.unfolding["right"]) if config.has_tolerances else None,
     )
     if _mirrors_serve_image(config, faces):
         tab = tab._replace(faces=None)
@@ -295,8 +338,12 @@ def project_exact(config: PSVSConfig, points_cam) -> Projection:
     tab = _tables(config)
     npts = p.shape[1]
     with np.errstate(divide="ignore", invalid="ignore"):
-        d_left = p - tab.t_left
-        d_right, e, T, solved = _solve_plate(tab, p - tab.t_right)
+        if tab.unfold is None:
+            d_left, q = p - tab.t_left, p - tab.t_right
+        else:
+            (A_left, A_right) = tab.unfold
+            d_left, q = A_left[:3, :3] @ p + A_left[:3, 3:], A_right[:3, :3] @ p + A_right[:3, 3:]
+        d_right, e, T, solved = _solve_plate(tab, q)
         d = np.concatenate([d_left, d_right], axis=1)  # (3, 2N): left | right
         ahead = d[2] > 0.0
         ahead[npts:] &= solved

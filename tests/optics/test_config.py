@@ -135,7 +135,7 @@ def test_save_load_round_trip(tmp_path):
     c = PSVSConfig(case=1, centre_model="eq11", baseline_m=0.098, principal_point_px=(320.0, 240.0), fov_rad=0.35)
     path = c.save(tmp_path / "psvs.json")
     doc = json.loads(path.read_text())
-    assert doc["schema"] == "psvs_sim.psvs_config" and doc["schema_version"] == 1 and doc["units"]["baseline_m"] == "m"
+    assert doc["schema"] == "psvs_sim.psvs_config" and doc["schema_version"] == 2 and doc["units"]["baseline_m"] == "m"
     assert doc["derived"]["centres_m"]["right"] == pytest.approx(c.centres_m["right"].tolist())
     back = PSVSConfig.load(path)
     assert back == c and np.array_equal(back.T_flange_cam, c.T_flange_cam)
@@ -147,7 +147,7 @@ def test_bad_files_are_file_format_errors(tmp_path):
     doc = json.loads(good.read_text())
     cases = {
         "corrupt.json": '{"schema": "psvs_sim.psvs_config", "schema_versi',
-        "version.json": json.dumps({**doc, "schema_version": 2}),
+        "version.json": json.dumps({**doc, "schema_version": 3}),
         "schema.json": json.dumps({**doc, "schema": "psvs_sim.other"}),
         "noconfig.json": json.dumps({k: v for k, v in doc.items() if k != "config"}),
         "negative.json": json.dumps({**doc, "config": {**doc["config"], "baseline_m": -1}}),
