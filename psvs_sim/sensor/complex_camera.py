@@ -47,8 +47,9 @@ from psvs_sim.errors import ModelError
 from psvs_sim.geometry import R_MJCAM_CVCAM, invert_pose, make_pose, quat_wxyz_to_matrix
 from psvs_sim.sensor.dark_scene import DarkSceneCuller
 from psvs_sim.sensor.effects import SensorEffects
+from psvs_sim.sensor import lens_remap
 from psvs_sim.sensor.ground_truth import led_pixels
-from psvs_sim.sensor.psvs_rig import HOUSING_GROUP, VIEWS, camera_name
+from psvs_sim.sensor.psvs_rig import HOUSING_GROUP, VIEWS, camera_name, view_pinhole
 from psvs_sim.sensor.scene_geoms import copy_geom, half_extent
 from psvs_sim.targets import LedTarget
 
@@ -184,6 +185,8 @@ class ComplexCamera:
                 raise ModelError(f"the model has no camera named {name!r}: add the PSVS with psvs_rig.add_psvs(body, config, prefix={prefix!r})")
             self._cam_ids[view] = cid
         self._T_left_cam = invert_pose(config.virtual_camera_poses()["left"])
+        # A lens that distorts: each view's render is resampled into the sensor's image.
+        self._lens_maps = [lens_remap.remap_maps(config, view_pinhole(config, v)[0]) for v in VIEWS] if config.has_lens_model else None
         self._has_sky = bool(np.any(model.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX))
         self._culler = DarkSceneCuller(model)
         self._gl = self._ctx = self._pid = None
@@ -285,6 +288,8 @@ class ComplexCamera:
         else:
             cv2.flip(cv2.cvtColor(self._rgb_gl, cv2.COLOR_RGB2GRAY), 0, dst=self._buf)
         W = self.width
+        if self._lens_maps is not None:
+            return tuple(lens_remap.apply(half, maps) for half, maps in zip((self._buf[:, :W], self._buf[:, W:]), self._lens_maps))
         return self._buf[:, :W], self._buf[:, W:]
 
     def render(self, data: mujoco.MjData, views: bool = False, tob: str | None = None,

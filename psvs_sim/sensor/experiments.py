@@ -87,6 +87,14 @@ def random_tob_poses(config, n: int, seed: int = 0, target=None, margin_px: floa
     return poses
 
 
+def _built_pinhole(config, K, T_cam_view, points) -> np.ndarray:
+    """(N, 2) pixels of a built PSVS's drawn view: the pinhole (K, T_cam_view) and the
+    remap's lens model (``lens_remap``: OpenCV's distortion about the view's pinhole)."""
+    R = T_cam_view[:3, :3].T
+    uv, _ = cv2.projectPoints(np.asarray(points, float), cv2.Rodrigues(R)[0], -R @ T_cam_view[:3, 3], K, config.opencv_distortion)
+    return uv.reshape(-1, 2)
+
+
 def led_residuals(config, n_poses: int = 60, seed: int = 0, msaa_samples: int = 0) -> dict:
     """Rendered LED centroids vs exact and pinhole projections (pixels), per view.
 
@@ -111,7 +119,7 @@ def led_residuals(config, n_poses: int = 60, seed: int = 0, msaa_samples: int = 
             shared = project_pinhole(config, leds).uv
             for vi, img in enumerate((frame.left, frame.right)):
                 K, T_cam_view = drawn[vi]
-                pin = project(K, T_cam_view[:3, 3], leds)
+                pin = project(K, T_cam_view[:3, 3], leds) if config.is_ideal else _built_pinhole(config, K, T_cam_view, leds)
                 blobs = blob_centroids(img)
                 if len(blobs) != 3:
                     raise AssertionError(f"expected 3 LED blobs in view {vi} at pose {T.tolist()}, found {len(blobs)}")

@@ -5,7 +5,10 @@ poses, intrinsics, and the mirrors sized by eqs. 2-4 in ``config.mirrors``), so 
 changing the baseline, the plate or the construction case needs no hand edit of a model.
 The left camera is the config's virtual camera; the right one is the pinhole fitted to
 the exact projection through the plate (:mod:`psvs_sim.sensor.plate_pinhole`), which
-halves the pinhole error of the shared-K model.
+halves the pinhole error of the shared-K model. A built PSVS (``PSVSConfig`` tolerances)
+puts each camera at its virtual pose through the mirrors as built; a lens that distorts
+widens both renders (:mod:`psvs_sim.sensor.lens_remap`), which the complex camera then
+resamples into the sensor's image. The housing is drawn as designed.
 
 The housing geoms are visuals: geom group 2, no collisions (contype = conaffinity = 0),
 no mass (the housing's mass belongs to the robot model's flange body). The PSVS views
@@ -18,6 +21,7 @@ import mujoco
 import numpy as np
 
 from psvs_sim.geometry import make_pose, matrix_to_quat_wxyz
+from psvs_sim.sensor.lens_remap import render_scale, scaled_intrinsics
 from psvs_sim.sensor.mujoco_camera import add_camera
 from psvs_sim.sensor.plate_pinhole import right_view_pinhole
 
@@ -37,6 +41,7 @@ def add_psvs(body: mujoco.MjsBody, config, prefix: str = "psvs") -> dict[str, mu
     cams = {}
     for view in VIEWS:
         K, T_cam_view = view_pinhole(config, view)
+        K = scaled_intrinsics(K, render_scale(config)) if config.has_lens_model else K
         cam = add_camera(body, camera_name(prefix, view), config.T_flange_cam @ T_cam_view, K, config.width_px, config.height_px)
         # MuJoCo offsets the two eyes of a camera by +-ipd/2 in stereo rendering; our views
         # are separate cameras, so both eyes must coincide with the camera itself.
@@ -47,13 +52,21 @@ def add_psvs(body: mujoco.MjsBody, config, prefix: str = "psvs") -> dict[str, mu
 
 
 def view_pinhole(config, view: str) -> tuple[np.ndarray, np.ndarray]:
-    """(K, T_cam_view) of the pinhole that renders ``view``: the config's virtual camera
-    for the left view (exact), the least-squares fit to the exact projection for the right
-    (``plate_pinhole.right_view_pinhole``)."""
+    """(K, T_cam_view) of the pinhole that renders ``view`` (before any lens remap): the
+    config's virtual camera for the left view (exact), the least-squares fit to the exact
+    projection for the right (``plate_pinhole.right_view_pinhole``). The plate's fit does
+    not depend on the mirrors, so for a built PSVS it is made with the built plate behind
+    the drawing's mirrors (whose unfolding is the translation ``right_translation_m``),
+    then carried through the built mirrors' unfolding."""
     if view == "left":
         return config.K, config.virtual_camera_poses()["left"]
-    K, centre = right_view_pinhole(config)
-    return K, make_pose(t=centre)
+    if not config.has_tolerances:
+        K, centre = right_view_pinhole(config.nominal())
+        return K, make_pose(t=centre)
+    plate = config.nominal().replace(splitter_tilt_rad=config.splitter_tilt_rad,
+                                     splitter_thickness_error_m=config.splitter_thickness_error_m)
+    K, centre = right_view_pinhole(plate)
+    return K, np.linalg.inv(config.unfolding["right"]) @ make_pose(t=centre - config.right_translation_m)
 
 
 def _visual_geom(body, name, T_body_geom, half_sizes, rgba):

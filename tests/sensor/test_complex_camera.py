@@ -11,6 +11,7 @@ import pytest
 from psvs_sim.errors import InvalidInputError, ModelError
 from psvs_sim.geometry import invert_pose, make_pose, rot_x, rot_z, state_to_pose
 from psvs_sim.optics.complex_image import blend
+from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.sensor import complex_camera
 from psvs_sim.sensor.bench_scene import BenchScene, build_bench_spec
 from psvs_sim.sensor.complex_camera import ComplexCamera
@@ -246,3 +247,18 @@ def test_late_planes_and_a_hidden_sky_leave_the_picture_unchanged(floor_bench, c
     at_leds = np.any([np.hypot(u - a, v - b) < 8 for a, b in level_frame.leds.uv[0]], axis=0)
     assert np.count_nonzero(gray[at_leds] > 180) > 20
     assert gray[:20].min() > 50 and np.ptp(gray[:20]) < 30
+
+
+def test_the_lens_remap_of_an_undistorting_lens_is_the_identity():
+    """A lens model whose distortion vanishes (k1 = 1e-300) goes through the remap: every
+    map entry lands on its own pixel centre (no half-pixel shift, no flip), so the image is
+    the plain pinhole render bit for bit."""
+    images = []
+    for config in (PSVSConfig(), PSVSConfig(lens_distortion=(1e-300, 0.0, 0.0, 0.0, 0.0))):
+        scene = BenchScene(config)
+        scene.place("tob", make_pose(t=[0.01, -0.02, 0.6]))
+        with ComplexCamera(scene.model, config, effects=SensorEffects.noiseless()) as cam:
+            images.append(cam.render(scene.data, views=True))
+    assert images[1].left is not None and images[0].image.max() > 50
+    for a, b in ((images[0].image, images[1].image), (images[0].left, images[1].left), (images[0].right, images[1].right)):
+        assert np.array_equal(a, b)

@@ -59,3 +59,17 @@ def test_eq5_minimum_distance_is_where_the_axis_enters_both_views():
     assert got["both"] == pytest.approx(config.min_common_view_m, abs=1e-3)
     for view in ("left", "right"):
         assert got[view] == pytest.approx(got[f"{view}_predicted"], abs=5e-5)
+
+
+def test_rendered_led_centroids_of_a_built_psvs_match_its_exact_projection():
+    """The realistic PSVS (tilted mirrors: rotated virtual cameras; lens distortion and
+    sensor tilt: the remap of each render). Against the pinhole the renderer draws plus
+    the lens model the same bounds hold as for the drawing (max 0.06 px, rms 0.015 px;
+    measured 0.041 / 0.013 px, against 0.035 / 0.010 px without the remap); the left view
+    is exact as a pinhole with the lens (two reflections are a rigid motion)."""
+    r = led_residuals(PSVSConfig.realistic(), n_poses=20, seed=1)
+    print("built PSVS residuals (left, right) px:", {k: v.max(axis=1).round(3).tolist() for k, v in r.items()})
+    assert r["rendered_vs_pinhole"].max() < 0.06
+    assert np.sqrt((r["rendered_vs_pinhole"] ** 2).mean()) < 0.015
+    assert r["pinhole_vs_exact"][0].max() < 1e-9
+    assert r["rendered_vs_exact"].max() < 0.2
