@@ -14,8 +14,11 @@ render both images at each pose, detect the corners, then
 * the per-view board poses of the left camera feed the hand-eye calibration
   (:mod:`psvs_sim.calibration.hand_eye`).
 
-The simulated cameras are exact pinholes, so the lens distortion is fixed to zero: fitting
-it would only add variance (``fit_distortion=True`` fits k1, k2, p1, p2 anyway).
+The drawing's simulated cameras are exact pinholes, so the lens distortion is fixed to zero
+by default: fitting it would only add variance. A built PSVS's lens distorts:
+``fit_distortion=True`` fits k1, k2, p1, p2 with k3 fixed at zero (a 22-degree field
+reaches r = 0.25, where k3 r^6 is 2.4e-4 k3: free, k3 wandered to -27 on views of an
+undistorted lens and took k2 and the principal point with it).
 """
 
 from __future__ import annotations
@@ -142,6 +145,8 @@ class StereoCalibration:
     n_views_left: int  # views that fixed each camera's intrinsics (pooled for shared ones)
     n_views_right: int
     n_rejected: int  # detected images dropped as outliers
+    dist_left: np.ndarray | None = None  # OpenCV distortion coefficients (zeros unless fitted)
+    dist_right: np.ndarray | None = None
 
     @property
     def n_views(self) -> int:
@@ -166,7 +171,7 @@ def calibrate_camera(uv_list: Sequence[np.ndarray], board: Chessboard, image_siz
     skipped), with one round of outlier rejection by per-view reprojection error."""
     found = [i for i, uv in enumerate(uv_list) if uv is not None]
     _require_views(len(found), len(uv_list), "calibrate_camera", min_views)
-    flags = 0 if fit_distortion else _NO_DISTORTION
+    flags = cv2.CALIB_FIX_K3 if fit_distortion else _NO_DISTORTION
 
     def solve(idx):
         obj = [board.object_points()] * len(idx)
@@ -217,7 +222,8 @@ def calibrate_stereo(views: ViewSet, shared_intrinsics: bool, fit_distortion: bo
     T_right_left = make_pose(R, np.ravel(T))  # OpenCV: x_right = R x_left + T
     return StereoCalibration(K_left, K_right, np.linalg.inv(T_right_left), rms_left, rms_right, float(rms), used, left_views,
                              T_left, shared_intrinsics, len(left_views) if not shared_intrinsics else len(pooled.views),
-                             len(right_views) if not shared_intrinsics else len(pooled.views), n_rejected)
+                             len(right_views) if not shared_intrinsics else len(pooled.views), n_rejected,
+                             np.ravel(dist_left), np.ravel(dist_right))
 
 
 def _pose(rvec, tvec) -> np.ndarray:

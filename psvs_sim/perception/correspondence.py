@@ -38,6 +38,7 @@ from psvs_sim.optics.reconstruction import pair_geometry, pair_terms
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.detection import lower_median
 from psvs_sim.perception.stereo import pair_covariance
+from psvs_sim.perception.two_view import CalibratedPSVS, transform_covariance6
 from psvs_sim.targets import LedTarget
 
 
@@ -129,31 +130,42 @@ def _counters_kernel(d, bin_px):
 def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings()):
     """Step 1: every (left i, right j) on a common epipolar line at a plausible depth.
 
-    Returns (ii, jj, disparity, points (M, 3), covariances (M, 3, 3), epipolar residuals).
+    Returns (ii, jj, disparity, points (M, 3), covariances (M, 3, 3), epipolar residuals);
+    with a calibrated general model (:class:`CalibratedPSVS`) the disparities and residuals
+    are the rectified views' and the points and covariances in its camera frame.
     """
     c = np.asarray(centroids, dtype=float).reshape(-1, 2)
-    return _candidates(config, c, np.broadcast_to(np.asarray(sigmas, dtype=float), (len(c),)), settings)
+    sig = np.broadcast_to(np.asarray(sigmas, dtype=float), (len(c),))
+    if isinstance(config, CalibratedPSVS):
+        ii, jj, d, P, cov, resid = _candidates(config.equivalent, *config.rectify(c), sig, settings)
+        R = config.T_cam_equivalent[:3, :3]
+        return ii, jj, d, config.to_camera(P), R @ cov @ R.T, resid
+    return _candidates(config, c, c, sig, settings)
 
 
-def _candidates(config, c: np.ndarray, sig: np.ndarray, settings: MatchSettings):
-    """:func:`candidate_pairs` of (N, 2) centroids and (N,) sigmas already as float arrays."""
+def _candidates(config, cl: np.ndarray, cr: np.ndarray, sig: np.ndarray, settings: MatchSettings):
+    """:func:`candidate_pairs` of (N, 2) centroids and (N,) sigmas already as float arrays,
+    the centroids as left-view (``cl``) and as right-view pixels (``cr``; the same array
+    for the paper's PSVS, whose views share the camera's pixels)."""
     d_min, d_max = stereo.disparity_range(config, settings.z_min_m, settings.z_max_m)
+    cl = kernel_input(cl)
     return _candidates_kernel(
-        kernel_input(c), kernel_input(sig), *pair_terms(config),
+        cl, cl if cr is cl else kernel_input(cr), kernel_input(sig), *pair_terms(config),
         0.8 * d_min, 1.25 * d_max, 0.02 * d_max, float(settings.epipolar_tol_px), float(settings.k_sigma),
         float(settings.z_min_m), float(settings.z_max_m),
     )
 
 
 @njit
-def _candidates_kernel(c, sig, f, cx, cy, b, B, l, d_lo, d_hi, row_slack, tol0, k_sigma, z_min, z_max):
-    """Every ordered pair (i, j), i != j, of the centroids ``c`` (N, 2) in index order whose
+def _candidates_kernel(cl, cr, sig, f, cx, cy, b, B, l, d_lo, d_hi, row_slack, tol0, k_sigma, z_min, z_max):
+    """Every ordered pair (i, j), i != j, of the centroids (N, 2), blob i as left-view pixel
+    ``cl[i]`` and blob j as right-view pixel ``cr[j]``, in index order whose
     disparity lies in (d_lo, d_hi) and whose rows differ by less than its tolerance
     tol = tol0 + k_sigma hypot(sig_i, sig_j) plus ``row_slack`` (a cheap prefilter), then
     reconstructed (:func:`psvs_sim.optics.reconstruction.pair_geometry`) and kept when its
     epipolar residual is within tol and its depth within (z_min, z_max); with its
     covariance (:func:`psvs_sim.perception.stereo.pair_covariance`). NaN centroids pass no test."""
-    n = c.shape[0]
+    n = cl.shape[0]
     cap = n * (n - 1)
     ii, jj = np.empty(cap, np.int64), np.empty(cap, np.int64)
     d, resid = np.empty(cap), np.empty(cap)
@@ -163,11 +175,11 @@ def _candidates_kernel(c, sig, f, cx, cy, b, B, l, d_lo, d_hi, row_slack, tol0, 
         for j in range(n):
             if i == j:
                 continue
-            dij = c[i, 0] - c[j, 0]
+            dij = cl[i, 0] - cr[j, 0]
             tol = tol0 + k_sigma * math.hypot(sig[i], sig[j])
-            if not (dij > d_lo and dij < d_hi and abs(c[i, 1] - c[j, 1]) < tol + row_slack):
+            if not (dij > d_lo and dij < d_hi and abs(cl[i, 1] - cr[j, 1]) < tol + row_slack):
                 continue
-            r = pair_geometry(c[i, 0], c[i, 1], c[j, 0], c[j, 1], f, cx, cy, b, B, l, P[m], J)
+            r = pair_geometry(cl[i, 0], cl[i, 1], cr[j, 0], cr[j, 1], f, cx, cy, b, B, l, P[m], J)
             if not (r <= tol and P[m, 2] > z_min and P[m, 2] < z_max):
                 continue
             pair_covariance(J, sig[i] * sig[i], sig[j] * sig[j], cov[m])
@@ -222,7 +234,9 @@ def match(
     area: np.ndarray | None = None,
 ) -> Match:
     """Pair and identify LED blobs (see the module docstring). ``centroids`` (N, 2) pixels,
-    ``sigmas`` (N,) centroid noise in pixels; ``flux``/``area`` (N,) enable the merged-blob test."""
+    ``sigmas`` (N,) centroid noise in pixels; ``flux``/``area`` (N,) enable the merged-blob test.
+    A calibrated general model (:class:`CalibratedPSVS`) matches in its rectified views and
+    reports in its camera frame."""
     c = np.asarray(centroids, dtype=float).reshape(-1, 2)
     n = len(c)
     sig = np.asarray(sigmas, dtype=float)
@@ -230,9 +244,32 @@ def match(
         sig = np.broadcast_to(sig, (n,))
     if n < 2:
         return Match("lost", f"{n} blob(s): nothing to pair")
+    if isinstance(config, CalibratedPSVS):
+        return _in_camera_frame(config, _match(config.equivalent, *config.rectify(c), sig, target, settings, flux, area))
+    return _match(config, c, c, sig, target, settings, flux, area)
+
+
+def _in_camera_frame(config: CalibratedPSVS, m: Match) -> Match:
+    """A match made in the equivalent PSVS of a general model, in the model's camera frame."""
+    T = config.T_cam_equivalent
+    R = T[:3, :3]
+    m.points = config.to_camera(m.points)
+    if m.point_cov is not None:
+        m.point_cov = R @ m.point_cov @ R.T
+    m.unlabelled = [(a, b, config.to_camera(p[None])[0]) for a, b, p in m.unlabelled]
+    if m.T_cam_tob is not None:
+        m.T_cam_tob = T @ m.T_cam_tob
+        m.covariance = transform_covariance6(T, m.covariance)
+    return m
+
+
+def _match(config, cl, cr, sig, target, settings, flux, area) -> Match:
+    """:func:`match` of the paper's PSVS ``config`` with the centroids as left-view and
+    right-view pixels ``cl``, ``cr`` (the same array unless rectified)."""
+    n = len(cl)
     merged = _merged_blobs(flux, area, settings.merge_ratio)
 
-    ii, jj, d, P, cov, resid = _candidates(config, c, sig, settings)
+    ii, jj, d, P, cov, resid = _candidates(config, cl, cr, sig, settings)
     if ii.size == 0:
         if merged:
             return Match("ambiguous", f"blob(s) {merged} look like merged LEDs and nothing pairs")

@@ -21,6 +21,7 @@ import numpy as np
 from psvs_sim.perception import stereo
 from psvs_sim.perception.correspondence import MatchSettings, pair_features
 from psvs_sim.perception.detection import Blob, DetectorSettings, brightness, detect_blobs
+from psvs_sim.perception.two_view import PAPER_MODEL, model_name
 from psvs_sim.targets import CirclePattern
 
 #: circles are large flat discs: allow many, and big ones
@@ -42,6 +43,7 @@ class PatternMeasurement:
     disparity_mode_px: float | None
     centroid_sigma_px: float = float("nan")  # median centroid noise estimate of the paired circles
     mean_disparity_px: float = float("nan")  # mean u_left - u_right of the paired circles
+    model: str = PAPER_MODEL  # the PSVS model of the reconstruction (perception.two_view)
 
     @property
     def complete(self) -> bool:
@@ -77,7 +79,7 @@ def measure_pattern(
     pairs, mode = pair_features(config, c, sig, matcher) if len(blobs) >= 2 else ([], None)
     nan = float("nan")
     if not pairs:
-        return PatternMeasurement(len(blobs), 0, np.zeros((0, 3)), np.zeros(0), nan, nan, nan, 0, mode)
+        return PatternMeasurement(len(blobs), 0, np.zeros((0, 3)), np.zeros(0), nan, nan, nan, 0, mode, model=model_name(config))
     li = np.array([p[0] for p in pairs])
     ri = np.array([p[1] for p in pairs])
     radius = np.array([_radius_px(gray, full, b) for b in blobs])
@@ -97,7 +99,7 @@ def measure_pattern(
         first, last = in_row[np.argmin(uvl[in_row, 0])], in_row[np.argmax(uvl[in_row, 0])]
         dist = float(np.linalg.norm(centres[last] - centres[first]))
     return PatternMeasurement(len(blobs), n, centres, diam, float(centres[:, 2].mean()), float(np.median(diam)), dist, row_count, mode,
-                              float(np.median(np.r_[sig[li], sig[ri]])), float(np.mean(uvl[:, 0] - uvr[:, 0])))
+                              float(np.median(np.r_[sig[li], sig[ri]])), float(np.mean(uvl[:, 0] - uvr[:, 0])), model_name(config))
 
 
 def _rows(v: np.ndarray, min_gap_px: float) -> np.ndarray:

@@ -6,8 +6,9 @@
   (render-free) path of the simulator feeds the exactly projected LED pixels plus noise
   here, and a user with another detector can too.
 
-No MuJoCo here: give it a :class:`psvs_sim.optics.PSVSConfig` and an image from a real
-PSVS and it works the same.
+No MuJoCo here: give it a :class:`psvs_sim.optics.PSVSConfig` (the paper's equations) or
+a calibration of a built PSVS (:class:`psvs_sim.perception.two_view.CalibratedPSVS`) and
+an image from a real PSVS and it works the same; every result records the model.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.correspondence import Match, MatchSettings, match
 from psvs_sim.perception.detection import Blob, Detection, DetectorSettings, detect_blobs
 from psvs_sim.perception.result import PerceptionResult
+from psvs_sim.perception.two_view import model_name
 from psvs_sim.targets import LedTarget
 
 
@@ -116,7 +118,9 @@ def _from_arrays(config, blobs, c, sig, target, settings, timing, flux=None, are
     t0 = time.perf_counter()
     m = match(config, c, sig, target, settings, flux, area)
     timing["match_pose_ms"] = (time.perf_counter() - t0) * 1e3
-    return _result(m, blobs, c, timing)
+    res = _result(m, blobs, c, timing)
+    res.model = model_name(config)
+    return res
 
 
 def estimate_from_pixels(
@@ -179,7 +183,7 @@ class LedTracker:
         det = detect_blobs(image, self.detector, roi)
         timing = {"detect_ms": (time.perf_counter() - t0) * 1e3}
         if det.saturated_image:
-            res = PerceptionResult("lost", reason="image saturated", timing_ms=timing)
+            res = PerceptionResult("lost", reason="image saturated", timing_ms=timing, model=model_name(self.config))
         else:
             res = _from_blobs(self.config, det.blobs, self.target, self.matcher, timing)
         res.timing_ms["total_ms"] = (time.perf_counter() - t0) * 1e3

@@ -51,6 +51,8 @@ class PerceptionResult:
     fit_chi2: float | None = None  # weighted rigid fit of the target (3 dof)
     disparity_mode_px: float | None = None  # the most probable candidate distance (Section V)
     n_hypotheses: int = 0  # consistent pairings considered
+    #: the model of the PSVS the result comes from (perception.two_view.PAPER_MODEL or GENERAL_MODEL)
+    model: str = "paper_eqs_12_19"
     timing_ms: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -93,6 +95,7 @@ class PerceptionResult:
         out = {
             "status": self.status,
             "reason": self.reason,
+            "model": self.model,
             "leds_seen": self.leds_seen,
             "blobs": blobs,
             "uv_left_px": opt(self.uv_left),

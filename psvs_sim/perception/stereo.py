@@ -19,14 +19,23 @@ from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_pinhole
 from psvs_sim.optics.reconstruction import pair_geometry, pair_terms, reconstruct
+from psvs_sim.perception.two_view import CalibratedPSVS
+
 
 def check_config(config) -> None:
-    """Refuse a configuration perception cannot use (NaN intrinsics, zero baseline...).
-    A :class:`PSVSConfig` that passed is marked on the object (it is frozen), so per-frame
+    """Refuse a configuration perception cannot use (NaN intrinsics, zero baseline...), and
+    a built PSVS (non-zero tolerances): perception needs a model of it, the drawing
+    (``config.nominal()``, the paper's equations) or a calibration (:class:`CalibratedPSVS`).
+    A configuration that passed is marked on the object (it is frozen), so per-frame
     callers pay for the checks once."""
-    frozen = isinstance(config, PSVSConfig)
+    frozen = isinstance(config, (PSVSConfig, CalibratedPSVS))
     if frozen and config.__dict__.get("_perception_checked"):
         return
+    if isinstance(config, PSVSConfig) and not config.is_ideal:
+        named = [n for n, v in config.tolerance_values().items() if v != config.nominal().tolerance_values()[n]]
+        raise ConfigError(
+            f"perception was given a built PSVS (non-zero {', '.join(named)}): give it a model, the drawing "
+            "(config.nominal(), the paper's equations) or a calibration of the built PSVS")
     try:
         K = np.asarray(config.K, dtype=float)
         vals = {"f_px": float(config.f_px), "baseline_m": float(config.baseline_m)}
@@ -45,12 +54,19 @@ def check_config(config) -> None:
 
 
 def triangulate(config, uv_left: np.ndarray, uv_right: np.ndarray) -> np.ndarray:
-    """(N, 3) points in the camera frame from (N, 2) left and right pixels (paper eqs. 12-19)."""
+    """(N, 3) points in the camera frame from (N, 2) left and right pixels: paper eqs.
+    12-19, or a calibrated general model's rectified views with eqs. 17-19."""
+    if isinstance(config, CalibratedPSVS):
+        left = config.rectify(np.asarray(uv_left, float).reshape(-1, 2))[0]
+        right = config.rectify(np.asarray(uv_right, float).reshape(-1, 2))[1]
+        return config.to_camera(reconstruct(config.equivalent, left, right).reshape(-1, 3))
     return np.asarray(reconstruct(config, uv_left, uv_right), dtype=float).reshape(-1, 3)
 
 
 def reproject(config, points: np.ndarray) -> np.ndarray:
-    """(2, N, 2) pinhole pixels of ``points`` in the left (0) and right (1) view."""
+    """(2, N, 2) model pixels of ``points`` in the left (0) and right (1) view."""
+    if isinstance(config, CalibratedPSVS):
+        return config.project(points)
     return np.asarray(project_pinhole(config, points).uv, dtype=float)
 
 
