@@ -23,6 +23,7 @@ SUBCOMMANDS = {
     "render": ("render", "one complex image of the LED target with its two views and ground truth (render.json)"),
     "bench": ("bench", "benchmarks, printed as JSON"),
     "compare": ("compare", "PSVS vs two-camera rig (Fig. 18), calibration, seed 002's focal fit and shutter offset"),
+    "tolerance": ("tolerance", "what each build tolerance costs the PSVS measured with its drawing: sensitivities at 500-1300 mm (table, plot)"),
     "calibrate-lut": ("calibrate_lut", "seed 001: model-free look-up-table calibration of the prism sensor or the PSVS (tables, depth errors, Fig. 4.1)"),
 }
 
