@@ -29,8 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from psvs_sim.calibration.hand_eye import HandEyeResult, calibrate_hand_eye
 from psvs_sim.calibration.targets import Chessboard
-from psvs_sim.calibration.zhang import StereoCalibration, ViewSet, calibrate_stereo
+from psvs_sim.calibration.zhang import Aim, StereoCalibration, ViewSet, calibrate_stereo, collect_views, view_plan
 from psvs_sim.geometry import make_pose, rpy_to_matrix, theta_u, transform_points
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_exact
@@ -62,6 +63,7 @@ class BuiltCalibration:
     ideal: bool  # the paper's equations reconstruct like the general model (IDEAL_AGREEMENT)
     agreement: float  # largest |general - paper| / depth over the working volume
     stereo: StereoCalibration
+    hand_eye: HandEyeResult | None = None  # rendered calibrations on a flange: the mounting
 
     @property
     def model(self):
@@ -70,7 +72,9 @@ class BuiltCalibration:
 
     def report(self) -> dict:
         s = self.stereo
-        return {"model": "paper" if self.ideal else "general", "agreement_rel": self.agreement,
+        he = {} if self.hand_eye is None else {"hand_eye_method": self.hand_eye.method, "board_scatter_mm": self.hand_eye.board_scatter_mm,
+                                              "board_scatter_deg": self.hand_eye.board_scatter_deg}
+        return {**he, "model": "paper" if self.ideal else "general", "agreement_rel": self.agreement,
                 "ideal_agreement_rel": IDEAL_AGREEMENT, "n_views_left": s.n_views_left, "n_views_right": s.n_views_right,
                 "n_views_stereo": s.n_views, "n_views_rejected": s.n_rejected, "rms_left_px": s.rms_left_px,
                 "rms_right_px": s.rms_right_px, "rms_stereo_px": s.rms_stereo_px,
@@ -127,6 +131,47 @@ def calibrate_from_views(views: ViewSet, design: PSVSConfig) -> BuiltCalibration
     paper = paper_model(design, general)
     a = agreement(general, paper)
     return BuiltCalibration(general, paper, a < IDEAL_AGREEMENT, a, s)
+
+
+def calibrate_built_psvs(truth: PSVSConfig, n_views: int = BUILT_VIEWS, seed: int = 0, board: Chessboard = BUILT_BOARD,
+                         robot: str | None = None, effects=None, progress: bool = True) -> BuiltCalibration:
+    """Calibrate the simulated built PSVS ``truth`` from its rendered views (each virtual
+    camera rendered alone, through its lens remap, with the sensor ``effects``): the arm
+    (``robot``) or a mocap flange (None) moves it in front of the board along a plan aimed
+    by the drawing's mounting (close views of each virtual camera, farther ones of both);
+    the flange poses and the left view's board poses give the hand-eye transform, which
+    becomes both models' ``T_flange_cam``."""
+    from psvs_sim.sensor import lens_remap
+    from psvs_sim.sensor.psvs_rig import add_psvs, camera_name, view_pinhole
+    from psvs_sim.stereo.calibrate import CalibrationBench
+
+    def add_sensor(body):
+        add_psvs(body, truth)
+        return camera_name("psvs", "left"), camera_name("psvs", "right")
+
+    optics = None
+    if truth.has_lens_model:
+        maps = [lens_remap.remap_maps(truth, view_pinhole(truth, v)[0]) for v in ("left", "right")]
+        optics = [lambda image, m=m: lens_remap.apply(image, m) for m in maps]
+    nominal = truth.nominal()
+    poses = nominal.virtual_camera_poses()
+    T_fc = nominal.T_flange_cam
+    mid = make_pose(t=0.5 * (poses["left"][:3, 3] + poses["right"][:3, 3]))
+    aims = [Aim(T_fc @ poses["left"], (0.35, 0.55)), Aim(T_fc @ poses["right"], (0.35, 0.55)),
+            Aim(T_fc @ mid, (0.65, 0.85)), Aim(T_fc @ mid, (0.65, 0.85))]
+    bench = CalibrationBench(add_sensor, truth.width_px, truth.height_px, board, robot, effects=effects, seed=seed, optics=optics)
+    try:
+        plan = view_plan(n_views, bench.T_world_board, board, aims, np.random.default_rng(seed))
+        views = collect_views(bench.render_pair, plan, board, (truth.width_px, truth.height_px), progress)
+    finally:
+        bench.close()
+    cal = calibrate_from_views(views, nominal)
+    he = calibrate_hand_eye([views.T_base_flange[i] for i in cal.stereo.left_views], cal.stereo.T_left_board)
+    T_flange_cam = he.T_flange_cam @ np.linalg.inv(poses["left"])
+    g = cal.general
+    general = CalibratedPSVS(nominal.replace(T_flange_cam=T_flange_cam), g.K_left, g.dist_left, g.K_right, g.dist_right,
+                             g.T_cam_left, g.T_cam_right)
+    return BuiltCalibration(general, cal.paper.replace(T_flange_cam=T_flange_cam), cal.ideal, cal.agreement, cal.stereo, he)
 
 
 def board_poses(config: PSVSConfig, board: Chessboard, n: int, rng: np.random.Generator,

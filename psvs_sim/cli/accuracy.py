@@ -14,6 +14,13 @@ Writes ``accuracy.csv`` and ``accuracy.json`` (one row per position) and
 true centre distances against the calculated depth). With sensor noise (default)
 each position is imaged ``--repeats`` times: the spread of the measured depth must
 grow as Z^2 (seed 002: dZ = Z^2 dd / (f b)); the fit is in ``accuracy.json``.
+
+``--psvs realistic`` images a built PSVS (``PSVSConfig.realistic()``, or the tolerances of
+``--config``) and measures every frame twice: with its nominal model (the drawing, the
+paper's equations) and with the model its own calibration gives
+(:func:`psvs_sim.calibration.built_psvs.calibrate_built_psvs`, rendered chessboard views,
+written to ``calibration.json``); the rows carry a ``model`` column (nominal |
+calibrated) and ``model_kind`` (the equations used).
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ SCHEMA = "psvs_sim.accuracy"
 SCHEMA_VERSION = 1
 DISTANCES_M = tuple(0.505 + 0.05 * k for k in range(16))
 COLUMNS = [
-    "distance_mm", "depth_mm", "depth_error_pct", "diameter_mm", "diameter_error_mm",
+    "model", "model_kind", "distance_mm", "depth_mm", "depth_error_pct", "diameter_mm", "diameter_error_mm",
     "center_distance_mm", "center_distance_error_mm", "depth_error_first_order_mm", "depth_std_mm", "disparity_std_px",
     "depth_std_first_order_mm",
     "circles_paired", "frames",
@@ -41,6 +48,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="PSVS configuration JSON (default: the paper's PSVS, case 2)")
     p.add_argument("--repeats", type=int, default=None, help="frames per position (default 8 with noise, 1 without)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--psvs", choices=["drawing", "realistic"], default="drawing",
+                   help="the PSVS as drawn (default) or as built (realistic tolerances: nominal vs calibrated model)")
+    p.add_argument("--calibration-views", type=int, default=None,
+                   help="with --psvs realistic: chessboard views planned for its calibration (default 150)")
 
 
 class _ArmRig:
@@ -154,18 +165,24 @@ def _z2_fit(zp, y):
     return {"a_per_m": a, "loglog_slope": slope, "r2": r2}
 
 
-def _plot(path, rows, fit, noise: bool, rig: str):
+def _plot(path, all_rows, fits, noise: bool, rig: str):
     import numpy as np
     from matplotlib.figure import Figure
 
     from psvs_sim.fileio import atomic_write_figure
 
-    z = np.array([r["distance_mm"] for r in rows])
-    err = np.array([r["depth_error_pct"] for r in rows])
-    std = np.array([r["depth_std_mm"] for r in rows])
     fig = Figure(figsize=(16, 4.4))
     ax = fig.add_subplot(1, 3, 1)
-    ax.errorbar(z, err, yerr=std / z * 100 if noise else None, fmt="o-", capsize=3, label="calculated depth error (one frame)")
+    for label in fits:
+        sel = [r for r in all_rows if r["model"] == label]
+        z = np.array([r["distance_mm"] for r in sel])
+        std = np.array([r["depth_std_mm"] for r in sel])
+        ax.errorbar(z, [r["depth_error_pct"] for r in sel], yerr=std / z * 100 if noise else None, fmt="o-", capsize=3,
+                    label=f"calculated depth error (one frame), {label} model")
+    rows = [r for r in all_rows if r["model"] == "nominal"]
+    fit = fits["nominal"]
+    z = np.array([r["distance_mm"] for r in rows])
+    std = np.array([r["depth_std_mm"] for r in rows])
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set_xlabel("measured (true) depth z [mm]")
     ax.set_ylabel("depth z error [%]")
@@ -180,7 +197,10 @@ def _plot(path, rows, fit, noise: bool, rig: str):
     ax2.set_title("Fig. 13(b): measured and calculated distances")
     ax2.legend(fontsize=8)
     ax3 = fig.add_subplot(1, 3, 3)
-    ax3.loglog(z, np.abs([r["mean_depth_error_mm"] for r in rows]), "s", label="|mean depth error| (systematic)")
+    for label in fits:
+        sel = [r for r in all_rows if r["model"] == label]
+        ax3.loglog([r["distance_mm"] for r in sel], np.abs([r["mean_depth_error_mm"] for r in sel]), "s",
+                   label=f"|mean depth error| (systematic), {label} model")
     ax3.loglog(z, [r["depth_error_first_order_mm"] for r in rows], "--", label="first order from the centroid sigma")
     if noise:
         ax3.loglog(z, std, "o", label="depth spread over frames")
@@ -193,71 +213,46 @@ def _plot(path, rows, fit, noise: bool, rig: str):
     atomic_write_figure(path, fig)
 
 
-def run(args) -> int:
+def _row(config, ms, pattern, true_depth: float, true_cd: float) -> dict:
+    """One position's row from the measurements ``ms`` of its frames with one model."""
+    import numpy as np
+
+    from psvs_sim.optics import depth_error
+
+    m = ms[0]
+    repeats = len(ms)
+    depths = np.array([x.depth_m for x in ms])
+    disp_std = float(np.std([x.mean_disparity_px for x in ms], ddof=1)) if repeats > 1 else 0.0
+    return {
+        "model_kind": m.model,
+        "distance_mm": true_depth * 1000,
+        "depth_mm": m.depth_m * 1000,
+        "depth_error_pct": (m.depth_m - true_depth) / true_depth * 100,
+        "depth_std_mm": float(np.std(depths, ddof=1)) * 1000 if repeats > 1 else 0.0,
+        "disparity_std_px": disp_std,
+        # seed 002's first order dZ = Z'^2 dd / (f b') applied to the measured disparity spread
+        "depth_std_first_order_mm": float(depth_error(config.nominal(), true_depth, disp_std)) * 1000,
+        # ... and to the centroids' own noise estimate (image noise + pixelated edges),
+        # averaged over the circles: the expected size of one frame's depth error
+        "depth_error_first_order_mm": float(depth_error(config.nominal(), true_depth, np.sqrt(2) * m.centroid_sigma_px))
+        / np.sqrt(max(m.n_pairs, 1)) * 1000,
+        "mean_depth_error_mm": float(np.mean(depths) - true_depth) * 1000,
+        "diameter_mm": m.diameter_m * 1000,
+        "diameter_error_mm": (m.diameter_m - pattern.diameter_m) * 1000,
+        "center_distance_mm": m.center_distance_m * 1000,
+        "center_distance_error_mm": (m.center_distance_m - true_cd) * 1000,
+        "true_center_distance_mm": true_cd * 1000,
+        "circles_paired": m.n_pairs,
+        "frames": repeats,
+    }
+
+
+def _fits(rows, half_b: float, repeats: int) -> dict:
+    """The Z^2 fits of one model's rows: of its mean depth error and, with repeats, its spread."""
     import sys
-    from pathlib import Path
 
     import numpy as np
 
-    from psvs_sim.errors import InvalidInputError
-    from psvs_sim.fileio import atomic_write_csv, write_json_document
-    from psvs_sim.geometry import transform_points
-    from psvs_sim.optics import PSVSConfig, depth_error
-    from psvs_sim.perception.pattern import measure_pattern
-    from psvs_sim.sensor.complex_camera import ComplexCamera
-    from psvs_sim.sensor.effects import SensorEffects
-    from psvs_sim.targets import CirclePattern
-
-    config = PSVSConfig.load(args.config) if args.config else PSVSConfig()
-    repeats = args.repeats if args.repeats is not None else (8 if args.noise else 1)
-    if not 1 <= repeats <= 1000:
-        raise InvalidInputError(f"--repeats must lie in [1, 1000], got {repeats}")
-    out = Path(args.out)
-    # A wide board (a printed sheet on a plate): the two views of the circles then lie on
-    # board in both views, away from the floor's grid lines.
-    pattern = CirclePattern(board_margin_m=0.12)
-    rig = _ArmRig(config, pattern, args.robot) if args.rig == "arm" else _BenchRig(config, pattern)
-    effects = SensorEffects() if args.noise else SensorEffects.noiseless()
-    centres_pat = pattern.centres()
-    mid = pattern.rows // 2
-    first, last = mid * pattern.cols, mid * pattern.cols + pattern.cols - 1
-    rows, half_b = [], config.baseline_m / 2
-    with ComplexCamera(rig.model, config, effects=effects, rng=args.seed) as cam:
-        for k, dist in enumerate(DISTANCES_M):
-            rig.move_to(dist)
-            truth = transform_points(rig.T_cam_pattern(), centres_pat)
-            true_depth = float(truth[:, 2].mean())
-            true_cd = float(np.linalg.norm(truth[last] - truth[first]))
-            ms = [measure_pattern(config, cam.render(rig.data).image, pattern) for _ in range(repeats)]
-            m = ms[0]
-            depths = np.array([x.depth_m for x in ms])
-            disp = np.array([x.mean_disparity_px for x in ms])
-            disp_std = float(np.std(disp, ddof=1)) if repeats > 1 else 0.0
-            rows.append({
-                "distance_mm": true_depth * 1000,
-                "depth_mm": m.depth_m * 1000,
-                "depth_error_pct": (m.depth_m - true_depth) / true_depth * 100,
-                "depth_std_mm": float(np.std(depths, ddof=1)) * 1000 if repeats > 1 else 0.0,
-                "disparity_std_px": disp_std,
-                # seed 002's first order dZ = Z'^2 dd / (f b') applied to the measured disparity spread
-                "depth_std_first_order_mm": float(depth_error(config, true_depth, disp_std)) * 1000,
-                # ... and to the centroids' own noise estimate (image noise + pixelated edges),
-                # averaged over the circles: the expected size of one frame's depth error
-                "depth_error_first_order_mm": float(depth_error(config, true_depth, np.sqrt(2) * m.centroid_sigma_px))
-                / np.sqrt(max(m.n_pairs, 1)) * 1000,
-                "mean_depth_error_mm": float(np.mean(depths) - true_depth) * 1000,
-                "diameter_mm": m.diameter_m * 1000,
-                "diameter_error_mm": (m.diameter_m - pattern.diameter_m) * 1000,
-                "center_distance_mm": m.center_distance_m * 1000,
-                "center_distance_error_mm": (m.center_distance_m - true_cd) * 1000,
-                "true_center_distance_mm": true_cd * 1000,
-                "circles_paired": m.n_pairs,
-                "frames": repeats,
-            })
-            r = rows[-1]
-            print(f"accuracy [{rig.name}, {'noise' if args.noise else 'no noise'}] {k + 1}/16: z = {r['distance_mm']:.1f} mm, "
-                  f"depth error {r['depth_error_pct']:+.4f} %, diameter {r['diameter_mm']:.3f} mm, "
-                  f"centre distance {r['center_distance_mm']:.3f} mm ({m.n_pairs} circles)", file=sys.stderr)
     zp = np.array([r["distance_mm"] / 1000 + half_b for r in rows])
     fit = {"half_baseline_m": half_b,
            "depth_error_fit": _z2_fit(zp, np.abs([r["mean_depth_error_mm"] / 1000 for r in rows])),
@@ -269,6 +264,73 @@ def run(args) -> int:
         fit["median_std_to_first_order_ratio"] = float(np.median(ratio)) if ratio else None
         print(f"accuracy: depth spread / Z'^2 dd/(f b') = {np.median(ratio):.3f} (median over positions; 1 is the Z^2 law), "
               f"log-log slope of the spread {fit['depth_std_fit']['loglog_slope']:.2f}", file=sys.stderr)
+    return fit
+
+
+def run(args) -> int:
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+
+    from psvs_sim.calibration import built_psvs
+    from psvs_sim.calibration.files import load_psvs_calibration, save_psvs_calibration
+    from psvs_sim.calibration.zhang import MIN_VIEWS
+    from psvs_sim.errors import InvalidInputError
+    from psvs_sim.fileio import atomic_write_csv, write_json_document
+    from psvs_sim.geometry import transform_points
+    from psvs_sim.optics import PSVSConfig
+    from psvs_sim.optics.config import TOLERANCES
+    from psvs_sim.perception.pattern import measure_pattern
+    from psvs_sim.perception.two_view import model_name
+    from psvs_sim.sensor.complex_camera import ComplexCamera
+    from psvs_sim.sensor.effects import SensorEffects
+    from psvs_sim.targets import CirclePattern
+
+    config = PSVSConfig.load(args.config) if args.config else PSVSConfig()
+    repeats = args.repeats if args.repeats is not None else (8 if args.noise else 1)
+    if not 1 <= repeats <= 1000:
+        raise InvalidInputError(f"--repeats must lie in [1, 1000], got {repeats}")
+    n_cal = args.calibration_views if args.calibration_views is not None else built_psvs.BUILT_VIEWS
+    if args.psvs == "realistic" and not MIN_VIEWS <= n_cal <= 10000:
+        raise InvalidInputError(f"--calibration-views must lie in [{MIN_VIEWS}, 10000], got {n_cal}")
+    if args.psvs == "drawing" and not config.is_ideal:
+        raise InvalidInputError(f"{args.config} describes a built PSVS (non-zero tolerances): use --psvs realistic")
+    out = Path(args.out)
+    effects = SensorEffects() if args.noise else SensorEffects.noiseless()
+    models = {"nominal": config}
+    if args.psvs == "realistic":
+        if config.is_ideal:
+            config = PSVSConfig.realistic(**{k: v for k, v in config.to_dict().items() if k not in TOLERANCES})
+        print(f"accuracy: calibrating the built PSVS from {n_cal} rendered chessboard views", file=sys.stderr)
+        cal = built_psvs.calibrate_built_psvs(config, n_cal, args.seed, effects=effects, progress=False)
+        path = save_psvs_calibration(out / "calibration.json", cal.model,
+                                     {**cal.report(), "recovery": built_psvs.recovery(config, cal)}, paper=cal.paper)
+        models = {"nominal": config.nominal(), "calibrated": load_psvs_calibration(path, expect=config)}  # what the file says
+    # A wide board (a printed sheet on a plate): the two views of the circles then lie on
+    # board in both views, away from the floor's grid lines.
+    pattern = CirclePattern(board_margin_m=0.12)
+    rig = _ArmRig(config, pattern, args.robot) if args.rig == "arm" else _BenchRig(config, pattern)
+    centres_pat = pattern.centres()
+    mid = pattern.rows // 2
+    first, last = mid * pattern.cols, mid * pattern.cols + pattern.cols - 1
+    rows, half_b = [], config.baseline_m / 2
+    with ComplexCamera(rig.model, config, effects=effects, rng=args.seed) as cam:
+        for k, dist in enumerate(DISTANCES_M):
+            rig.move_to(dist)
+            truth = transform_points(rig.T_cam_pattern(), centres_pat)
+            true_depth = float(truth[:, 2].mean())
+            true_cd = float(np.linalg.norm(truth[last] - truth[first]))
+            images = [cam.render(rig.data).image for _ in range(repeats)]
+            for label, model in models.items():
+                ms = [measure_pattern(model, image, pattern) for image in images]
+                rows.append({"model": label, **_row(config, ms, pattern, true_depth, true_cd)})
+                r = rows[-1]
+                print(f"accuracy [{rig.name}, {'noise' if args.noise else 'no noise'}, {label} model] {k + 1}/16: "
+                      f"z = {r['distance_mm']:.1f} mm, depth error {r['depth_error_pct']:+.4f} %, diameter {r['diameter_mm']:.3f} mm, "
+                      f"centre distance {r['center_distance_mm']:.3f} mm ({r['circles_paired']} circles)", file=sys.stderr)
+    fits = {label: _fits([r for r in rows if r["model"] == label], half_b, repeats) for label in models}
+    fit = fits["nominal"]
     atomic_write_csv(out / "accuracy.csv", COLUMNS, [[r[c] for c in COLUMNS] for r in rows])
     write_json_document(
         out / "accuracy.json", SCHEMA, SCHEMA_VERSION,
@@ -277,8 +339,9 @@ def run(args) -> int:
         {"rig": rig.name, "robot": args.robot if rig.name == "arm" else None, "noise": bool(args.noise), "repeats": repeats,
          "seed": args.seed, "pattern": {"diameter_mm": pattern.diameter_m * 1000, "spacing_mm": pattern.spacing_m * 1000,
                                         "rows": pattern.rows, "cols": pattern.cols},
-         "config": config.to_dict(), "rows": rows, "z2_law": fit},
+         "psvs": args.psvs, "config": config.to_dict(), "models": {k: model_name(m) for k, m in models.items()},
+         "rows": rows, "z2_law": fit, "z2_law_by_model": fits},
     )
-    _plot(out / "accuracy.png", rows, fit, bool(args.noise), rig.name)
+    _plot(out / "accuracy.png", rows, fits, bool(args.noise), rig.name)
     print(f"accuracy: wrote {out / 'accuracy.csv'}, {out / 'accuracy.json'}, {out / 'accuracy.png'}", file=sys.stderr)
     return 0

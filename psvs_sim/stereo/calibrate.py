@@ -60,11 +60,13 @@ class CalibrationBench:
     planned flange pose is reached by inverse kinematics (poses out of reach are skipped, as
     an operator would); the board stands ``board_distance_m`` in front of the flange at the
     arm pose ``q0``. With ``robot=None`` a mocap body stands in for the flange and the board
-    is at ``T_WORLD_BOARD``. ``add_sensor(body) -> (left camera name, right camera name)``."""
+    is at ``T_WORLD_BOARD``. ``add_sensor(body) -> (left camera name, right camera name)``;
+    ``optics``: per camera, a function applied to its render before the sensor effects (a
+    built PSVS's lens remap), or None."""
 
     def __init__(self, add_sensor: Callable[[mujoco.MjsBody], tuple[str, str]], width: int, height: int,
                  board: Chessboard = DEFAULT_BOARD, robot: str | None = DEFAULT_ROBOT, q0=ARM_Q0,
-                 board_distance_m: float = 0.7, antialias: bool = True, effects=None, seed: int = 0):
+                 board_distance_m: float = 0.7, antialias: bool = True, effects=None, seed: int = 0, optics=None):
         if robot is None:
             spec = mujoco.MjSpec()
             mount = spec.worldbody.add_body()
@@ -94,6 +96,7 @@ class CalibrationBench:
         self._renderer = mujoco.Renderer(self.model, height, width)
         self._option = scene_option()
         self.effects = effects
+        self.optics = optics
         self._rng = np.random.default_rng(seed)
 
     def close(self) -> None:
@@ -122,9 +125,10 @@ class CalibrationBench:
         if T is None:
             return None
         out = []
-        for name in self.cameras:
+        for k, name in enumerate(self.cameras):
             self._renderer.update_scene(self.data, name, scene_option=self._option)
-            out.append(apply_effects(self._renderer.render(), self.effects, self._rng))
+            image = self._renderer.render()
+            out.append(apply_effects(image if self.optics is None else self.optics[k](image), self.effects, self._rng))
         return out[0], out[1], T
 
     def run(self, n_views: int, aims, shared_intrinsics: bool, rng: np.random.Generator, progress: bool = True) -> CalibrationRun:

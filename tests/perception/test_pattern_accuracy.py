@@ -78,3 +78,38 @@ def test_accuracy_with_noise_depth_spread_grows_like_z_squared(tmp_path):
     # disparity noise grows and the spread grows a little faster.
     assert 1.5 < law["depth_std_fit"]["loglog_slope"] < 3.5
     assert 0.8 < law["median_std_to_first_order_ratio"] < 1.25
+
+
+def test_accuracy_of_a_built_psvs_refuses_bad_input(tmp_path):
+    built = PSVSConfig.realistic().save(tmp_path / "built.json")
+    assert main(["accuracy", "--out", str(tmp_path / "a"), "--config", str(built)]) == 2  # a built PSVS needs --psvs realistic
+    assert main(["accuracy", "--out", str(tmp_path / "b"), "--psvs", "realistic", "--calibration-views", "3"]) == 2
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+@pytest.mark.slow
+def test_accuracy_of_a_built_psvs_nominal_against_calibrated(tmp_path):
+    """``--psvs realistic``: the drawing's model errs in depth as the exact projection of the
+    built PSVS predicts for a point on the axis (``perception.tolerance.errors``, a second
+    method: no rendering, no blobs; measured within 0.4 mm of the pattern's mean from
+    -1.7 mm at 505 mm to -16.8 mm at 1255 mm, the Z^2 growth of the paper's Fig. 13), while
+    the model its 20-view calibration gives stays within 0.07 % (measured 0.063 %)."""
+    from psvs_sim.calibration.files import load_psvs_calibration
+    from psvs_sim.perception.tolerance import errors
+    from psvs_sim.perception.two_view import GENERAL_MODEL, PAPER_MODEL, CalibratedPSVS
+
+    assert main(["accuracy", "--out", str(tmp_path), "--psvs", "realistic", "--no-noise", "--rig", "bench",
+                 "--calibration-views", "20"]) == 0
+    doc, rows = _read(tmp_path)
+    truth = PSVSConfig.realistic()
+    assert doc["psvs"] == "realistic" and doc["models"] == {"nominal": PAPER_MODEL, "calibrated": GENERAL_MODEL}
+    assert PSVSConfig.from_dict(doc["config"]) == truth
+    assert isinstance(load_psvs_calibration(tmp_path / "calibration.json", expect=truth), CalibratedPSVS)
+    assert len(rows) == 32 and {r["model_kind"] for r in rows if r["model"] == "calibrated"} == {GENERAL_MODEL}
+    nominal = [r for r in doc["rows"] if r["model"] == "nominal"]
+    calibrated = [r for r in doc["rows"] if r["model"] == "calibrated"]
+    for r in nominal:
+        predicted_mm = errors(truth, r["distance_mm"] / 1000)[0] * 1000
+        assert r["mean_depth_error_mm"] == pytest.approx(predicted_mm, abs=0.5), r["distance_mm"]
+    assert nominal[-1]["mean_depth_error_mm"] < -15.0
+    assert max(abs(r["depth_error_pct"]) for r in calibrated) < 0.07
