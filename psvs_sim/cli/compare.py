@@ -13,6 +13,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the view plans and the sensor noise")
     parser.add_argument("--quick", action="store_true", help="every 300 mm instead of every 100 mm (a smoke run)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--psvs", choices=["drawing", "realistic"], default="drawing",
+                        help="the PSVS as drawn (default) or as built with realistic tolerances, calibrated as built")
 
 
 def run(args) -> int:
@@ -27,7 +29,7 @@ def run(args) -> int:
     if args.views < MIN_VIEWS:
         raise InvalidInputError(f"--views must be at least {MIN_VIEWS} (Zhang's method), got {args.views}")
     distances = fig18.DISTANCES_M[::3] if args.quick else fig18.DISTANCES_M
-    result = experiments.run(args.out, args.views, args.seed, distances, progress=not args.quiet)
+    result = experiments.run(args.out, args.views, args.seed, distances, progress=not args.quiet, psvs=args.psvs)
     short = {"summary": {k: {q: round(v, 4) for q, v in s.items() if q.endswith("_pct")} for k, s in result["summary"].items()},
              "ratios": {k: round(v, 3) for k, v in result["ratios"].items()},
              "focal_fit": result["focal_fit"]}

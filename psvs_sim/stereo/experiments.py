@@ -12,6 +12,13 @@ Files written to ``out``:
   the per-system summary and the ratios of the rigs' errors to the PSVS's);
 * ``focal_fit.json``, ``fig6.png``, ``fig7.png`` -- seed 002's focal-length fit;
 * ``unsync.json``, ``unsync.png`` -- depth errors of an unsynchronised rig swept by the arm.
+
+``psvs="realistic"``: the PSVS is built with ``PSVSConfig.realistic()`` tolerances and
+calibrated as built (:func:`psvs_sim.calibration.built_psvs.calibrate_built_psvs`: per-view
+intrinsics and distortion, the relative pose; ``calibration/psvs.json`` then holds the
+model its calibration chose, ``calibration.json`` each tolerance's recovery), against the
+realistic rig calibrated from its images: the honest Fig. 18. Fig. 18 also gets
+``psvs_nominal``, the built PSVS measured with its drawing (the paper's equations).
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import numpy as np
 from psvs_sim.calibration import files
 from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_document
 from psvs_sim.geometry import invert_pose, rotation_angle
+from psvs_sim.perception.two_view import model_name
 from psvs_sim.stereo import fig18
 from psvs_sim.stereo.rig import StereoRigConfig
 
@@ -60,27 +68,47 @@ def rig_calibration_errors(truth: StereoRigConfig, cal: StereoRigConfig) -> dict
     }
 
 
-def run(out, n_views: int = 200, seed: int = 0, distances_m=fig18.DISTANCES_M, progress: bool = True) -> dict:
+def _calibrate_psvs(out: Path, psvs, n_views: int, seed: int, effects, progress: bool):
+    """Calibrate the PSVS from its own images, save the file and read back what it says:
+    (the model perception uses, the calibration's facts)."""
+    from psvs_sim.calibration.built_psvs import calibrate_built_psvs, recovery
+    from psvs_sim.optics.config import PSVSConfig
+    from psvs_sim.stereo.calibrate import DEFAULT_ROBOT, calibrate_psvs
+
+    path = out / "calibration" / "psvs.json"
+    if psvs.is_ideal:
+        cal_psvs, run_psvs = calibrate_psvs(psvs, n_views, seed, progress=progress, effects=effects)
+        files.save_psvs_calibration(path, cal_psvs, files.calibration_report(run_psvs))
+        cal_psvs = files.load_psvs_calibration(path, expect=psvs)
+        cal_psvs.save(out / "calibration" / "psvs_config.json")  # for anything that reads a PSVSConfig file
+        return cal_psvs, {**files.calibration_report(run_psvs), **psvs_calibration_errors(psvs, cal_psvs)}
+    cal = calibrate_built_psvs(psvs, n_views, seed, robot=DEFAULT_ROBOT, effects=effects, progress=progress)
+    report = {**cal.report(), "recovery": recovery(psvs, cal)}
+    files.save_psvs_calibration(path, cal.model, report, paper=cal.paper)
+    model = files.load_psvs_calibration(path, expect=psvs)
+    if isinstance(model, PSVSConfig):
+        model.save(out / "calibration" / "psvs_config.json")
+    return model, report
+
+
+def run(out, n_views: int = 200, seed: int = 0, distances_m=fig18.DISTANCES_M, progress: bool = True, psvs: str = "drawing") -> dict:
     """Everything of the module docstring; returns the ``compare.json`` payload."""
     from psvs_sim.optics.config import PSVSConfig
     from psvs_sim.sensor.effects import SensorEffects
-    from psvs_sim.stereo.calibrate import calibrate_psvs, calibrate_rig
+    from psvs_sim.stereo.calibrate import calibrate_rig
     from psvs_sim.stereo.focal_fit import plot_fig6_fig7, seed002_fits
     from psvs_sim.stereo.unsync import plot_unsync, shutter_offset_experiment
 
     out = Path(out)
     effects = SensorEffects()  # the same camera noise and blur for every sensor
-    psvs = PSVSConfig()  # b = 100 mm, the paper's camera
+    kind, psvs = psvs, (PSVSConfig() if psvs == "drawing" else PSVSConfig.realistic())  # b = 100 mm, the paper's camera
     rigs = {"rig_ideal": StereoRigConfig.ideal(psvs.baseline_m, K=psvs.K, width=psvs.width_px, height=psvs.height_px),
             "rig_realistic": StereoRigConfig.realistic(psvs.baseline_m, K=psvs.K, width=psvs.width_px, height=psvs.height_px)}
 
     # 1. Calibrate each sensor from its own images; save, then use what the files say.
-    _say(progress, f"calibrating the PSVS from {n_views} views")
-    cal_psvs, run_psvs = calibrate_psvs(psvs, n_views, seed, progress=progress, effects=effects)
-    files.save_psvs_calibration(out / "calibration" / "psvs.json", cal_psvs, files.calibration_report(run_psvs))
-    cal_psvs = files.load_psvs_calibration(out / "calibration" / "psvs.json")
-    cal_psvs.save(out / "calibration" / "psvs_config.json")  # for anything that reads a PSVSConfig file
-    calib = {"psvs": {**files.calibration_report(run_psvs), **psvs_calibration_errors(psvs, cal_psvs)}}
+    _say(progress, f"calibrating the PSVS ({kind}) from {n_views} views")
+    cal_psvs, calib_psvs = _calibrate_psvs(out, psvs, n_views, seed, effects, progress)
+    calib = {"psvs": calib_psvs}
     cal_rigs = {}
     for name, truth in rigs.items():
         _say(progress, f"calibrating {name} from {n_views} views")
@@ -99,13 +127,18 @@ def run(out, n_views: int = 200, seed: int = 0, distances_m=fig18.DISTANCES_M, p
     # what its imperfections cost when calibration and rectification do not model them.
     rows += fig18.error_rows(SYSTEMS[3], fig18.sweep_rig(rigs["rig_realistic"], rigs["rig_ideal"], distances_m, effects, seed,
                                                          progress, SYSTEMS[3]))
+    systems = SYSTEMS
+    if not psvs.is_ideal:  # the built PSVS used as if it were the drawing: what its tolerances cost
+        systems = SYSTEMS + ("psvs_nominal",)
+        rows += fig18.error_rows("psvs_nominal", fig18.sweep_psvs(psvs, psvs.nominal(), distances_m, effects, seed, progress))
     summary = fig18.summary(rows)
     ratios = {f"{name}_over_psvs_{q}_error": summary[name][f"{q}_mean_abs_error_pct"] / summary["psvs"][f"{q}_mean_abs_error_pct"]
-              for name in SYSTEMS[1:] for q in fig18.QUANTITIES}
+              for name in systems[1:] for q in fig18.QUANTITIES}
     header = [k for k in rows[0] if k != "note"] + ["note"]
     atomic_write_csv(out / "compare.csv", header, [[r[k] if r[k] is not None else "" for k in header] for r in rows])
     atomic_write_figure(out / "fig18.png", fig18.plot_fig18(
-        rows, f"Fig. 18: errors vs distance, b = {psvs.baseline_m * 1e3:.0f} mm, each system calibrated from its own images"))
+        rows, f"Fig. 18: errors vs distance, b = {psvs.baseline_m * 1e3:.0f} mm, each system calibrated from its own images"
+              + ("" if psvs.is_ideal else " (PSVS as built)")))
 
     # 3. Seed 002: focal-length fit and the unsynchronised rig.
     fits = seed002_fits(progress=progress)
@@ -119,7 +152,7 @@ def run(out, n_views: int = 200, seed: int = 0, distances_m=fig18.DISTANCES_M, p
     write_json_document(out / "unsync.json", "psvs_sim.unsync", 1, {"speed_mps": "m/s", "*_ms": "ms", "*_mm": "mm"},
                         {"rows": unsync})
 
-    payload = {"systems": list(SYSTEMS), "distances_mm": [float(d * 1e3) for d in distances_m], "n_calibration_views": n_views,
+    payload = {"psvs": kind, "psvs_model": model_name(cal_psvs), "systems": list(systems), "distances_mm": [float(d * 1e3) for d in distances_m], "n_calibration_views": n_views,
                "summary": summary, "ratios": ratios, "calibration": calib, "rows": rows,
                "focal_fit": [{k: v for k, v in f.to_dict().items() if k in ("lens", "focal_true_px", "focal_fit_px", "focal_error_pct")}
                              for f in fits]}

@@ -154,10 +154,11 @@ class _PatternScene:
 
 def sweep_psvs(truth, calibrated, distances_m=DISTANCES_M, effects=None, seed: int = 0, progress: bool = False) -> list[Measurement]:
     """The PSVS ``truth`` renders complex images (with sensor ``effects``; None = the
-    default ``SensorEffects``); ``calibrated`` reconstructs (paper's equations)."""
+    default ``SensorEffects``); ``calibrated`` reconstructs (a ``PSVSConfig``: the paper's
+    equations; a ``CalibratedPSVS``: the general model)."""
     from psvs_sim.sensor.effects import SensorEffects
 
-    from psvs_sim.optics.reconstruction import reconstruct
+    from psvs_sim.perception.stereo import triangulate
     from psvs_sim.sensor.complex_camera import ComplexCamera
     from psvs_sim.sensor.psvs_rig import add_psvs
 
@@ -171,7 +172,7 @@ def sweep_psvs(truth, calibrated, distances_m=DISTANCES_M, effects=None, seed: i
             frame = cam.render(scene.data)
             try:
                 gl, gr = blob_grid(frame.image, PATTERN, u_split=calibrated.principal_point[0])
-                out.append(measure(gl, gr, lambda a, b: reconstruct(calibrated, a, b), float(D), float(D)))
+                out.append(measure(gl, gr, lambda a, b: triangulate(calibrated, a, b), float(D), float(D)))
             except InvalidInputError as exc:
                 out.append(_not_measured(float(D), float(D), str(exc)))
             _progress(progress, "PSVS", out[-1])
