@@ -53,7 +53,7 @@ PARADIGM1 = {
     "sensor": {"mode": "fast", "noise": True, "centroid_sigma_px": 0.01, "observation_image_size_px": None},
     "disturbances": {"frame_dropout_probability": 0.0, "occlusions": [], "target_motion": {"kind": "none"}},
     "belief": {"baseline_error_mm": 0.0, "focal_length_error_pct": 0.0, "principal_point_error_px": [0.0, 0.0],
-               "hand_eye_error_mm_deg": [0.0] * 6},
+               "hand_eye_error_mm_deg": [0.0] * 6, "psvs_calibration": None},
 }
 
 VARIANTS = {
@@ -92,6 +92,12 @@ VARIANTS = {
         "start": RANDOM_START,
         "belief": {"baseline_error_mm": 1.0, "focal_length_error_pct": 0.5, "principal_point_error_px": [2.0, -1.0],
                    "hand_eye_error_mm_deg": [0.5, -0.5, 0.5, 0.2, -0.2, 0.2]}},
+    "paradigm1_built": {
+        "description": "Paradigm 1 with a PSVS as built (PSVSConfig.realistic(): tilted and displaced mirrors, lens "
+                       "distortion, a tilted sensor) that perception measures with its drawing (the paper's "
+                       "equations); set belief.psvs_calibration to a calibration of it (psvs-sim accuracy --psvs "
+                       "realistic writes one) to servo with the calibrated model.",
+        "psvs": PSVSConfig.realistic().to_dict()},
     "puma560_b120_latency100_dropout10": {
         "description": "A harder bench: PUMA 560, a 120 mm baseline, 100 ms latency, 10 % dropped frames, random start.",
         **PUMA560, "psvs": {"baseline_m": 0.120},

@@ -47,6 +47,7 @@ from psvs_sim.control.pbvs import AdaptiveGain
 from psvs_sim.control.policy import IBVSPolicy, PBVSPolicy
 from psvs_sim.errors import ControllerError, InvalidInputError
 from psvs_sim.evaluation.env_facts import servo_env_facts
+from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.sim.servo import DEFAULT_GAIN
 
 OBS_MODES = ("pose", "features", "image", "state")
@@ -226,6 +227,9 @@ class ControllerSpec:
         elif self.kind == "pbvs-adaptive":
             controller = PBVSPolicy(_adaptive_gain(self.name, p), facts.twist_scale)
         elif self.kind == "ibvs":
+            if not isinstance(facts.config, PSVSConfig):  # IBVS's interaction matrix lives in the drawing's views
+                raise InvalidInputError(f"controller {self.name!r} (IBVS) needs the PSVS as drawn, the scenario's "
+                                        "belief.psvs_calibration holds a general calibrated model: use a PBVS controller")
             controller = IBVSPolicy(facts.config, facts.leds_tob, facts.T_cam_tob_desired, p["gain"],
                                     p["interaction"], facts.twist_scale)
         elif self.kind == "module":
