@@ -22,13 +22,19 @@ def test_source_stamp_changes_with_any_file_of_the_tree(tmp_path):
     b = pkg / "sub" / "b.py"
     st = b.stat()
     os.utime(b, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # an edit in a nested file
-    assert jit.source_stamp(pkg) != first
+    edited = jit.source_stamp(pkg)
+    assert edited != first
+    b.write_text("y = 20\n")  # a change of size
+    os.utime(b, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # with the same modification time
+    resized = jit.source_stamp(pkg)
+    assert resized != edited
     (pkg / "c.py").write_text("")  # a new file
-    second = jit.source_stamp(pkg)
-    (pkg / "c.py").unlink()
-    assert jit.source_stamp(pkg) != second
-    (pkg / "notes.txt").write_text("not source")
-    assert jit.source_stamp(pkg) == jit.source_stamp(pkg)
+    added = jit.source_stamp(pkg)
+    assert added != resized
+    (pkg / "c.py").unlink()  # and its removal
+    assert jit.source_stamp(pkg) == resized
+    (pkg / "notes.txt").write_text("not source")  # files other than .py do not count
+    assert jit.source_stamp(pkg) == resized
 
 
 def test_cache_dir_is_keyed_by_the_package_stamp(monkeypatch, tmp_path):
