@@ -104,8 +104,9 @@ def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smoot
         positions = np.column_stack([s(tq) for s in pos_splines])
         quat = _continuous_quaternions(rotations.as_quat())
         gcv = np.column_stack([make_smoothing_spline(tau_rec, quat[:, k])(tau_rec) for k in range(4)])
-        # |d^3 q / dt^3| of a unit quaternion is about half the angular jerk (small rates).
-        stiff = least_smoothing_spline(tau_rec, quat, None, 0.5 * max_angular_jerk)(tau_rec)
+        # |d^3 q / dt^3| of a unit quaternion is about half the angular jerk (small rates), and
+        # the bound holds per component: four components within j/4 keep the norm within j/2.
+        stiff = least_smoothing_spline(tau_rec, quat, None, 0.25 * max_angular_jerk)(tau_rec)
         # Whichever is smoother (farther from the data): GCV for noise, the bound for the arm.
         quat = stiff if np.sum((stiff - quat) ** 2) > np.sum((gcv - quat) ** 2) else gcv
         rotations = Rotation.from_quat(quat / np.linalg.norm(quat, axis=1, keepdims=True))
