@@ -15,7 +15,11 @@ def test_pliers_run_writes_images_csv_and_summary(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 1000
     doc = read_json_document(tmp_path / "summary.json", SCHEMA, [SCHEMA_VERSION])
     assert doc["status_counts"] == {"matched": 1} and doc["pairs_total"] == 100
-    assert doc["accuracy"]["error_over_bound"] < 3.0
+    # The mean distance to the pliers' outline against the first-order pixel-quantisation bound
+    # (edges.accuracy): measured 1.00 with 100 pairs (1.08 with 500, README). A distance to an
+    # outline cannot exceed the 3-D error, so well beyond 1 is a reconstruction error; far
+    # below 1 the error measure would be broken.
+    assert 0.5 < doc["accuracy"]["error_over_bound"] < 1.5
     rows = list(csv.DictReader(open(tmp_path / "pairs.csv")))
     assert len(rows) == 100 and {"u_left_px", "disparity_px", "z_mm", "error_mm", "bound_mm"} <= set(rows[0])
     assert 700 < float(rows[0]["z_mm"]) < 800  # the pliers lie at 750 mm

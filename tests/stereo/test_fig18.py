@@ -21,15 +21,32 @@ def test_disc_widths_are_blur_robust():
     assert (u, v) == pytest.approx((320.5 / 8 - 0.5, 240.5 / 8 - 0.5), abs=0.02)
 
 
+#: Bounds on |error| (%) per system and distance: (depth, centre distance, diameter), about 3x
+#: what these fixed, seeded scenes measure (in brackets); the diameter grows with distance as
+#: the circles shrink to a few pixels (README, Fig. 18).
+BOUNDS_PCT = {
+    ("ideal", 700): (0.03, 0.04, 1.0),  # (0.0087, 0.0136, 0.33)
+    ("ideal", 1500): (0.13, 0.015, 1.5),  # (0.042, 0.0045, 0.49)
+    ("realistic", 700): (0.016, 0.08, 0.9),  # (0.0051, 0.027, 0.30)
+    ("realistic", 1500): (0.045, 0.04, 1.6),  # (0.0149, 0.0128, 0.54)
+    ("psvs", 600): (0.004, 0.15, 0.6),  # (0.0012, 0.0495, 0.19)
+    ("psvs", 1800): (0.055, 0.11, 3.0),  # (0.0185, 0.035, 2.20)
+}
+
+
+def _check(name, rows):
+    for r in rows:
+        depth, centre, diameter = BOUNDS_PCT[(name, round(r["distance_mm"]))]
+        assert abs(r["depth_error_pct"]) < depth, (name, r)
+        assert abs(r["centre_distance_error_pct"]) < centre, (name, r)
+        assert abs(r["diameter_error_pct"]) < diameter, (name, r)
+
+
 @pytest.mark.parametrize("make", [StereoRigConfig.ideal, StereoRigConfig.realistic])
 def test_rig_with_its_true_model_measures_the_pattern(make):
     rig = make()
     m = fig18.sweep_rig(rig, rig, [0.7, 1.5])
-    rows = fig18.error_rows("rig", m)
-    for r in rows:
-        assert abs(r["depth_error_pct"]) < 0.1
-        assert abs(r["centre_distance_error_pct"]) < 0.3
-        assert abs(r["diameter_error_pct"]) < 3.0
+    _check(make.__name__, fig18.error_rows("rig", m))
     # The realistic rig used as an ideal one (imperfections ignored) is visibly wrong.
     if make is StereoRigConfig.realistic:
         bad = fig18.error_rows("naive", fig18.sweep_rig(rig, StereoRigConfig.ideal(), [1.5]))[0]
@@ -41,8 +58,7 @@ def test_psvs_with_its_true_model_measures_the_pattern():
 
     cfg = PSVSConfig()
     rows = fig18.error_rows("psvs", fig18.sweep_psvs(cfg, cfg, [0.6, 1.8]))
-    for r in rows:
-        assert abs(r["depth_error_pct"]) < 0.1 and abs(r["centre_distance_error_pct"]) < 0.3 and abs(r["diameter_error_pct"]) < 3.0
+    _check("psvs", rows)
     s = fig18.summary(rows)["psvs"]
     assert s["distances_measured_mm"] == [600.0, 1800.0]
 

@@ -1,4 +1,5 @@
-"""Seed 002's focal-length fit: exact on exact data, within 0.5 % on rendered disparities."""
+"""Seed 002's focal-length fit: exact on exact data, and on rendered disparities within 3x the
+error measured (a biased baseline or disparity shows)."""
 
 import numpy as np
 import pytest
@@ -16,10 +17,16 @@ def test_fit_is_exact_on_exact_pairs():
         fit_focal_px([1.0], [10.0], 0.128)
 
 
+#: Bounds on the fit's error (%): 3x the -0.0034 % / -0.0375 % that the rendered disparities give
+#: (pixel quantisation of the centroids; fixed scene, no noise). A baseline or disparity off by
+#: 0.4 % moves the fit by 0.4 %.
+FOCAL_ERROR_PCT = {"6mm": 0.011, "2.5mm": 0.12}
+
+
 def test_rendered_fit_recovers_both_lenses():
     fits = seed002_fits()
     for fit in fits:
-        assert abs(fit.error_pct) < 0.5, fit.name
+        assert abs(fit.error_pct) < FOCAL_ERROR_PCT[fit.name], fit.name
         assert fit.focal_true_px == SEED002_LENSES_PX[fit.name]
     by = {f.name: f for f in fits}
     # The long lens cannot see a point 64 mm off its axis at 100 mm in a 640 px image.
