@@ -20,6 +20,15 @@ ARM_VIEWS = 160
 CASES = [(N_VIEWS, 0, None), pytest.param(ARM_VIEWS, 0, "puma761", marks=pytest.mark.slow),
          pytest.param(ARM_VIEWS, 1, "puma761", marks=pytest.mark.slow), pytest.param(N_VIEWS, 1, None, marks=pytest.mark.slow)]
 EFFECTS = SensorEffects()  # calibration images with the camera's noise and blur
+# Bounds, about 3x the worst of what the default case measures (rig / PSVS, seed 0, 120 views:
+# focal 0.018 % / 0.026 %, principal point 0.58 / 0.58 px, baseline 0.015 / 0.025 mm, hand-eye
+# 0.15 / 0.28 mm and 0.022 / 0.018 deg) and the arm-driven runs the README reports (focal
+# 0.025 %, principal point 0.98 px, baseline 0.013 mm, hand-eye 0.17 mm and 0.036 deg).
+FOCAL_REL = 8e-4
+PRINCIPAL_PX = 1.0  # 1.02x the arm runs' 0.98 px: already at the figure
+BASELINE_M = 0.075e-3
+HAND_EYE_M = 0.8e-3
+HAND_EYE_DEG = 0.11
 
 
 def test_detected_corners_are_where_opencv_projects_them():
@@ -45,13 +54,13 @@ def test_rig_calibration_recovers_the_truth(n_views, seed, robot):
     s = run.stereo
     assert s.n_views_left >= 60 and s.n_views_right >= 60 and s.n_views >= 40
     for K, K0 in ((cal.K_left, truth.K_left), (cal.K_right, truth.K_right)):
-        assert np.all(np.abs(np.diag(K)[:2] / np.diag(K0)[:2] - 1) < 0.005)
-        assert np.all(np.abs(K[:2, 2] - K0[:2, 2]) < 1.0)
-    assert abs(cal.baseline_m - truth.baseline_m) < 0.5e-3
+        assert np.all(np.abs(np.diag(K)[:2] / np.diag(K0)[:2] - 1) < FOCAL_REL)
+        assert np.all(np.abs(K[:2, 2] - K0[:2, 2]) < PRINCIPAL_PX)
+    assert abs(cal.baseline_m - truth.baseline_m) < BASELINE_M
     # The toe-in/tilt/roll of the right camera is found (0.3 deg), not assumed away.
     assert relative_rotation_deg(run) == pytest.approx(np.degrees(rotation_angle(truth.T_left_right[:3, :3])), abs=0.05)
     E = invert_pose(truth.T_flange_left) @ cal.T_flange_left
-    assert np.linalg.norm(E[:3, 3]) < 1e-3 and np.degrees(rotation_angle(E[:3, :3])) < 0.2
+    assert np.linalg.norm(E[:3, 3]) < HAND_EYE_M and np.degrees(rotation_angle(E[:3, :3])) < HAND_EYE_DEG
 
 
 @pytest.mark.parametrize("n_views,seed,robot", CASES)
@@ -61,12 +70,13 @@ def test_psvs_calibration_recovers_the_truth(n_views, seed, robot):
     truth = PSVSConfig()
     cal, run = calibrate_psvs(truth, n_views, seed=seed, progress=False, effects=EFFECTS, robot=robot)
     assert run.stereo.shared_intrinsics and run.stereo.n_views >= 40
-    assert abs(cal.f_px / truth.f_px - 1) < 0.005
-    assert np.all(np.abs(np.subtract(cal.principal_point, truth.principal_point)) < 1.0)
-    assert abs(cal.baseline_m - truth.baseline_m) < 0.5e-3
-    assert relative_rotation_deg(run) < 0.05  # the virtual cameras are parallel by construction
+    assert abs(cal.f_px / truth.f_px - 1) < FOCAL_REL
+    assert np.all(np.abs(np.subtract(cal.principal_point, truth.principal_point)) < PRINCIPAL_PX)
+    assert abs(cal.baseline_m - truth.baseline_m) < BASELINE_M
+    # The virtual cameras are parallel by construction: 0.0036 deg measured (default case).
+    assert relative_rotation_deg(run) < 0.015
     E = invert_pose(truth.T_flange_cam) @ cal.T_flange_cam
-    assert np.linalg.norm(E[:3, 3]) < 1e-3 and np.degrees(rotation_angle(E[:3, :3])) < 0.2
+    assert np.linalg.norm(E[:3, 3]) < HAND_EYE_M and np.degrees(rotation_angle(E[:3, :3])) < HAND_EYE_DEG
 
 
 def _synthetic_views(n, rng, board=DEFAULT_BOARD):
