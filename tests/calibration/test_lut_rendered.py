@@ -19,8 +19,9 @@ def test_psvs_lut_absorbs_the_plate_and_matches_the_equations(tmp_path):
     assert e["lut_bilinear_linear_depth"]["max_abs_mm"] < 0.2**2 / (4 * 0.7) * 1e3 + 3.0
     assert e["lut_bilinear_linear_depth"]["mean_mm"] > 2.0  # the bias has the curvature's sign: z overestimated
     # interpolating 1/z removes it: then the table is as good as the paper's equations
+    # (measured 0.74 / 0.48 mm rms: the README's 0.45 / 0.49 mm on a longer run)
     assert e["lut_bilinear_inverse_depth"]["rms_mm"] < 2.0
-    assert e["analytic_on_the_lut_matches"]["rms_mm"] < 2.0
+    assert e["analytic_on_the_lut_matches"]["rms_mm"] < 1.5
     tables, sensor = load_tables(tmp_path / "tables.npz")
     assert sensor == "psvs" and list(tables) == ["gray"]
     assert (tmp_path / "fig4_1.png").stat().st_size > 10_000

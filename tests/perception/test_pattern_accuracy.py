@@ -34,9 +34,11 @@ def test_pattern_measurements_on_rendered_images(bench, z):
     scene.place("pattern", make_pose(rot_z(0.02), [0.004, -0.003, z]))
     m = measure_pattern(CFG, cam.render(scene.data).image, PATTERN)
     assert m.n_pairs == PATTERN.rows * PATTERN.cols and m.row_count == PATTERN.cols
-    assert abs(m.depth_m - z) < 1e-3 * z  # < 0.1 %
-    assert abs(m.diameter_m - PATTERN.diameter_m) < 0.6e-3
-    assert abs(m.center_distance_m - (PATTERN.cols - 1) * PATTERN.spacing_m) < 0.3e-3
+    # About 3x the largest error of these three seeded renders (depth 0.0101 / 0.0018 / 0.0193 %,
+    # diameter 0.003 / 0.013 / 0.002 mm, centre distance 0.017 / 0.037 / 0.010 mm).
+    assert abs(m.depth_m - z) < 0.06e-2 * z
+    assert abs(m.diameter_m - PATTERN.diameter_m) < 0.04e-3
+    assert abs(m.center_distance_m - (PATTERN.cols - 1) * PATTERN.spacing_m) < 0.11e-3
 
 
 def test_pattern_not_in_view_gives_nan(bench):
@@ -63,6 +65,7 @@ def test_accuracy_command_noise_free(tmp_path, rig):
     assert np.allclose(dist, 505 + 50 * np.arange(16), atol=1e-6)  # the arm holds the PSVS exactly (IK)
     for key in ("depth_mm", "depth_error_pct", "diameter_mm", "diameter_error_mm", "center_distance_mm", "center_distance_error_mm"):
         assert all(np.isfinite(float(r[key])) for r in rows), key
+    # Measured: depth at most 0.052 % (arm) / 0.077 % (bench), centre distance 0.10 / 0.16 mm.
     assert max(abs(float(r["depth_error_pct"])) for r in rows) < 0.1
     assert max(abs(float(r["center_distance_error_mm"])) for r in rows) < 0.5
     assert (tmp_path / "accuracy.png").stat().st_size > 10_000

@@ -25,7 +25,7 @@ def test_tracking_a_ruckig_trajectory(robot):
         reports[name] = execute(model, data, traj, **kwargs)
     assert reports["velocity_ff"].max_error_rad < 1e-3  # < 0.06 deg: no visible lag
     assert reports["inertia_ff"].max_error_rad < 1e-4
-    assert reports["inertia_ff"].final_error_rad < 1e-6
+    assert reports["inertia_ff"].final_error_rad < 1e-8  # 2.8e-9 rad measured on both arms
     # the plain position command (ctrl = q_ref) lags by (kv + b) qd / kp
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)

@@ -10,14 +10,16 @@ def test_depth_error_on_the_moving_arm_grows_with_offset_and_speed_and_matches_t
     rows = shutter_offset_experiment(StereoRigConfig.ideal(), depth_m=1.0, speeds_mps=(0.1, 0.5), offsets_s=(0.0, 0.005, 0.02))
     err = {(r["speed_mps"], r["shutter_offset_ms"]): r["depth_error_mm"] for r in rows}
     for v in (0.1, 0.5):
-        assert abs(err[(v, 0.0)]) < 0.2  # synchronised: no error at any speed
+        assert abs(err[(v, 0.0)]) < 0.0075  # synchronised: no error at any speed (0.0024 mm measured)
         assert abs(err[(v, 0.0)]) < abs(err[(v, 5.0)]) < abs(err[(v, 20.0)])
     assert abs(err[(0.1, 20.0)]) < abs(err[(0.5, 20.0)])
     for r in rows:
-        # The rendered error is the effective-baseline prediction -Z v dt / (b + v dt) (to 0.3 mm + 2 %).
-        assert r["depth_error_mm"] == pytest.approx(r["predicted_error_mm"], abs=0.3 + 0.02 * abs(r["predicted_error_mm"]))
-        # ... and the exact projection from the cameras' true poses agrees with the formula.
-        assert r["exact_error_mm"] == pytest.approx(r["predicted_error_mm"], abs=0.05 + 0.002 * abs(r["predicted_error_mm"]))
+        # The rendered error is the effective-baseline prediction -Z v dt / (b + v dt), to 0.45 mm:
+        # 3x the largest difference measured (0.15 mm, the rendered centroids).
+        assert r["depth_error_mm"] == pytest.approx(r["predicted_error_mm"], abs=0.45)
+        # ... and the exact projection from the cameras' true poses agrees with the formula, to
+        # 1.5e-3 relative: 3x the largest measured (4.5e-4 at 0.5 m/s, 20 ms).
+        assert r["exact_error_mm"] == pytest.approx(r["predicted_error_mm"], rel=1.5e-3, abs=1e-3)
 
 
 def test_prediction_by_hand():

@@ -15,14 +15,15 @@ def circle_run():
     setup.servo.close()
 
 
-def test_recorded_every_70_ms_and_within_1_mm(circle_run):
+def test_recorded_every_70_ms_and_within_3x_the_measured_error(circle_run):
     setup, run = circle_run
     taught, s = run.taught, run.summary
     assert taught.record_cycle_s == 0.07
     k = taught.t_s / 0.07
     assert np.allclose(k, np.round(k), atol=1e-9) and np.all(np.diff(np.round(k)) >= 1)
     assert s["lost_cycles"] == 0 and len(taught) == int(np.ceil(setup.operator.duration / 0.07 - 1e-9))
-    assert s["teach_rms_error_mm"] < 1.0 and s["teach_max_error_mm"] < 2.0
+    # Recorded against the true TOB: 0.0149 mm rms / 0.051 mm max measured (seed 3); about 3x.
+    assert s["teach_rms_error_mm"] < 0.045 and s["teach_max_error_mm"] < 0.15
     assert s["max_joint_velocity_ratio"] <= 1.0 and s["max_joint_acceleration_ratio"] <= 1.0
 
 
