@@ -1,0 +1,230 @@
+"""Mutation testing of chosen modules with Cosmic Ray, each against the tests that cover it.
+
+    nice -n 19 python scripts/mutation.py psvs_sim/control/pbvs.py [more modules ...] [--out runs/mutation]
+
+Why Cosmic Ray: it mutates the source file on disk and runs any test command, so it also
+mutates the bodies of the ``@njit`` kernels (mutmut 3 instruments undecorated functions
+only, which would skip most of optics, perception and control). Each mutant runs its test
+subset with ``NUMBA_DISABLE_JIT=1``: the kernels run as the same Python (the suites pass that
+way), without a 15 s recompilation per mutant (the kernel cache is keyed by every source
+file's stamp).
+
+The mutants are made in a copy of the repository (its tracked files, plus the working
+tree's changes), never in this checkout, so a run can go on while one works here. Per
+module the script writes ``<module>.sqlite`` (the Cosmic Ray session) and ``summary.json``
+into ``--out`` and prints, per module, the mutants, those killed, the survivors explained
+as equivalent in ``tests/mutation_equivalents.md`` and the score: killed / (all -
+equivalent). Survivors that are not explained are listed with their diffs.
+
+The equivalents file holds one row per equivalent mutant:
+``| module | line | operator | mutant | why it changes nothing |`` (``line`` is 1-based; the
+operator is Cosmic Ray's name, e.g. ``core/NumberReplacer``; ``mutant`` is the mutated
+line's code as in the diff, which is what identifies a row when several mutants share a
+line and operator).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+EQUIVALENTS = REPO / "tests" / "mutation_equivalents.md"
+
+#: The tests that exercise each module: its own unit tests and the tests of its direct users
+#: that check numbers (not the slow end-to-end suites).
+TESTS = {
+    "psvs_sim/teach/resample.py": ["tests/teach/test_teach_resample.py"],
+    "psvs_sim/control/pbvs.py": ["tests/control/test_pbvs.py"],
+    "psvs_sim/control/dls.py": ["tests/control/test_dls.py"],
+    "psvs_sim/optics/reconstruction.py": ["tests/optics/test_reconstruction.py"],
+    "psvs_sim/optics/refraction.py": ["tests/optics/test_refraction.py"],
+    "psvs_sim/optics/mirrors.py": ["tests/optics/test_mirrors.py"],
+    "psvs_sim/optics/complex_image.py": ["tests/optics/test_complex_image.py"],
+    "psvs_sim/optics/projection.py": ["tests/optics/test_projection.py"],
+    "psvs_sim/perception/stereo.py": ["tests/perception/test_pose_and_reconstruction.py"],
+}
+
+#: Operators left out: bitwise and shift operators on floats raise TypeError at once (a
+#: mutant every test kills at the cost of a run), and removing a decorator in these modules
+#: removes ``@njit`` (the identity under NUMBA_DISABLE_JIT: equivalent by construction) or a
+#: ``@dataclass``/``@property`` (an error on first use).
+EXCLUDED_OPERATORS = [
+    r"core/ReplaceBinaryOperator_.*_(BitOr|BitAnd|BitXor|LShift|RShift)$",
+    r"core/ReplaceBinaryOperator_(BitOr|BitAnd|BitXor|LShift|RShift)_.*",
+    r"core/RemoveDecorator",
+    r"core/VariableReplacer",
+    r"core/VariableInserter",
+]
+
+
+def _copy_repository(dest: Path) -> None:
+    """The tracked and untracked-but-not-ignored files of this checkout, as they are now."""
+    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                           cwd=REPO, check=True, capture_output=True).stdout.split(b"\0")
+    for name in filter(None, files):
+        src = REPO / os.fsdecode(name)
+        if src.is_file():
+            (dest / os.fsdecode(name)).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / os.fsdecode(name))
+    # psvs_sim.models is the top-level models/ folder (pyproject's package-dir mapping).
+    (dest / "psvs_sim" / "models").symlink_to(dest / "models", target_is_directory=True)
+
+
+def _equivalents() -> list[tuple[str, int, str, str]]:
+    rows = []
+    if EQUIVALENTS.exists():
+        for line in EQUIVALENTS.read_text().splitlines():
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if len(cells) >= 5 and cells[1].isdigit():
+                rows.append((cells[0].strip("`"), int(cells[1]), cells[2].strip("`"), cells[3].strip("`")))
+    return rows
+
+
+def _mutated_line(diff: str) -> str:
+    added = [ln[1:].strip() for ln in (diff or "").splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    return added[0] if added else ""
+
+
+def _config(module: str, tests: list[str], timeout: float) -> str:
+    command = " ".join([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:randomly", "-p", "no:cacheprovider",
+                        "-m", "'not slow'", *tests])
+    excluded = ", ".join(json.dumps(e) for e in EXCLUDED_OPERATORS)
+    return (f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
+            f"test-command = {json.dumps(command)}\n\n[cosmic-ray.distributor]\nname = \"local\"\n\n"
+            f"[cosmic-ray.filters.operators-filter]\nexclude-operators = [{excluded}]\n")
+
+
+def _run(cmd: list[str], cwd: Path, log) -> None:
+    tool = Path(sys.executable).parent / cmd[0]  # Cosmic Ray's commands beside this interpreter
+    subprocess.run([str(tool), *cmd[1:]], cwd=cwd, check=True, stdout=log, stderr=subprocess.STDOUT)
+
+
+def _results(db: Path):
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import TestOutcome, WorkerOutcome
+
+    with use_db(str(db), WorkDB.Mode.open) as wdb:
+        for item, result in wdb.completed_work_items:
+            if result.worker_outcome == WorkerOutcome.SKIPPED:
+                continue
+            m = item.mutations[0]
+            yield {
+                "line": m.start_pos[0],
+                "operator": m.operator_name,
+                "occurrence": m.occurrence,
+                "killed": result.test_outcome != TestOutcome.SURVIVED,
+                "incompetent": result.test_outcome == TestOutcome.INCOMPETENT,
+                "diff": result.diff or "",
+            }
+
+
+def _carry_over_kills(db: Path, previous: Path, module_sha: str) -> int:
+    """Mark as killed the mutants that ``previous`` (a session of the same, unchanged module)
+    killed: tests are only ever added, so they stay killed. Returns how many were carried."""
+    from cosmic_ray.work_db import WorkDB, use_db
+
+    old_summary = previous.parent / "summary.json"
+    shas = {s["module"]: s.get("module_sha256") for s in json.loads(old_summary.read_text())} if old_summary.exists() else {}
+    if not previous.exists() or module_sha not in shas.values():
+        return 0
+    with use_db(str(previous), WorkDB.Mode.open) as old:
+        killed = {(m.operator_name, m.occurrence): r for item, r in old.completed_work_items
+                  for m in item.mutations[:1] if r.is_killed and r.test_outcome is not None}
+    n = 0
+    with use_db(str(db), WorkDB.Mode.open) as new:
+        for item in list(new.pending_work_items):
+            m = item.mutations[0]
+            if (m.operator_name, m.occurrence) in killed:
+                new.set_result(item.job_id, killed[(m.operator_name, m.occurrence)])
+                n += 1
+    return n
+
+
+def mutate_module(module: str, tests: list[str], work: Path, out: Path, timeout: float,
+                  previous: Path | None = None) -> dict:
+    name = module.replace("/", ".").removesuffix(".py")
+    cfg = out / f"{name}.toml"
+    db = out / f"{name}.sqlite"
+    cfg.write_text(_config(module, tests, timeout))
+    db.unlink(missing_ok=True)
+    sha = hashlib.sha256((work / module).read_bytes()).hexdigest()
+    with (out / f"{name}.log").open("w") as log:
+        _run(["cosmic-ray", "init", str(cfg), str(db)], work, log)
+        _run(["cr-filter-operators", str(db), str(cfg)], work, log)
+        carried = _carry_over_kills(db, previous / f"{name}.sqlite", sha) if previous else 0
+        _run(["cosmic-ray", "baseline", str(cfg)], work, log)
+        _run(["cosmic-ray", "exec", str(cfg), str(db)], work, log)
+    results = list(_results(db))
+    equivalents = [e for e in _equivalents() if e[0] == module]
+    survivors, explained = [], []
+    for r in results:
+        if r["killed"]:
+            continue
+        code = _mutated_line(r["diff"])
+        match = any(line == r["line"] and op == r["operator"] and mutant == code for _, line, op, mutant in equivalents)
+        (explained if match else survivors).append({**r, "mutant": code})
+    killed = sum(r["killed"] for r in results)
+    counted = len(results) - len(explained)
+    return {
+        "module": module,
+        "module_sha256": sha,
+        "tests": tests,
+        "carried_over_kills": carried,
+        "mutants": len(results),
+        "killed": killed,
+        "equivalent": len(explained),
+        "survived_unexplained": len(survivors),
+        "score": killed / counted if counted else 1.0,
+        "survivors": survivors,
+    }
+
+
+def _write_summary(path: Path, summary: dict) -> None:
+    """Add (or replace) one module's summary in ``path``."""
+    kept = [s for s in (json.loads(path.read_text()) if path.exists() else []) if s["module"] != summary["module"]]
+    path.write_text(json.dumps(kept + [summary], indent=1))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("modules", nargs="+", help=f"module paths; known test subsets: {', '.join(TESTS)}")
+    ap.add_argument("--tests", nargs="+", help="test files for every module given (default: the table TESTS)")
+    ap.add_argument("--out", default="runs/mutation", help="where the sessions and summary.json go")
+    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per mutant's test run (a timeout kills it)")
+    ap.add_argument("--previous", help="an earlier --out: its kills of an unchanged module are kept, "
+                    "only its other mutants run again (tests are only ever added)")
+    args = ap.parse_args(argv)
+    os.nice(max(0, 19 - os.nice(0)))  # a shared machine: the lowest priority
+    os.environ["NUMBA_DISABLE_JIT"] = "1"
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    for m in args.modules:
+        if m not in TESTS and not args.tests:
+            ap.error(f"no test subset known for {m}: give --tests")
+        if not (REPO / m).is_file():
+            ap.error(f"no such module file: {m}")
+    with tempfile.TemporaryDirectory(prefix="psvs_mutation_") as tmp:
+        work = Path(tmp)
+        _copy_repository(work)
+        for m in args.modules:
+            previous = Path(args.previous).resolve() if args.previous else None
+            s = mutate_module(m, args.tests or TESTS[m], work, out, args.timeout, previous)
+            print(f"{m}: {s['mutants']} mutants, {s['killed']} killed, {s['equivalent']} equivalent, "
+                  f"{s['survived_unexplained']} unexplained survivors, score {100 * s['score']:.1f} %", flush=True)
+            for r in s["survivors"]:
+                print(f"  survived: line {r['line']} {r['operator']}: {r['mutant']}", flush=True)
+            _write_summary(out / "summary.json", s)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
