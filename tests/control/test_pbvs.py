@@ -106,3 +106,63 @@ def test_bad_inputs():
         pbvs_twist(DESIRED, DESIRED, gain=-1.0)
     with pytest.raises(InvalidInputError, match="l0"):
         AdaptiveGain(l0=0.1, linf=0.4)
+
+
+def test_interaction_matrix_at_and_just_above_zero_rotation():
+    from psvs_sim.geometry import skew
+
+    # At theta = 0 the series is the identity. Just above the 1e-8 switch, theta / 2 takes
+    # _sinc's Taylor branch; there k -> 1/12 and k [tu]x^2 is about 1e-17, so L is
+    # blockdiag(R, I + [tu]x / 2) to rounding.
+    assert np.array_equal(interaction_matrix(make_pose(t=[0.01, -0.02, 0.5])), np.block(
+        [[np.eye(3), np.zeros((3, 3))], [np.zeros((3, 3)), np.eye(3)]]))
+    axis = np.array([2.0, -1.0, 2.0]) / 3.0
+    for theta in (1.5e-8, 5e-8):
+        R = rotation_from_theta_u(theta * axis)
+        L = interaction_matrix(make_pose(R, [0.01, -0.02, 0.5]))
+        expected = np.zeros((6, 6))
+        expected[:3, :3] = R
+        expected[3:, 3:] = np.eye(3) + 0.5 * skew(theta * axis)
+        np.testing.assert_allclose(L, expected, rtol=0, atol=1e-15)
+
+
+def test_gain_checks_on_the_fast_path():
+    T = make_pose(t=[0.01, 0.0, 0.6])
+    # The default gain is 0.5 (ViSP's vpServo default in the paper's runs).
+    np.testing.assert_array_equal(pbvs_twist(T, DESIRED), pbvs_twist(T, DESIRED, gain=0.5))
+    # c*t_c = t* - t = (-0.01, 0, -0.05): the camera moves right and towards the TOB.
+    np.testing.assert_allclose(pbvs_twist(T, DESIRED, gain=0.5)[:3], [0.005, 0.0, 0.025], rtol=1e-12)
+    for bad in (0.0, -0.5, float("inf"), float("nan")):
+        with pytest.raises(InvalidInputError, match="gain"):
+            pbvs_twist(T, DESIRED, gain=bad)
+
+
+def test_adaptive_gain_parameters():
+    import dataclasses
+
+    # slope0 = 0 is allowed: a constant gain l0.
+    assert AdaptiveGain(2.0, 0.5, 0.0)(10.0) == 2.0
+    with pytest.raises(InvalidInputError, match="l0"):
+        AdaptiveGain(l0=0.4, linf=0.4)  # l0 must exceed linf, not equal it
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        AdaptiveGain().l0 = 1.0
+
+
+def test_twist_from_error_alone_is_the_pose_twist():
+    from psvs_sim.control.pbvs import twist_from_error
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        T = random_pose(rng) @ DESIRED
+        e, _ = pbvs_error(T, DESIRED)
+        np.testing.assert_allclose(twist_from_error(e, 0.7), pbvs_twist(T, DESIRED, 0.7), rtol=1e-10, atol=1e-14)
+
+
+def test_saturate_twist_scales_the_whole_twist():
+    from psvs_sim.control.pbvs import saturate_twist
+
+    limits = np.array([0.05, 0.05, 0.05, 0.1, 0.1, 0.1])
+    xi = np.array([0.2, -0.01, 0.0, 0.05, 0.0, -0.3])  # 4x and 3x over: scaled by 1/4
+    np.testing.assert_allclose(saturate_twist(xi, limits), xi / 4.0, rtol=1e-15)
+    inside = np.array([0.05, -0.01, 0.0, 0.05, 0.0, -0.1])  # at the limits: unchanged
+    assert saturate_twist(inside, limits) is inside
