@@ -14,9 +14,9 @@ def test_depth_error_on_the_moving_arm_grows_with_offset_and_speed_and_matches_t
         assert abs(err[(v, 0.0)]) < abs(err[(v, 5.0)]) < abs(err[(v, 20.0)])
     assert abs(err[(0.1, 20.0)]) < abs(err[(0.5, 20.0)])
     for r in rows:
-        # The rendered error is the effective-baseline prediction -Z v dt / (b + v dt), to 0.45 mm:
-        # 3x the largest difference measured (0.15 mm, the rendered centroids).
-        assert r["depth_error_mm"] == pytest.approx(r["predicted_error_mm"], abs=0.45)
+        # The rendered error is the effective-baseline prediction -Z v dt / (b + v dt), to 0.4 mm:
+        # 2.6x the largest difference measured (0.15 mm, the rendered centroids).
+        assert r["depth_error_mm"] == pytest.approx(r["predicted_error_mm"], abs=0.4)
         # ... and the exact projection from the cameras' true poses agrees with the formula, to
         # 1.5e-3 relative: 3x the largest measured (4.5e-4 at 0.5 m/s, 20 ms).
         assert r["exact_error_mm"] == pytest.approx(r["predicted_error_mm"], rel=1.5e-3, abs=1e-3)
