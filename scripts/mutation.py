@@ -41,7 +41,7 @@ EQUIVALENTS = REPO / "tests" / "mutation_equivalents.md"
 #: The tests that exercise each module: its own unit tests and the tests of its direct users
 #: that check numbers (not the slow end-to-end suites).
 TESTS = {
-    "psvs_sim/teach/resample.py": ["tests/teach/test_teach_resample.py"],
+    "psvs_sim/teach/resample.py": ["tests/teach/test_teach_resample.py", "tests/teach/test_teach_resample_rotation.py"],
     "psvs_sim/control/pbvs.py": ["tests/control/test_pbvs.py"],
     "psvs_sim/control/dls.py": ["tests/control/test_dls.py"],
     "psvs_sim/optics/reconstruction.py": ["tests/optics/test_reconstruction.py"],

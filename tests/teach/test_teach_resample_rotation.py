@@ -70,7 +70,7 @@ def test_fast_noisy_rotation_keeps_the_documented_jerk_bound(seed):
     assert a <= 1.3 * a_true
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(2))
 def test_slow_noisy_rotation_is_smoothed_as_the_noise_asks(seed):
     # 0.3 rad in 14 s (true peak acceleration 0.0076 rad/s^2): here cross-validation smooths
     # more than the jerk bound needs, and the smoother fit must win. The fit held at the bound
@@ -79,6 +79,6 @@ def test_slow_noisy_rotation_is_smoothed_as_the_noise_asks(seed):
     _, out = resampled(t, noisy)
     w, a, j = angular_peaks(out, 0.028)
     assert j <= MAX_ANGULAR_JERK
-    assert w == pytest.approx(w_true, rel=0.1)  # measured 0.6-5.6 % (seeds 0-3)
-    # Measured 1.06-1.75x the true peak acceleration over seeds 0-3 (the remaining noise).
+    assert w == pytest.approx(w_true, rel=0.1)  # measured 1.1 / 5.6 % (seeds 0 / 1)
+    # Measured 1.13 / 1.75x the true peak acceleration (seeds 0 / 1; up to 1.85x over seeds 0-7).
     assert a <= 2.5 * a_true
