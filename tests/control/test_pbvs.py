@@ -132,7 +132,7 @@ def test_gain_checks_on_the_fast_path():
     np.testing.assert_array_equal(pbvs_twist(T, DESIRED), pbvs_twist(T, DESIRED, gain=0.5))
     # c*t_c = t* - t = (-0.01, 0, -0.05): the camera moves right and towards the TOB.
     np.testing.assert_allclose(pbvs_twist(T, DESIRED, gain=0.5)[:3], [0.005, 0.0, 0.025], rtol=1e-12)
-    for bad in (0.0, -0.5, float("inf"), float("nan")):
+    for bad in (0.0, -0.5, np.inf, float("inf"), float("nan")):
         with pytest.raises(InvalidInputError, match="gain"):
             pbvs_twist(T, DESIRED, gain=bad)
 
@@ -164,5 +164,6 @@ def test_saturate_twist_scales_the_whole_twist():
     limits = np.array([0.05, 0.05, 0.05, 0.1, 0.1, 0.1])
     xi = np.array([0.2, -0.01, 0.0, 0.05, 0.0, -0.3])  # 4x and 3x over: scaled by 1/4
     np.testing.assert_allclose(saturate_twist(xi, limits), xi / 4.0, rtol=1e-15)
+    np.testing.assert_allclose(saturate_twist(xi / 3.0, limits), xi / 4.0, rtol=1e-15)  # 1.33x over
     inside = np.array([0.05, -0.01, 0.0, 0.05, 0.0, -0.1])  # at the limits: unchanged
     assert saturate_twist(inside, limits) is inside
