@@ -82,3 +82,41 @@ def test_slow_noisy_rotation_is_smoothed_as_the_noise_asks(seed):
     assert w == pytest.approx(w_true, rel=0.1)  # measured 1.1 / 5.6 % (seeds 0 / 1)
     # Measured 1.13 / 1.75x the true peak acceleration (seeds 0 / 1; up to 1.85x over seeds 0-7).
     assert a <= 2.5 * a_true
+
+
+def _quaternions(angles):
+    """SciPy's quaternions of the matrices of rotations by ``angles`` about AXIS (as resample_poses gets them)."""
+    return Rotation.from_matrix(Rotation.from_rotvec(np.outer(angles, AXIS)).as_matrix()).as_quat()
+
+
+def test_quaternion_sign_flip_is_made_continuous():
+    # SciPy's quaternion of a matrix changes sign at about 4.33 rad about AXIS (q and -q are
+    # one rotation); smoothing the components across that jump would average q with -q. A
+    # constant-rate turn whose first two samples straddle the change: the smoothed path must
+    # stay on the motion from its first sample on.
+    fine = np.linspace(4.0, 4.7, 70001)
+    flip = fine[1:][np.sum(_quaternions(fine)[1:] * _quaternions(fine)[:-1], axis=1) < 0]
+    assert len(flip) == 1
+    rate, n = 0.1, 60
+    t = np.arange(n) * 0.07
+    start = flip[0] - 0.5 * rate * 0.07
+    poses = np.array([make_pose(r, [0.0, 0.0, 0.5]) for r in Rotation.from_rotvec(np.outer(start + rate * t, AXIS)).as_matrix()])
+    q = _quaternions(start + rate * t)
+    assert q[1] @ q[0] < 0 < np.min(np.sum(q[2:] * q[1:-1], axis=1))  # the premise
+    tau, out = resampled(t, poses)
+    truth = Rotation.from_rotvec(np.outer(start + rate * tau[: len(out)], AXIS))
+    err = (truth.inv() * Rotation.from_matrix(out[:, :3, :3])).magnitude()
+    assert np.degrees(err.max()) < 3e-7  # 9e-8 deg measured
+
+
+@pytest.mark.parametrize("n", [4, 5])
+def test_paths_shorter_than_the_smoothing_spline_needs_are_interpolated(n):
+    # make_smoothing_spline needs 5 samples: fewer are interpolated (through every sample), 5
+    # are smoothed (the noise is not reproduced).
+    t, noisy, _, _ = rotating_path(n, 0.3, 0)
+    tau, out = resample_poses(t, noisy, 0.035, smooth=True)  # every second grid point is a sample
+    dev = (Rotation.from_matrix(out[::2, :3, :3]).inv() * Rotation.from_matrix(noisy[:, :3, :3])).magnitude()
+    if n < 5:
+        assert np.degrees(dev.max()) < 1e-9
+    else:
+        assert np.degrees(dev.max()) > 0.05  # the 0.4 deg noise is smoothed away
