@@ -53,3 +53,29 @@ def test_least_smoothing_spline_meets_the_bounds_and_keeps_the_signal():
     from scipy.interpolate import CubicSpline
 
     assert np.max(np.abs(CubicSpline(t, y)(mid, 3))) > 0.01
+
+
+def test_least_smoothing_spline_is_the_least_smoothing_within_the_bound_or_the_stiffest():
+    from scipy.interpolate import make_smoothing_spline
+
+    from psvs_sim.teach.resample import least_smoothing_spline
+
+    t = np.arange(0, 120) * 0.07
+    y = 0.01 * np.sin(2 * np.pi * 0.1 * t) + np.random.default_rng(8).normal(0, 1e-4, t.size)
+    mid = 0.5 * (t[1:] + t[:-1])
+
+    def peak_jerk(lam):
+        return np.max(np.abs(make_smoothing_spline(t, y, lam=lam)(mid, 3)))
+
+    # The boundary weight by an independent 60-step bisection in log10 lam.
+    lo, hi = -12.0, 6.0
+    for _ in range(60):
+        m = 0.5 * (lo + hi)
+        lo, hi = (lo, m) if peak_jerk(10.0**m) <= 0.01 else (m, hi)
+    got = np.max(np.abs(least_smoothing_spline(t, y, None, 0.01)(mid, 3)))
+    # Documented: within 0.3 % of the boundary weight, on the side that keeps the bound (14
+    # halvings of 18 decades: 0.25 %). On this seed 13 halvings would end 0.46 % above it.
+    assert peak_jerk(10.0**hi * 1.003) <= got <= 0.01
+    # A bound no spline meets: the stiffest one tried (lam = 1e6) comes back.
+    stiff = least_smoothing_spline(t, y, None, 0.0)
+    np.testing.assert_allclose(stiff(t), make_smoothing_spline(t, y, lam=1e6)(t), rtol=0, atol=1e-15)
