@@ -65,8 +65,14 @@ EXCLUDED_OPERATORS = [
 ]
 
 
-def _copy_repository(dest: Path) -> None:
-    """The tracked and untracked-but-not-ignored files of this checkout, as they are now."""
+def _copy_repository(dest: Path, rev: str | None = None) -> None:
+    """The tracked and untracked-but-not-ignored files of this checkout, as they are now, or
+    the tree of the commit ``rev``."""
+    if rev:
+        archive = subprocess.run(["git", "archive", rev], cwd=REPO, check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+        (dest / "psvs_sim" / "models").symlink_to(dest / "models", target_is_directory=True)
+        return
     files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
                            cwd=REPO, check=True, capture_output=True).stdout.split(b"\0")
     for name in filter(None, files):
@@ -107,7 +113,27 @@ def _run(cmd: list[str], cwd: Path, log) -> None:
     subprocess.run([str(tool), *cmd[1:]], cwd=cwd, check=True, stdout=log, stderr=subprocess.STDOUT)
 
 
-def _results(db: Path):
+def sampled(operator: str, occurrence: int, every: int) -> bool:
+    """Whether a mutant is in the 1-in-``every`` sample: a fixed hash of its operator and
+    occurrence (stable across runs of the same module source)."""
+    digest = hashlib.sha256(f"{operator}:{occurrence}".encode()).digest()
+    return int.from_bytes(digest[:8], "big") % every == 0
+
+
+def _skip_unsampled(db: Path, every: int) -> None:
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    if every <= 1:
+        return
+    with use_db(str(db), WorkDB.Mode.open) as wdb:
+        for item in list(wdb.pending_work_items):
+            m = item.mutations[0]
+            if not sampled(m.operator_name, m.occurrence, every):
+                wdb.set_result(item.job_id, WorkResult(output="not in the sample", worker_outcome=WorkerOutcome.SKIPPED))
+
+
+def _results(db: Path, every: int = 1):
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import TestOutcome, WorkerOutcome
 
@@ -116,6 +142,8 @@ def _results(db: Path):
             if result.worker_outcome == WorkerOutcome.SKIPPED:
                 continue
             m = item.mutations[0]
+            if not sampled(m.operator_name, m.occurrence, every):
+                continue
             yield {
                 "line": m.start_pos[0],
                 "operator": m.operator_name,
@@ -149,20 +177,24 @@ def _carry_over_kills(db: Path, previous: Path, module_sha: str) -> int:
 
 
 def mutate_module(module: str, tests: list[str], work: Path, out: Path, timeout: float,
-                  previous: Path | None = None) -> dict:
+                  previous: Path | None = None, every: int = 1, resume: bool = False) -> dict:
     name = module.replace("/", ".").removesuffix(".py")
     cfg = out / f"{name}.toml"
     db = out / f"{name}.sqlite"
+    tests = [t for t in tests if (work / t.split("::")[0]).exists()]  # an older --rev may lack some
     cfg.write_text(_config(module, tests, timeout))
-    db.unlink(missing_ok=True)
     sha = hashlib.sha256((work / module).read_bytes()).hexdigest()
-    with (out / f"{name}.log").open("w") as log:
-        _run(["cosmic-ray", "init", str(cfg), str(db)], work, log)
-        _run(["cr-filter-operators", str(db), str(cfg)], work, log)
-        carried = _carry_over_kills(db, previous / f"{name}.sqlite", sha) if previous else 0
+    carried = 0
+    with (out / f"{name}.log").open("a" if resume else "w") as log:
+        if not (resume and db.exists()):
+            db.unlink(missing_ok=True)
+            _run(["cosmic-ray", "init", str(cfg), str(db)], work, log)
+            _run(["cr-filter-operators", str(db), str(cfg)], work, log)
+            carried = _carry_over_kills(db, previous / f"{name}.sqlite", sha) if previous else 0
+        _skip_unsampled(db, every)
         _run(["cosmic-ray", "baseline", str(cfg)], work, log)
         _run(["cosmic-ray", "exec", str(cfg), str(db)], work, log)
-    results = list(_results(db))
+    results = list(_results(db, every))
     equivalents = [e for e in _equivalents() if e[0] == module]
     survivors, explained = [], []
     for r in results:
@@ -178,6 +210,7 @@ def mutate_module(module: str, tests: list[str], work: Path, out: Path, timeout:
         "module_sha256": sha,
         "tests": tests,
         "carried_over_kills": carried,
+        "sample_one_in": every,
         "mutants": len(results),
         "killed": killed,
         "equivalent": len(explained),
@@ -201,6 +234,10 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per mutant's test run (a timeout kills it)")
     ap.add_argument("--previous", help="an earlier --out: its kills of an unchanged module are kept, "
                     "only its other mutants run again (tests are only ever added)")
+    ap.add_argument("--sample", type=int, default=1, metavar="K",
+                    help="test a fixed 1-in-K sample of the mutants (a hash of operator and occurrence)")
+    ap.add_argument("--resume", action="store_true", help="go on with the sessions in --out (same tests)")
+    ap.add_argument("--rev", help="mutate the tree of this commit (e.g. the score before a change of the tests)")
     args = ap.parse_args(argv)
     os.nice(max(0, 19 - os.nice(0)))  # a shared machine: the lowest priority
     os.environ["NUMBA_DISABLE_JIT"] = "1"
@@ -214,11 +251,12 @@ def main(argv=None) -> int:
             ap.error(f"no such module file: {m}")
     with tempfile.TemporaryDirectory(prefix="psvs_mutation_") as tmp:
         work = Path(tmp)
-        _copy_repository(work)
+        _copy_repository(work, args.rev)
         for m in args.modules:
             previous = Path(args.previous).resolve() if args.previous else None
-            s = mutate_module(m, args.tests or TESTS[m], work, out, args.timeout, previous)
-            print(f"{m}: {s['mutants']} mutants, {s['killed']} killed, {s['equivalent']} equivalent, "
+            s = mutate_module(m, args.tests or TESTS[m], work, out, args.timeout, previous, args.sample, args.resume)
+            sample = f" (1 in {args.sample} sampled)" if args.sample > 1 else ""
+            print(f"{m}: {s['mutants']} mutants{sample}, {s['killed']} killed, {s['equivalent']} equivalent, "
                   f"{s['survived_unexplained']} unexplained survivors, score {100 * s['score']:.1f} %", flush=True)
             for r in s["survivors"]:
                 print(f"  survived: line {r['line']} {r['operator']}: {r['mutant']}", flush=True)
