@@ -161,3 +161,35 @@ def test_pair_jacobian_and_epipolar_residual(case, model):
     want = np.sqrt((e * e).sum(axis=-1)).max(axis=0)
     assert want.max() > 0.5  # the noise moved the pixels off their epipolar lines
     assert np.abs(g.epipolar_px - want).max() < 1e-9
+
+
+def test_bad_shapes_and_many_bad_rows_are_named():
+    c = PSVSConfig()
+    left = np.array([[330.0, 240.0], [331.0, 241.0]])
+    with pytest.raises(InvalidInputError, match="same shape"):
+        reconstruct(c, left[:1], left - [10.0, 0.0])  # the left one shorter as well
+    with pytest.raises(InvalidInputError, match=r"uv_left must have shape \(2,\) or \(N, 2\)"):
+        reconstruct(c, np.zeros((2, 3)), np.zeros((2, 3)))
+    # Seven bad rows: the message shows the first five and says there are more.
+    bad = np.tile([[300.0, 240.0]], (7, 1))
+    with pytest.raises(InvalidInputError, match=r"at rows \[0, 1, 2, 3, 4\] \.\.\.$"):
+        reconstruct(c, bad, bad)
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_unchecked_pairs_take_the_disparity_from_the_columns(case):
+    from psvs_sim.optics.reconstruction import reconstruct_pairs
+
+    c = PSVSConfig(case=case)
+    pr = project_pinhole(c, working_volume(c, (0.4, 1.0)))
+    L, R = pr.uv[0].astype(float), pr.uv[1].astype(float)
+    np.testing.assert_array_equal(reconstruct_pairs(c, L, R), reconstruct(c, L, R))
+
+
+def test_vertical_disparity_needs_points_in_front_of_both_cameras():
+    c = PSVSConfig(case=1)
+    z1, z2 = c.centres_m["left"][2], c.centres_m["right"][2]
+    assert z2 > z1  # case 1: the right centre lies l = 1.5 mm ahead of the left one
+    for z in (z2, 0.5 * (z1 + z2)):  # on the right camera's plane; between the two planes
+        with pytest.raises(InvalidInputError, match="in front of both"):
+            vertical_disparity(c, [[0.0, 0.01, 0.5], [0.0, 0.01, z]])
