@@ -167,3 +167,4 @@ def test_saturate_twist_scales_the_whole_twist():
     np.testing.assert_allclose(saturate_twist(xi / 3.0, limits), xi / 4.0, rtol=1e-15)  # 1.33x over
     inside = np.array([0.05, -0.01, 0.0, 0.05, 0.0, -0.1])  # at the limits: unchanged
     assert saturate_twist(inside, limits) is inside
+    assert saturate_twist(inside / 2.0, limits) == pytest.approx(inside / 2.0, rel=0, abs=0)  # below: unchanged
