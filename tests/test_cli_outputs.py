@@ -34,6 +34,30 @@ def _refused(capsys, argv, *words):
     return time.perf_counter() - t0
 
 
+def _record_work(monkeypatch) -> list[str]:
+    """Every command's work starts by building a MuJoCo or Pinocchio model, or (tolerance) by
+    the analysis itself: the names of those that were called, in order."""
+    import mujoco
+    import pinocchio
+
+    import psvs_sim.perception.tolerance as tolerance
+
+    calls: list[str] = []
+
+    def recording(owner, name):
+        original = getattr(owner, name)
+
+        def call(*a, **k):
+            calls.append(name)
+            return original(*a, **k)
+        return call
+
+    for owner, name in ((mujoco.MjModel, "from_xml_path"), (mujoco.MjModel, "from_xml_string"),
+                        (mujoco.MjSpec, "compile"), (pinocchio, "buildModelFromMJCF"), (tolerance, "analyse")):
+        monkeypatch.setattr(owner, name, recording(owner, name))  # a plain function: called on the class, it is not bound
+    return calls
+
+
 def test_teach_figure_cannot_overwrite_the_path_file(tmp_path, capsys):
     # defect 1: --out t.png used to write the path, then the figure over it, and exit 0
     _refused(capsys, ["teach", "--out", str(tmp_path / "t.png")], "t.png", "overwrite")
@@ -54,8 +78,9 @@ def test_teach_figure_cannot_overwrite_the_path_file(tmp_path, capsys):
     (["edges", "--scene", "pliers", "--out", "{file}"], ("--out", "is a file")),
     (["compare", "--out", "{file}"], ("--out", "is a file")),
     (["calibrate-lut", "--sensor", "psvs", "--out", "{file}"], ("--out", "is a file")),
+    (["tolerance", "--out", "{file}"], ("--out", "is a file")),
 ])
-def test_bad_outputs_are_refused_before_any_work(tmp_path, capsys, argv, words):
+def test_bad_outputs_are_refused_before_any_work(tmp_path, capsys, monkeypatch, argv, words):
     # defect 4: these used to fail after the work (or half of the files), with a traceback
     (tmp_path / "a_file.txt").write_text("keep me\n")
     (tmp_path / "a_dir").mkdir()
@@ -63,8 +88,9 @@ def test_bad_outputs_are_refused_before_any_work(tmp_path, capsys, argv, words):
     path.write_text("{}")
     subs = {"file": tmp_path / "a_file.txt", "dir": tmp_path / "a_dir", "tmp": tmp_path, "path": path}
     before = _tree(tmp_path)
-    seconds = _refused(capsys, [a.format(**subs) for a in argv], *words)
-    assert seconds < 5.0  # refused before any rendering, planning or simulation (each takes longer)
+    work = _record_work(monkeypatch)
+    _refused(capsys, [a.format(**subs) for a in argv], *words)
+    assert work == []  # refused before any model was built: no rendering, planning, simulation or analysis
     assert _tree(tmp_path) == before and (tmp_path / "a_file.txt").read_text() == "keep me\n"
 
 

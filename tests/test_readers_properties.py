@@ -129,6 +129,12 @@ def _valid_limits() -> Path:
     return Path(model_path("puma761")).parent / "limits.json"
 
 
+def _valid_scenario() -> Path:
+    from psvs_sim.scenario import load_scenario
+
+    return load_scenario("puma560_b120_latency100_dropout10").save(WORK / "valid_scenario.json")
+
+
 def _valid_tables() -> Path:
     from psvs_sim.calibration.lut import BandTable, save_tables
 
@@ -188,6 +194,12 @@ def _limits(p):
     assert np.all(lim.lower < lim.upper)
 
 
+def _scenario(p):
+    from psvs_sim.scenario import Scenario
+
+    assert isinstance(Scenario.load(p), Scenario)
+
+
 def _tables(p):
     from psvs_sim.calibration.lut import load_tables
 
@@ -214,6 +226,7 @@ JSON_READERS = {  # name: (reader, valid file)
     "rig calibration (calibration.files.load_rig_calibration)": (_rig_cal, _valid_rig_calibration),
     "render document (sensor.render_file.read_render)": (_render, _valid_render),
     "joint limits (robot.model.read_limits_file)": (_limits, _valid_limits),
+    "scenario (scenario.Scenario.load)": (_scenario, _valid_scenario),
 }
 BINARY_READERS = {
     **JSON_READERS,

@@ -10,7 +10,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub.add_parser("list", help="the bundled scenarios, one per line with its description")
     show = sub.add_parser("show", help="print a scenario (a bundled name or a file) as JSON")
     show.add_argument("scenario", help="a bundled scenario's name or a scenario file")
-    show.add_argument("--save", metavar="FILE", help="also write it to FILE (schema psvs_sim.scenario v1)")
+    show.add_argument("--save", metavar="FILE", help="also write it to FILE (schema psvs_sim.scenario v2)")
 
 
 def run(args) -> int:

@@ -77,7 +77,7 @@ def run(args) -> int:
     if bad:
         raise InvalidInputError(f"--depths-mm must lie beyond the housing ({preset.housing_front_m * 1e3:.0f} mm) and within 5000 mm, "
                                 f"got {[d * 1e3 for d in bad]}")
-    out = Path(args.out)
+    out = args.outputs.folder("--out", args.out)
     print(f"tolerance: {len(depths_m)} depths, about 20 s a depth", file=sys.stderr)
     rows = analyse(preset, depths_m)
     header = list(rows[0])
@@ -92,5 +92,6 @@ def run(args) -> int:
     for r in top[:5]:
         print(f"tolerance: at {far:.0f} mm {r['tolerance']} = {r['realistic_value']:g} {r['unit']}: depth error "
               f"{r['depth_first_order_mm']:+.3f} mm first order, {r['depth_simulated_mm']:+.3f} mm simulated", file=sys.stderr)
-    print(f"tolerance: wrote {out / 'tolerance.csv'}, {out / 'tolerance.json'}, {out / 'tolerance.png'}", file=sys.stderr)
+    final = Path(args.out)
+    print(f"tolerance: wrote {final / 'tolerance.csv'}, {final / 'tolerance.json'}, {final / 'tolerance.png'}", file=sys.stderr)
     return 0

@@ -313,7 +313,7 @@ class Scenario:
         }
 
     def save(self, path) -> Path:
-        """Write the scenario (schema psvs_sim.scenario v1), atomically."""
+        """Write the scenario (schema psvs_sim.scenario, the current version), atomically."""
         from psvs_sim.fileio import write_json_document
 
         return write_json_document(path, SCHEMA, SCHEMA_VERSION, UNITS, {"scenario": self.to_dict()})
