@@ -7,14 +7,12 @@ import signal
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from psvs_sim.cli import join_negative_values, main, parse_args
 from psvs_sim.cli.outputs import Outputs
-from psvs_sim.errors import InvalidInputError
 from psvs_sim.fileio import atomic_write_text
 
 EXE = shutil.which("psvs-sim", path=str(Path(sys.executable).parent)) or shutil.which("psvs-sim")
@@ -26,12 +24,10 @@ def _tree(root: Path) -> list[str]:
 
 
 def _refused(capsys, argv, *words):
-    """``main(argv)`` exits 2 at once with one error line holding ``words``."""
-    t0 = time.perf_counter()
+    """``main(argv)`` exits 2 with one error line holding ``words``."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "error:" in err and all(w in err for w in words), err
-    return time.perf_counter() - t0
 
 
 def _record_work(monkeypatch) -> list[str]:
