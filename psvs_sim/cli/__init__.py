@@ -21,6 +21,7 @@ SUBCOMMANDS = {
     "accuracy": ("accuracy", "the measurement-accuracy experiment (Section VI-D, Table I, Fig. 13): circle pattern, 16 depths"),
     "locate": ("locate", "perception alone on a complex image: LEDs, pairs, 3-D points, TOB pose (JSON)"),
     "render": ("render", "one complex image of the LED target with its two views and ground truth (render.json)"),
+    "evaluate": ("evaluate", "score controllers on a suite of seeded episodes: episodes.csv, summary.json, report.md, plots"),
     "scenario": ("scenario", "the bundled scenarios: list them, print one, save one to edit"),
     "bench": ("bench", "benchmarks, printed as JSON"),
     "compare": ("compare", "PSVS vs two-camera rig (Fig. 18), calibration, seed 002's focal fit and shutter offset"),

@@ -1,0 +1,54 @@
+"""``psvs-sim evaluate``: score controllers on a suite of seeded episodes (episodes.csv,
+summary.json, report.md, plots); see :mod:`psvs_sim.evaluation.run`."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--controller", action="append", required=True, metavar="SPEC",
+                        help="a controller spec (repeatable): pbvs[:gain=G], pbvs-adaptive[:...], "
+                             "ibvs[:gain=G,interaction=current|desired|mean], module:attr, sb3:PATH.zip[:...]")
+    parser.add_argument("--suite", required=True,
+                        help="a bundled suite (default, quick) or a suite file (schema psvs_sim.suite v1)")
+    parser.add_argument("--out", required=True, help="output folder (created if missing)")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="seeded episodes per variation (default: the suite's episodes_per_variation)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="worker processes (local engine) or CPUs of a local Ray (default: the CPU count)")
+    parser.add_argument("--engine", choices=("local", "ray"), default="local",
+                        help="local: worker processes on this machine (default); ray: Ray tasks "
+                             '(pip install -e ".[scale]")')
+    parser.add_argument("--ray-address", default=None,
+                        help="a Ray cluster to run on (e.g. auto, or ray://HEAD:10001); default a local Ray")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out: only the episodes its episodes.csv does not hold yet")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def run(args) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from pathlib import Path
+
+    from psvs_sim.evaluation.run import evaluate
+
+    out = Path(args.out)
+    repeat = shlex.join(["psvs-sim", "evaluate", "--suite", str(out / "suite.json"),
+                         *(a for c in args.controller for a in ("--controller", c)),
+                         *([] if args.episodes is None else ["--episodes", str(args.episodes)]),
+                         "--out", "NEW_FOLDER"])
+    try:
+        result = evaluate(args.suite, args.controller, out, episodes=args.episodes, workers=args.workers,
+                          engine=args.engine, ray_address=args.ray_address, resume=args.resume,
+                          progress=not args.no_progress, command=repeat)
+    except KeyboardInterrupt:
+        print(f"psvs-sim evaluate: interrupted; the finished episodes are in {out / 'episodes.csv'} "
+              f"(--resume continues the run)", file=sys.stderr)
+        return 130
+    print(f"evaluate: {result['episodes']} episodes; wrote {len(result['paths'])} files to {out} "
+          f"(report: {out / 'report.md'})", file=sys.stderr)
+    return 0

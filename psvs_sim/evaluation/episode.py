@@ -1,0 +1,130 @@
+"""One evaluation episode: a controller spec, a scenario and a seed give one row of results.
+
+:func:`run_episode` is a function of its arguments alone: the env is made through
+``gym.make`` (and kept for the next episode of the same scenario in this process: a reset
+with a seed restores everything an episode depends on, which a test checks), the controller
+is built afresh from its spec, and the row (:data:`psvs_sim.evaluation.table.COLUMNS`) is the
+same whichever process or machine runs it.
+
+A controller that fails (it cannot be built for the env, raises, returns a wrong shape or a
+NaN) ends its episode with ``end_reason`` naming the problem and ``detail`` its message;
+the run goes on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+
+from psvs_sim.errors import ControllerError, PsvsSimError
+from psvs_sim.evaluation.env_facts import servo_env_facts
+from psvs_sim.evaluation.metrics import convergence_time, overshoot, path_length, time_without_tracking
+from psvs_sim.geometry import invert_pose
+
+ENV_ID = "psvs_sim/Servo-v1"
+#: end_reason of an episode; the controller failures are ControllerError reasons.
+END_REASONS = ("success", "lost", "timeout", "controller_build_failed", "controller_raised", "controller_bad_shape",
+               "controller_nonfinite", "reset_failed")
+#: Envs kept per process (one per scenario and observation mode, most recently used first).
+ENV_CACHE_SIZE = 4
+_envs: OrderedDict = OrderedDict()
+
+
+def _env(scenario, obs_mode: str, action_mode: str, max_episode_steps: int):
+    import gymnasium as gym
+
+    import psvs_sim  # noqa: F401  (registers the envs)
+
+    key = (repr(scenario.to_dict()), obs_mode, action_mode, max_episode_steps)
+    env = _envs.pop(key, None)
+    if env is None:
+        env = gym.make(ENV_ID, scenario=scenario, obs_mode=obs_mode, action_mode=action_mode,
+                       max_episode_steps=max_episode_steps)
+        # the loop's per-physics-step peaks of |qd| / v_lim and |qdd| / a_lim (off in the env for speed)
+        env.unwrapped.session.loop.track_peaks = True
+        while len(_envs) >= ENV_CACHE_SIZE:
+            _envs.popitem(last=False)[1].close()
+    _envs[key] = env
+    return env
+
+
+def close_envs() -> None:
+    """Close this process's kept envs."""
+    while _envs:
+        _envs.popitem()[1].close()
+
+
+def run_episode(spec, scenario, seed: int, max_episode_steps: int) -> dict:
+    """Run controller ``spec`` (a :class:`~psvs_sim.evaluation.controllers.ControllerSpec`) on
+    ``scenario`` from ``seed`` for at most ``max_episode_steps``; returns the row's measured
+    fields (:data:`psvs_sim.evaluation.table.MEASURED`)."""
+    env = _env(scenario, spec.obs_mode, spec.action_mode, max_episode_steps)
+    base = env.unwrapped
+    world, loop = base.session.world, base.session.loop
+    T_cam_tob_desired = servo_env_facts(env).T_cam_tob_desired
+
+    def camera_error():
+        """The camera's translation from its goal pose, in the goal's frame (m)."""
+        return (T_cam_tob_desired @ invert_pose(world.T_world_tob) @ world.T_world_cam())[:3, 3]
+
+    try:
+        controller = spec.build(env)
+    except Exception as exc:  # a user's class or saved model may fail in any way while it is built
+        return _failed("controller_build_failed", f"controller {spec.text!r} could not be built: "
+                       f"{type(exc).__name__}: {exc}")
+    try:
+        obs, info = env.reset(seed=seed)
+    except PsvsSimError as exc:
+        return _failed("reset_failed", str(exc))
+    e, t, pos, rot, tracked = [camera_error()], [], [], [], []
+    end_reason, detail = "timeout", ""
+    try:
+        controller.reset(info)
+        while True:
+            obs, _, terminated, truncated, info = env.step(controller.act(obs))
+            e.append(camera_error())
+            t.append(info["sim_time_s"])
+            pos.append(info["true_position_error_mm"] / 1e3)
+            rot.append(math.radians(info["true_orientation_error_deg"]))
+            tracked.append(info["tracked"])
+            if terminated or truncated:
+                end_reason = "success" if info["is_success"] else "lost" if info["lost"] else "timeout"
+                break
+    except ControllerError as exc:
+        end_reason, detail = exc.reason, str(exc)
+    e = np.array(e)
+    start_distance = float(np.linalg.norm(e[0]))
+    length = path_length(e)
+    row = {
+        "success": int(end_reason == "success"),
+        "end_reason": end_reason,
+        "steps": len(t),
+        "sim_time_s": t[-1] if t else 0.0,
+        "convergence_time_s": convergence_time(t, pos, rot, base.success_tol_m, base.success_tol_rad) if t
+        else math.nan,
+        "final_position_error_mm": info["true_position_error_mm"],
+        "final_orientation_error_deg": info["true_orientation_error_deg"],
+        "start_distance_mm": start_distance * 1e3,
+        "overshoot_mm": overshoot(e) * 1e3,
+        "path_length_mm": length * 1e3,
+        "path_ratio": length / start_distance if start_distance > 0 else math.nan,
+        "peak_velocity_ratio": loop.peak_velocity_ratio,
+        "peak_acceleration_ratio": loop.peak_acceleration_ratio,
+        "frames_dropped": int(loop.frames_dropped),
+        "detail": detail,
+    }
+    total, longest = time_without_tracking(tracked, loop.timing.control_dt) if t else (0.0, 0.0)
+    row.update(time_without_tracking_s=total, longest_without_tracking_s=longest)
+    return row
+
+
+def _failed(reason: str, detail: str) -> dict:
+    """The row of an episode that never started."""
+    nan = math.nan
+    return {"success": 0, "end_reason": reason, "steps": 0, "sim_time_s": 0.0, "convergence_time_s": nan,
+            "final_position_error_mm": nan, "final_orientation_error_deg": nan, "start_distance_mm": nan,
+            "overshoot_mm": nan, "path_length_mm": nan, "path_ratio": nan, "peak_velocity_ratio": nan,
+            "peak_acceleration_ratio": nan, "frames_dropped": 0, "detail": detail,
+            "time_without_tracking_s": 0.0, "longest_without_tracking_s": 0.0}

@@ -1,0 +1,205 @@
+"""``psvs-sim evaluate``: controllers x suite variations x seeded episodes, into one folder.
+
+Everything is checked before the first episode: the controller specs, the suite and every
+variation's world (the goal reachable, the target in view at the goal), the engine, the
+output folder. The folder then holds, written atomically:
+
+* ``run.json`` (schema ``psvs_sim.evaluation_run`` v1): the controllers, the episodes per
+  variation, the library versions and the command that repeats the run;
+  ``suite.json`` and ``suite_base_scenario.json``: the suite as it ran, self-contained;
+* ``episodes.csv`` (:mod:`psvs_sim.evaluation.table`), appended per finished episode;
+  ``--resume`` runs only the episodes it does not hold yet;
+* when every episode is done: ``episodes.csv`` in the canonical order, ``summary.json``
+  (schema ``psvs_sim.evaluation_summary`` v1: per cell, and where each controller breaks),
+  ``report.md`` and the plots (:mod:`psvs_sim.evaluation.report`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError
+from psvs_sim.evaluation import table
+from psvs_sim.evaluation.engines import Task, check_engine, run_tasks
+from psvs_sim.evaluation.summary import breakpoints, jsonable, summarize
+from psvs_sim.evaluation.suite import load_suite, save_suite
+
+RUN_SCHEMA, SUMMARY_SCHEMA, SCHEMA_VERSION = "psvs_sim.evaluation_run", "psvs_sim.evaluation_summary", 1
+SUMMARY_UNITS = {"convergence_time": "s", "final_position_error": "mm", "final_orientation_error": "deg",
+                 "success_rate": "0..1", "sweep_value": "the unit in the axis name"}
+VERSIONED = ("psvs-sim", "mujoco", "gymnasium", "numpy", "scipy", "numba", "pin", "ruckig", "opencv-python-headless")
+
+
+def versions(extra: tuple[str, ...] = ()) -> dict:
+    """The Python and library versions a run's numbers depend on."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for dist in VERSIONED + extra:
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def check_worlds(suite) -> None:
+    """Build every distinct world of the suite once: an unreachable goal or a target out of
+    view is a suite error naming the variation, before any episode."""
+    from psvs_sim.sim.session import build_session
+
+    seen = set()
+    for v in suite.variations:
+        key = repr(v.scenario.to_dict())
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            build_session(v.scenario, track_peaks=False).close()
+        except PsvsSimError as exc:
+            raise ConfigError(f"suite {suite.name!r}, variation {v.name}: {exc}") from None
+
+
+class Progress:
+    """A one-line progress bar on stderr (a line per tenth when stderr is not a terminal)."""
+
+    def __init__(self, total: int, done: int, stream=None):
+        self.total, self.done, self.start_done = total, done, done
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = getattr(self.stream, "isatty", lambda: False)()
+        self.t0 = self.last = time.monotonic()
+        self.shown_tenth = -1
+        self.show(force=True)
+
+    def update(self) -> None:
+        self.done += 1
+        self.show(force=self.done == self.total)
+
+    def show(self, force: bool = False) -> None:
+        now = time.monotonic()
+        tenth = 10 * self.done // max(self.total, 1)
+        if self.tty and not force and now - self.last < 0.2:
+            return
+        if not self.tty and not force and tenth == self.shown_tenth:
+            return
+        self.last, self.shown_tenth = now, tenth
+        ran, elapsed = self.done - self.start_done, now - self.t0
+        rate = ran / elapsed if elapsed > 0 and ran else 0.0
+        eta = f", {(self.total - self.done) / rate:.0f} s left" if rate and self.done < self.total else ""
+        width = 30
+        bar = "#" * (width * self.done // max(self.total, 1))
+        text = f"evaluate [{bar:<{width}}] {self.done}/{self.total} episodes, {rate:.1f}/s{eta}"
+        print(("\r" + text) if self.tty else text, end="" if self.tty else "\n", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=self.stream, flush=True)
+
+
+def _plan_record(suite, specs, episodes: int) -> dict:
+    """What a resumed run must share with the run it continues."""
+    return {"suite": {**suite.record, "base_scenario": suite.base.to_dict()},
+            "controllers": [s.text for s in specs], "episodes_per_variation": episodes}
+
+
+def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None, workers: int = 1,
+             engine: str = "local", ray_address: str | None = None, resume: bool = False, progress: bool = True,
+             command: str | None = None) -> dict:
+    """Run (or ``resume``) an evaluation into ``out`` (module docstring); returns
+    ``{"paths": [...], "cells": [...], "breakpoints": {...}, "episodes": n}``."""
+    from psvs_sim.evaluation.controllers import parse_controller_spec
+    from psvs_sim.fileio import read_json_document, require, write_json_document
+
+    if not controllers:
+        raise InvalidInputError("give at least one --controller")
+    specs = [parse_controller_spec(c) for c in controllers]
+    names = [s.text for s in specs]
+    if len(set(names)) != len(names):
+        raise InvalidInputError(f"a controller is given twice: {names}")
+    check_engine(engine, workers, ray_address)
+    suite = load_suite(suite_ref)
+    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
+        raise InvalidInputError(f"--episodes must be an integer >= 1, got {episodes!r}")
+    n = suite.episodes_per_variation if episodes is None else episodes
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError(f"--out {out} exists and is not a folder")
+    csv_path, run_path = out / "episodes.csv", out / "run.json"
+    plan = _plan_record(suite, specs, n)
+    if resume:
+        if not run_path.is_file() or not csv_path.is_file():
+            raise InvalidInputError(f"--resume: {out} holds no run to continue (run.json and episodes.csv)")
+        before = require(read_json_document(run_path, RUN_SCHEMA, (SCHEMA_VERSION,)), "plan", str(run_path))
+        for key in plan:
+            if before.get(key) != plan[key]:
+                raise InvalidInputError(f"--resume: the run in {out} has other {key.replace('_', ' ')} than this "
+                                        "command; give the same --suite, --controller and --episodes")
+    elif csv_path.exists() or run_path.exists():
+        raise InvalidInputError(f"{out} already holds a run: --resume continues it, or choose another --out")
+    check_worlds(suite)
+
+    ctrl_index = {c: i for i, c in enumerate(names)}
+    var_index = {v.name: v.index for v in suite.variations}
+    seeds = suite.seeds(n)
+    done = {}
+    if resume:
+        for r in table.read_rows(csv_path):
+            key = (r["controller"], r["variation"], r["seed"])
+            if r["controller"] not in ctrl_index or r["variation"] not in var_index or r["seed"] not in seeds:
+                raise InvalidInputError(f"--resume: {csv_path} holds an episode of no part of this run: {key}")
+            if key in done:
+                raise InvalidInputError(f"--resume: {csv_path} holds the episode {key} twice")
+            done[key] = r
+        table.write_rows(csv_path, done.values())  # drops a torn last line before appending
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        save_suite(out / "suite.json", suite.record, suite.base)
+        repeat = command or (f"psvs-sim evaluate --suite {out / 'suite.json'} "
+                             + " ".join(f"--controller '{c}'" for c in names) + f" --episodes {n} --out NEW_FOLDER")
+        write_json_document(run_path, RUN_SCHEMA, SCHEMA_VERSION, {"episodes_per_variation": "episodes"}, {
+            "plan": plan, "suite_file": "suite.json", "engine": engine, "workers": workers,
+            "versions": versions(("ray",) if engine == "ray" else ()), "command": repeat})
+
+    tasks = [Task(ci, v.index, seed, spec, v.scenario, suite.max_episode_steps)
+             for ci, spec in enumerate(specs) for v in suite.variations for seed in seeds
+             if (spec.text, v.name, seed) not in done]
+    total = len(specs) * len(suite.variations) * len(seeds)
+    bar = Progress(total, len(done)) if progress else None
+    rows = list(done.values())
+
+    def finished(result) -> None:
+        ci, vi, seed, measured = result
+        v = suite.variations[vi]
+        row = {"controller": names[ci], "variation": v.name, "axis": v.axis, "sweep_value": v.value, "seed": seed,
+               **measured}
+        log.append(row)
+        rows.append(row)
+        if bar is not None:
+            bar.update()
+
+    try:
+        with table.EpisodeLog(csv_path) as log:
+            run_tasks(tasks, finished, engine, workers, ray_address)
+    finally:
+        if bar is not None:
+            bar.close()
+        from psvs_sim.evaluation.episode import close_envs
+
+        close_envs()
+
+    rows.sort(key=lambda r: (ctrl_index[r["controller"]], var_index[r["variation"]], r["seed"]))
+    paths = [table.write_rows(csv_path, rows)]
+    rows = table.read_rows(csv_path)  # the values the file holds: a resumed run summarises the same numbers
+    cells = summarize(rows, names, suite.variations)
+    breaks = breakpoints(cells, names, suite.axes)
+    paths.append(write_json_document(out / "summary.json", SUMMARY_SCHEMA, SCHEMA_VERSION, SUMMARY_UNITS, jsonable({
+        "suite": suite.name, "controllers": names, "episodes_per_variation": n, "cells": cells,
+        "breakpoints": breaks})))
+    from psvs_sim.evaluation.report import write_report
+
+    repeat = read_json_document(run_path, RUN_SCHEMA, (SCHEMA_VERSION,))["command"]
+    paths += write_report(out, suite, names, rows, cells, breaks, n, repeat)
+    return {"paths": paths, "cells": cells, "breakpoints": breaks, "episodes": len(rows)}
