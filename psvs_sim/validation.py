@@ -11,7 +11,7 @@ def finite_array(value, name: str, shape: tuple[int | None, ...] | None = None) 
     """Return ``value`` as a float64 array, checking its shape (None = any length) and finiteness."""
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:  # OverflowError: an integer beyond any float
         raise InvalidInputError(f"{name} must be numeric, got {type(value).__name__}: {exc}") from None
     if shape is not None:
         ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
@@ -60,7 +60,7 @@ def int_in_range(value, name: str, lo: int, hi: int) -> int:
     """An integer in the closed interval [lo, hi] (rejects bools and floats with a fraction)."""
     try:
         integral = not isinstance(value, bool) and float(value).is_integer()
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         integral = False
     if not integral:
         raise InvalidInputError(f"{name} must be an integer, got {value!r}")

@@ -101,6 +101,11 @@ class Mirror(NamedTuple):
     thickness: float
 
 
+#: No length of a PSVS (baseline, plate, mirror distances) comes near this; a larger value is a
+#: typo or a hostile file, and would overflow the layout's arithmetic.
+MAX_LENGTH_M = 10.0
+
+
 @dataclass(frozen=True, eq=False)
 class PSVSConfig:
     """Physical parameters of a PSVS (SI units). See the module docstring for the frame,
@@ -127,9 +132,9 @@ class PSVSConfig:
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
         for name in ("baseline_m", "focal_length_m", "pixel_pitch_m", "splitter_distance_m", "mirror3_distance_m"):
-            set_(name, self._number(name, lo=0.0, strict=True))
+            set_(name, self._number(name, lo=0.0, strict=True, hi=MAX_LENGTH_M))
         for name in ("plate_thickness_m", "mirror_margin_m"):
-            set_(name, self._number(name, lo=0.0, strict=False))
+            set_(name, self._number(name, lo=0.0, strict=False, hi=MAX_LENGTH_M))
         k = self._number("k")
         if not 0.0 < k < 1.0:
             raise ConfigError(f"PSVSConfig.k must lie in the open interval (0, 1) (beam-splitter ratio of eq. 1), got {k}")
@@ -173,24 +178,26 @@ class PSVSConfig:
             )
         self._check_layout()
 
-    def _number(self, name: str, lo: float | None = None, strict: bool = True) -> float:
+    def _number(self, name: str, lo: float | None = None, strict: bool = True, hi: float | None = None) -> float:
         v = getattr(self, name)
         if isinstance(v, bool):
             raise ConfigError(f"PSVSConfig.{name} must be a number, got {v!r}")
         try:
             x = float(v)
-        except (TypeError, ValueError):
-            raise ConfigError(f"PSVSConfig.{name} must be a number, got {v!r}") from None
+        except (TypeError, ValueError, OverflowError):  # OverflowError: a JSON integer beyond any float
+            raise ConfigError(f"PSVSConfig.{name} must be a number, got {repr(v):.40}") from None
         if not math.isfinite(x):
             raise ConfigError(f"PSVSConfig.{name} must be finite, got {x}")
         if lo is not None and (x <= lo if strict else x < lo):
             raise ConfigError(f"PSVSConfig.{name} must be {'>' if strict else '>='} {lo}, got {x}")
+        if hi is not None and x > hi:
+            raise ConfigError(f"PSVSConfig.{name} must be at most {hi:g} (a length of a hand-held sensor), got {x:g}")
         return x
 
     def _array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
         try:
             arr = np.array(getattr(self, name), dtype=np.float64)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ConfigError(f"PSVSConfig.{name} must be numeric with shape {shape}") from None
         if arr.shape != shape:
             raise ConfigError(f"PSVSConfig.{name} must have shape {shape}, got {arr.shape}")
@@ -383,13 +390,18 @@ class PSVSConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PSVSConfig":
-        """Build from :meth:`to_dict` output; unknown keys are a ConfigError, missing keys take defaults."""
+        """Build from :meth:`to_dict` output: every field must be there (a file that silently
+        took a default for a forgotten field would describe another sensor), none unknown;
+        either is a ConfigError naming the fields. ``PSVSConfig(**changes)`` takes defaults."""
         if not isinstance(d, dict):
             raise ConfigError(f"a PSVS configuration must be a mapping, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
+        unknown = sorted(set(d) - names, key=str)
         if unknown:
             raise ConfigError(f"unknown PSVSConfig field(s) {unknown}; known: {sorted(names)}")
+        missing = sorted(names - set(d))
+        if missing:
+            raise ConfigError(f"PSVSConfig field(s) {missing} missing (a configuration record carries every field)")
         return cls(**d)
 
     def derived(self) -> dict:
@@ -429,6 +441,9 @@ class PSVSConfig:
         from psvs_sim.fileio import read_json_document, require
 
         doc = read_json_document(path, SCHEMA, (SCHEMA_VERSION,))
+        for key, unit in UNITS.items():  # the values are read in these units: a file saying otherwise contradicts itself
+            if doc["units"].get(key) != unit:
+                raise FileFormatError(f"{path}: field 'units.{key}' must be {unit!r}, got {doc['units'].get(key)!r}")
         return cls.from_record(require(doc, "config", str(path)), str(path))
 
     @classmethod

@@ -31,6 +31,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -41,6 +42,11 @@ from psvs_sim.teach.pathfile import TaughtPath
 from psvs_sim.teach.shapes import make_shape
 
 RECORD_CYCLE_S = 0.070
+#: A teach run that lost the TOB in more of its cycles than this, or for longer at a stretch,
+#: did not follow the path: it is refused (nothing written). The default runs lose none
+#: (seed 0: trapezium and circle on the fast path, trapezium on rendered images).
+MAX_LOST_FRACTION = 0.05
+MAX_LOST_STRETCH_S = 1.0
 
 
 class OperatorMotion:
@@ -223,7 +229,8 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
     setup.servo.reset(setup.q0, setup.seed)
     times, recorded, truth = [], [], []
     track_pos, track_rot = [], []
-    lost = 0
+    lost = stretch = longest = 0
+    longest_end = 0.0
     last = None
     n_cycles = int(np.ceil(op.duration / loop.timing.control_dt - 1e-9))
     wall0 = time.perf_counter()
@@ -240,8 +247,12 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
             times.append(loop.time)
             recorded.append(T_rec)
             truth.append(T_true)
+            stretch = 0
         else:
             lost += 1
+            stretch += 1
+            if stretch > longest:
+                longest, longest_end = stretch, loop.time
         E = invert_pose(T_CAM_TOB_DESIRED) @ true_T_cam_tob(world)
         track_pos.append(np.linalg.norm(E[:3, 3]) * 1000.0)
         track_rot.append(np.degrees(rotation_angle(E[:3, :3])))
@@ -253,10 +264,19 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
 
     if len(times) < 2:
         raise PsvsSimError(f"the TOB was lost in {lost} of {n_cycles} cycles: fewer than 2 samples recorded")
+    cycle = loop.timing.control_dt
+    if lost > MAX_LOST_FRACTION * n_cycles or longest * cycle > MAX_LOST_STRETCH_S:
+        from psvs_sim.errors import UnreachableError
+
+        raise UnreachableError(
+            f"the arm could not follow the path: the TOB was lost in {lost} of {n_cycles} cycles "
+            f"({100 * lost / n_cycles:.1f} %, at most {100 * MAX_LOST_FRACTION:g} % allowed), the longest stretch "
+            f"{longest * cycle:.2f} s up to t = {longest_end:.2f} s (at most {MAX_LOST_STRETCH_S:g} s); "
+            f"the samples cover {times[-1] - times[0]:.1f} of {op.duration:.1f} s; nothing written "
+            "(keep the path within the arm's reach and the camera's view)")
     recorded, truth = np.array(recorded), np.array(truth)
     pos = np.linalg.norm(recorded[:, :3, 3] - truth[:, :3, 3], axis=1) * 1000.0
     ang = np.degrees([rotation_angle(a[:3, :3].T @ b[:3, :3]) for a, b in zip(recorded, truth)])
-    cycle = loop.timing.control_dt
     t = np.array(times)
     summary = {
         "shape": setup.shape,
@@ -310,6 +330,11 @@ def true_path_mm(operator: Operator, dt: float = 0.01) -> np.ndarray:
     return operator.poses(t)[:, :3, 3] * 1000.0
 
 
+def figure_path(out) -> Path:
+    """Where :func:`teach_to_file` puts the figure of the path file ``out``: beside it, ``<stem>.png``."""
+    return Path(out).with_suffix(".png")
+
+
 def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = True, mode: str = "fast",
                   feedforward: bool = True, progress: bool = True, scenario=None) -> tuple[dict, dict]:
     """Teach ``shape`` and write the path file ``out`` and its figure beside it (``<out stem>.png``);
@@ -318,12 +343,14 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
 
     Returns (summary, written paths). Nothing is written unless the run finished.
     """
-    from pathlib import Path
-
     from psvs_sim.fileio import atomic_write_figure
     from psvs_sim.teach.pathfile import save_path
 
     out = Path(out)
+    if figure_path(out) == out:
+        from psvs_sim.errors import InvalidInputError
+
+        raise InvalidInputError(f"the path file {out} and its figure would be the same file; give the path file a .json name")
     setup = teach_setup(shape, seed=seed, noise=noise, mode=mode, feedforward=feedforward, scenario=scenario)
     shape, spec = setup.shape, setup.servo.scenario.sensor
     if progress:
@@ -340,5 +367,5 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
              f"{s['record_cycle_s'] * 1000:.0f} ms")
     fig = path_figure(run.taught, true_path_mm(setup.operator), title)
     written = {"path": save_path(out, run.taught)}
-    written["figure"] = atomic_write_figure(out.with_suffix(".png"), fig)
+    written["figure"] = atomic_write_figure(figure_path(out), fig)
     return s, written
