@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shlex
 import sys
 
 
@@ -34,21 +33,25 @@ def run(args) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from pathlib import Path
 
+    from psvs_sim.cli.outputs import Terminated
     from psvs_sim.evaluation.run import evaluate
 
+    # episodes.csv and the run's record go straight into --out (a Ctrl-C keeps what is done);
+    # the end products are staged and land together when the command finishes
+    finish_into = args.outputs.folder("--out", args.out)
     out = Path(args.out)
-    repeat = shlex.join(["psvs-sim", "evaluate", "--suite", str(out / "suite.json"),
-                         *(a for c in args.controller for a in ("--controller", c)),
-                         *([] if args.episodes is None else ["--episodes", str(args.episodes)]),
-                         "--out", "NEW_FOLDER"])
     try:
         result = evaluate(args.suite, args.controller, out, episodes=args.episodes, workers=args.workers,
                           engine=args.engine, ray_address=args.ray_address, resume=args.resume,
-                          progress=not args.no_progress, command=repeat)
-    except KeyboardInterrupt:
-        print(f"psvs-sim evaluate: interrupted; the finished episodes are in {out / 'episodes.csv'} "
-              f"(--resume continues the run)", file=sys.stderr)
-        return 130
+                          progress=not args.no_progress, finish_into=finish_into)
+    except (KeyboardInterrupt, Terminated) as exc:
+        args.outputs.discard()
+        signal = "SIGINT" if isinstance(exc, KeyboardInterrupt) else "SIGTERM"
+        csv = out / "episodes.csv"
+        kept = f"; the finished episodes are kept in {csv} (--resume continues the run)" if csv.exists() \
+            else " before the first episode; nothing written"
+        print(f"psvs-sim evaluate: interrupted ({signal}){kept}", file=sys.stderr)
+        return 130 if signal == "SIGINT" else 143
     print(f"evaluate: {result['episodes']} episodes; wrote {len(result['paths'])} files to {out} "
           f"(report: {out / 'report.md'})", file=sys.stderr)
     return 0

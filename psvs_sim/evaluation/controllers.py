@@ -23,8 +23,14 @@ Specs (:func:`parse_controller_spec`):
 | ``sb3:PATH.zip[:algo=PPO,obs_mode=pose,action_mode=twist,deterministic=true]`` | a saved Stable-Baselines3 model (``pip install -e ".[rl]"``) | ``obs_mode`` |
 
 Parameters are typed ``key=value`` pairs separated by commas; an unknown key or a bad value
-is an ``InvalidInputError`` naming the controller and the key. A spec is a small frozen
-value (picklable: worker processes rebuild the controller from it).
+is an ``InvalidInputError`` naming the controller and the key. A ``module:attr`` whose module
+does not import, lacks the attribute or holds no controller is a :class:`ControllerImportError`
+(an ``InvalidInputError``): ``psvs-sim evaluate`` records that controller's episodes with it
+(:func:`unavailable_spec`) and runs the others. A spec is a small frozen value (picklable:
+worker processes rebuild the controller from it).
+
+A new kind of spec is one entry in :data:`_SCHEMES` (a prefix ``scheme:`` and its parser) and
+one in :data:`_BUILDERS` (how its controller is built for an env).
 
 Every step of a built controller is guarded: an exception, an action of the wrong shape or
 one with a NaN/inf is a :class:`psvs_sim.errors.ControllerError` with a ``reason``, never a
@@ -72,6 +78,11 @@ class Controller(Protocol):
     def reset(self, info: dict) -> None: ...
 
     def act(self, obs) -> np.ndarray: ...
+
+
+class ControllerImportError(InvalidInputError):
+    """A ``module:attr`` controller cannot be had: the module does not import, has no such
+    attribute, or the attribute is no controller."""
 
 
 class GuardedController:
@@ -196,9 +207,11 @@ def _parse_params(controller: str, kind: _Kind, text: str) -> dict:
 class ControllerSpec:
     """A parsed controller spec: call ``build(env)`` for a :class:`GuardedController`.
 
-    ``kind``: ``pbvs``, ``pbvs-adaptive``, ``ibvs``, ``module`` or ``sb3``; ``target``: the
-    ``module:attr`` or the model path; ``params``: the typed parameters (defaults filled
-    in); ``obs_mode`` / ``action_mode``: what the controller needs of the env.
+    ``kind``: ``pbvs``, ``pbvs-adaptive``, ``ibvs``, ``module``, ``sb3`` (a key of
+    :data:`_BUILDERS`) or ``unavailable`` (:func:`unavailable_spec`); ``target``: the
+    ``module:attr``, the model path or the problem of an unavailable one; ``params``: the
+    typed parameters (defaults filled in); ``obs_mode`` / ``action_mode``: what the
+    controller needs of the env.
     """
 
     text: str
@@ -220,23 +233,37 @@ class ControllerSpec:
                                  ("action_mode", self.action_mode, facts.action_mode)):
             if need != have:
                 raise InvalidInputError(f"controller {self.name!r} needs {what}={need!r}, the env has {have!r}")
-        p = dict(self.params)
-        if self.kind == "pbvs":
-            controller = PBVSPolicy(p["gain"], facts.twist_scale)
-        elif self.kind == "pbvs-adaptive":
-            controller = PBVSPolicy(_adaptive_gain(self.name, p), facts.twist_scale)
-        elif self.kind == "ibvs":
-            controller = IBVSPolicy(facts.config, facts.leds_tob, facts.T_cam_tob_desired, p["gain"],
-                                    p["interaction"], facts.twist_scale)
-        elif self.kind == "module":
-            obj = _import_target(self.target)
-            controller = (obj.for_env(env) if callable(getattr(obj, "for_env", None)) else obj()) \
-                if isinstance(obj, type) else obj
-        else:
-            controller = _SB3Controller(self.target, p, env.observation_space.shape, self.name)
-        return GuardedController(controller, self.name)
+        return GuardedController(_BUILDERS[self.kind](self, env, facts, dict(self.params)), self.name)
 
     __call__ = build
+
+
+def _build_module(spec: ControllerSpec, env, facts, p: dict):
+    obj = _import_target(spec.target)
+    if isinstance(obj, type):
+        return obj.for_env(env) if callable(getattr(obj, "for_env", None)) else obj()
+    return obj
+
+
+def _build_unavailable(spec: ControllerSpec, env, facts, p: dict):
+    raise ControllerImportError(spec.target)
+
+
+_BUILDERS = {
+    "pbvs": lambda spec, env, facts, p: PBVSPolicy(p["gain"], facts.twist_scale),
+    "pbvs-adaptive": lambda spec, env, facts, p: PBVSPolicy(_adaptive_gain(spec.name, p), facts.twist_scale),
+    "ibvs": lambda spec, env, facts, p: IBVSPolicy(facts.config, facts.leds_tob, facts.T_cam_tob_desired, p["gain"],
+                                                   p["interaction"], facts.twist_scale),
+    "module": _build_module,
+    "sb3": lambda spec, env, facts, p: _SB3Controller(spec.target, p, env.observation_space.shape, spec.name),
+    "unavailable": _build_unavailable,
+}
+
+
+def unavailable_spec(text: str, problem: ControllerImportError) -> ControllerSpec:
+    """The spec of a controller that cannot be had (``problem``): an evaluation records each
+    of its episodes as ``controller_import_failed`` with the message, without an env."""
+    return ControllerSpec(text.strip(), "unavailable", "pose", "twist", target=str(problem))
 
 
 def _adaptive_gain(name: str, p: dict) -> AdaptiveGain:
@@ -249,7 +276,8 @@ def _adaptive_gain(name: str, p: dict) -> AdaptiveGain:
 def parse_controller_spec(spec: str) -> ControllerSpec:
     """Parse ``spec`` (module docstring), checking everything that can be checked before an
     env exists: the kind, the parameters and their values, that a ``module:attr`` imports
-    and is a controller, that an SB3 model file exists and Stable-Baselines3 is installed."""
+    and is a controller (else :class:`ControllerImportError`), that an SB3 model file exists
+    and Stable-Baselines3 is installed."""
     if not isinstance(spec, str) or not spec.strip():
         raise InvalidInputError(f"a controller spec must be a non-empty string, got {spec!r}")
     text = spec.strip()
@@ -260,19 +288,26 @@ def parse_controller_spec(spec: str) -> ControllerSpec:
         if head == "pbvs-adaptive":
             _adaptive_gain(text, params)
         return ControllerSpec(text, head, kind.obs_mode, "twist", tuple(params.items()))
-    if head == "sb3":
-        return _parse_sb3(text, rest)
+    if head in _SCHEMES:
+        return _SCHEMES[head](text, rest)
     if rest and _DOTTED.fullmatch(head) and _DOTTED.fullmatch(rest):
-        obj = _import_target(text)
-        obs_mode, action_mode = (getattr(obj, a, d) for a, d in (("obs_mode", "pose"), ("action_mode", "twist")))
-        if obs_mode not in OBS_MODES or action_mode not in ACTION_MODES:
-            raise InvalidInputError(f"controller {text!r} declares obs_mode={obs_mode!r}, action_mode={action_mode!r}; "
-                                    f"use one of {list(OBS_MODES)} and {list(ACTION_MODES)}")
-        if not isinstance(obj, type):
-            GuardedController(obj, text)  # the form check, before any episode
-        return ControllerSpec(text, "module", obs_mode, action_mode, target=text)
+        return _parse_module(text)
     raise InvalidInputError(f"unknown controller spec {text!r}: use {', '.join(_BUILTIN)} (with :key=value,... "
-                            "parameters), module:attr or sb3:PATH.zip")
+                            f"parameters), module:attr or {', '.join(f'{k}:...' for k in _SCHEMES)}")
+
+
+def _parse_module(text: str) -> ControllerSpec:
+    obj = _import_target(text)
+    obs_mode, action_mode = (getattr(obj, a, d) for a, d in (("obs_mode", "pose"), ("action_mode", "twist")))
+    if obs_mode not in OBS_MODES or action_mode not in ACTION_MODES:
+        raise InvalidInputError(f"controller {text!r} declares obs_mode={obs_mode!r}, action_mode={action_mode!r}; "
+                                f"use one of {list(OBS_MODES)} and {list(ACTION_MODES)}")
+    if not isinstance(obj, type):
+        try:
+            GuardedController(obj, text)  # the form check, before any episode
+        except InvalidInputError as exc:
+            raise ControllerImportError(str(exc)) from None
+    return ControllerSpec(text, "module", obs_mode, action_mode, target=text)
 
 
 def _import_target(target: str):
@@ -280,14 +315,14 @@ def _import_target(target: str):
     try:
         obj = importlib.import_module(module_name)
     except Exception as exc:  # the user's module may fail in any way while importing
-        raise InvalidInputError(f"controller {target!r}: module {module_name!r} does not import: "
+        raise ControllerImportError(f"controller {target!r}: module {module_name!r} does not import: "
                                 f"{type(exc).__name__}: {exc}") from None
     for part in attr.split("."):
         if not hasattr(obj, part):
-            raise InvalidInputError(f"controller {target!r}: {module_name!r} has no attribute {attr!r}")
+            raise ControllerImportError(f"controller {target!r}: {module_name!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
     if not (isinstance(obj, type) or callable(obj) or callable(getattr(obj, "act", None))):
-        raise InvalidInputError(f"controller {target!r} ({type(obj).__name__}) is neither a callable obs -> action, "
+        raise ControllerImportError(f"controller {target!r} ({type(obj).__name__}) is neither a callable obs -> action, "
                                 "an object with act(obs), nor a class of either")
     return obj
 
@@ -303,6 +338,10 @@ def _parse_sb3(text: str, rest: str) -> ControllerSpec:
     params = _parse_params(text, _KINDS["sb3"], tail)
     _sb3_algorithm(text, params["algo"])
     return ControllerSpec(text, "sb3", params["obs_mode"], params["action_mode"], tuple(params.items()), path)
+
+
+#: ``scheme:`` prefix -> its parser ``(text, rest after the colon) -> ControllerSpec``.
+_SCHEMES = {"sb3": _parse_sb3}
 
 
 def _sb3_algorithm(name: str, algo: str):

@@ -6,9 +6,9 @@ with a seed restores everything an episode depends on, which a test checks), the
 is built afresh from its spec, and the row (:data:`psvs_sim.evaluation.table.COLUMNS`) is the
 same whichever process or machine runs it.
 
-A controller that fails (it cannot be built for the env, raises, returns a wrong shape or a
-NaN) ends its episode with ``end_reason`` naming the problem and ``detail`` its message;
-the run goes on.
+A controller that fails (its module does not import, it cannot be built for the env, it
+raises, returns a wrong shape or a NaN) ends its episode with ``end_reason`` naming the
+problem and ``detail`` its message; the run goes on.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from psvs_sim.geometry import invert_pose
 
 ENV_ID = "psvs_sim/Servo-v1"
 #: end_reason of an episode; the controller failures are ControllerError reasons.
-END_REASONS = ("success", "lost", "timeout", "controller_build_failed", "controller_raised", "controller_bad_shape",
+END_REASONS = ("success", "lost", "timeout", "controller_import_failed", "controller_build_failed", "controller_raised", "controller_bad_shape",
                "controller_nonfinite", "reset_failed")
 #: Envs kept per process (one per scenario and observation mode, most recently used first).
 ENV_CACHE_SIZE = 4
@@ -60,6 +60,8 @@ def run_episode(spec, scenario, seed: int, max_episode_steps: int) -> dict:
     """Run controller ``spec`` (a :class:`~psvs_sim.evaluation.controllers.ControllerSpec`) on
     ``scenario`` from ``seed`` for at most ``max_episode_steps``; returns the row's measured
     fields (:data:`psvs_sim.evaluation.table.MEASURED`)."""
+    if spec.kind == "unavailable":
+        return _failed("controller_import_failed", spec.target)
     env = _env(scenario, spec.obs_mode, spec.action_mode, max_episode_steps)
     base = env.unwrapped
     world, loop = base.session.world, base.session.loop

@@ -7,15 +7,23 @@ output folder. The folder then holds, written atomically:
 * ``run.json`` (schema ``psvs_sim.evaluation_run`` v1): the controllers, the episodes per
   variation, the library versions and the command that repeats the run;
   ``suite.json`` and ``suite_base_scenario.json``: the suite as it ran, self-contained;
+  ``scenarios/<variation>.json``: each variation's scenario (``psvs-sim servo --scenario``
+  replays one of its episodes);
 * ``episodes.csv`` (:mod:`psvs_sim.evaluation.table`), appended per finished episode;
   ``--resume`` runs only the episodes it does not hold yet;
 * when every episode is done: ``episodes.csv`` in the canonical order, ``summary.json``
   (schema ``psvs_sim.evaluation_summary`` v1: per cell, and where each controller breaks),
-  ``report.md`` and the plots (:mod:`psvs_sim.evaluation.report`).
+  ``report.md`` and the plots (:mod:`psvs_sim.evaluation.report`), written into
+  ``finish_into`` (the CLI's staging folder, so that they land together) or ``out``.
+
+A ``module:attr`` controller whose module does not import (or holds no controller) does
+not stop the run: each of its episodes is recorded as ``controller_import_failed`` with
+the message, and a warning line says so at the start.
 """
 
 from __future__ import annotations
 
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -105,17 +113,30 @@ def _plan_record(suite, specs, episodes: int) -> dict:
             "controllers": [s.text for s in specs], "episodes_per_variation": episodes}
 
 
+def _specs(controllers: list[str]) -> list:
+    """The parsed specs; a controller that cannot be imported becomes an unavailable spec."""
+    from psvs_sim.evaluation.controllers import ControllerImportError, parse_controller_spec, unavailable_spec
+
+    specs = []
+    for text in controllers:
+        try:
+            specs.append(parse_controller_spec(text))
+        except ControllerImportError as exc:
+            print(f"evaluate: warning: {exc}; its episodes are recorded as controller_import_failed", file=sys.stderr)
+            specs.append(unavailable_spec(text, exc))
+    return specs
+
+
 def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None, workers: int = 1,
              engine: str = "local", ray_address: str | None = None, resume: bool = False, progress: bool = True,
-             command: str | None = None) -> dict:
+             finish_into=None) -> dict:
     """Run (or ``resume``) an evaluation into ``out`` (module docstring); returns
     ``{"paths": [...], "cells": [...], "breakpoints": {...}, "episodes": n}``."""
-    from psvs_sim.evaluation.controllers import parse_controller_spec
     from psvs_sim.fileio import read_json_document, require, write_json_document
 
     if not controllers:
         raise InvalidInputError("give at least one --controller")
-    specs = [parse_controller_spec(c) for c in controllers]
+    specs = _specs(controllers)
     names = [s.text for s in specs]
     if len(set(names)) != len(names):
         raise InvalidInputError(f"a controller is given twice: {names}")
@@ -157,8 +178,11 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
     else:
         out.mkdir(parents=True, exist_ok=True)
         save_suite(out / "suite.json", suite.record, suite.base)
-        repeat = command or (f"psvs-sim evaluate --suite {out / 'suite.json'} "
-                             + " ".join(f"--controller '{c}'" for c in names) + f" --episodes {n} --out NEW_FOLDER")
+        for v in suite.variations:
+            v.scenario.save(out / "scenarios" / f"{v.name}.json")
+        repeat = shlex.join(["psvs-sim", "evaluate", "--suite", str(out / "suite.json"),
+                             *(a for c in names for a in ("--controller", c)), "--episodes", str(n),
+                             "--out", "NEW_FOLDER"])
         write_json_document(run_path, RUN_SCHEMA, SCHEMA_VERSION, {"episodes_per_variation": "episodes"}, {
             "plan": plan, "suite_file": "suite.json", "engine": engine, "workers": workers,
             "versions": versions(("ray",) if engine == "ray" else ()), "command": repeat})
@@ -191,15 +215,16 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
         close_envs()
 
     rows.sort(key=lambda r: (ctrl_index[r["controller"]], var_index[r["variation"]], r["seed"]))
-    paths = [table.write_rows(csv_path, rows)]
-    rows = table.read_rows(csv_path)  # the values the file holds: a resumed run summarises the same numbers
+    final = out if finish_into is None else Path(finish_into)
+    paths = [table.write_rows(final / "episodes.csv", rows)]
+    rows = table.read_rows(paths[0])  # the values the file holds: a resumed run summarises the same numbers
     cells = summarize(rows, names, suite.variations)
     breaks = breakpoints(cells, names, suite.axes)
-    paths.append(write_json_document(out / "summary.json", SUMMARY_SCHEMA, SCHEMA_VERSION, SUMMARY_UNITS, jsonable({
+    paths.append(write_json_document(final / "summary.json", SUMMARY_SCHEMA, SCHEMA_VERSION, SUMMARY_UNITS, jsonable({
         "suite": suite.name, "controllers": names, "episodes_per_variation": n, "cells": cells,
         "breakpoints": breaks})))
     from psvs_sim.evaluation.report import write_report
 
     repeat = read_json_document(run_path, RUN_SCHEMA, (SCHEMA_VERSION,))["command"]
-    paths += write_report(out, suite, names, rows, cells, breaks, n, repeat)
+    paths += write_report(final, suite, names, rows, cells, breaks, n, repeat)
     return {"paths": paths, "cells": cells, "breakpoints": breaks, "episodes": len(rows)}
