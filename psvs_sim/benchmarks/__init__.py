@@ -11,4 +11,5 @@ AREAS = {
     "servo": "servo",
     "teach": "teach",
     "lut": "lut",
+    "evaluate": "evaluate",
 }

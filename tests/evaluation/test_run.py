@@ -211,3 +211,48 @@ def test_the_command_refuses_bad_input_in_one_line_before_any_work(tmp_path, tin
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "psvs-sim evaluate: error:" in err and all(w in err for w in words), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+@pytest.mark.slow
+def test_the_ray_engine_writes_the_local_engines_file(tmp_path, tiny, reference):
+    ray = pytest.importorskip("ray")
+    out, _ = reference
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    try:
+        evaluate(tiny, ["pbvs", "ibvs"], tmp_path / "ray", engine="ray", progress=False)
+    finally:
+        ray.shutdown()
+    assert (tmp_path / "ray" / "episodes.csv").read_bytes() == (out / "episodes.csv").read_bytes()
+    run = read_json_document(tmp_path / "ray" / "run.json", RUN_SCHEMA, (1,))
+    assert run["engine"] == "ray" and run["versions"]["ray"] == ray.__version__
+
+
+@pytest.mark.slow
+def test_ctrl_c_prints_one_line_keeps_the_finished_episodes_and_resume_completes(tmp_path, tiny, reference):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    out, _ = reference
+    exe = Path(sys.executable).parent / "psvs-sim"
+    run = tmp_path / "run"
+    argv = [str(exe), "evaluate", "--suite", str(tiny), "--controller", "pbvs", "--controller", "ibvs", "--out", str(run),
+            "--workers", "2", "--no-progress"]
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    p = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env)
+    csv, t0 = run / "episodes.csv", time.monotonic()
+    while not (csv.is_file() and len(csv.read_text().splitlines()) >= 3) and time.monotonic() - t0 < 300:
+        time.sleep(0.1)
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 130
+    assert err.strip().count("\n") == 0 and "interrupted (SIGINT); the finished episodes are kept in" in err, err
+    kept = table.read_rows(csv)
+    assert 2 <= len(kept) < 16 and not (run / "summary.json").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no staging folder left
+    done = subprocess.run(argv + ["--resume"], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert csv.read_bytes() == (out / "episodes.csv").read_bytes()
