@@ -65,6 +65,16 @@ def report_markdown(suite, controllers: list[str], cells: list[dict], breaks: di
     return "\n".join(lines)
 
 
+#: Line styles and markers per controller: curves that coincide (two controllers failing alike)
+#: stay visible one over the other.
+_STYLES = (("-", "o"), ("--", "s"), (":", "^"), ("-.", "D"))
+
+
+def _style(i: int) -> dict:
+    line, marker = _STYLES[i % len(_STYLES)]
+    return {"ls": line, "marker": marker}
+
+
 def _figure():
     from matplotlib.figure import Figure
 
@@ -75,14 +85,14 @@ def _figure():
 def plot_success(path, axis: str, description: str, controllers: list[str], cells: list[dict]) -> Path:
     """Success rate against one sweep axis, one curve per controller, Wilson 95 % bars."""
     fig, ax = _figure()
-    for c in controllers:
+    for i, c in enumerate(controllers):
         along = [x for x in cells if x["controller"] == c and x["axis"] == axis]
         if not along:
             continue
         v = np.array([x["sweep_value"] for x in along])
         p = np.array([x["success_rate"] for x in along])
         ci = np.array([x["success_rate_wilson95"] for x in along])
-        ax.errorbar(v, 100 * p, yerr=100 * np.abs(ci.T - p), marker="o", capsize=3, label=c)
+        ax.errorbar(v, 100 * p, yerr=100 * np.abs(ci.T - p), capsize=3, label=c, mfc="none", **_style(i))
     ax.axhline(100 * BREAK_SUCCESS_RATE, color="0.6", lw=0.8, ls="--")
     ax.set(xlabel=axis, ylabel="success, %", ylim=(-3, 103), title=description)
     ax.title.set_fontsize(9)
@@ -95,12 +105,13 @@ def plot_convergence_cdf(path, controllers: list[str], rows: list[dict]) -> Path
     """The fraction of all of a controller's episodes converged by each time (an episode that
     never converged keeps the curve below 1)."""
     fig, ax = _figure()
-    for c in controllers:
+    for i, c in enumerate(controllers):
         t = np.array([r["convergence_time_s"] for r in rows if r["controller"] == c], dtype=float)
         if not t.size:
             continue
         done = np.sort(t[~np.isnan(t)])
-        ax.step(np.concatenate([[0.0], done]), np.arange(done.size + 1) / t.size, where="post", label=c)
+        ax.step(np.concatenate([[0.0], done]), np.arange(done.size + 1) / t.size, where="post", label=c,
+                ls=_style(i)["ls"])
     ax.set(xlabel="convergence time, s", ylabel="fraction of episodes converged", ylim=(0, 1.02),
            title="convergence-time CDF over all variations")
     ax.grid(alpha=0.3)
