@@ -322,8 +322,8 @@ def _import_target(target: str):
             raise ControllerImportError(f"controller {target!r}: {module_name!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
     if not (isinstance(obj, type) or callable(obj) or callable(getattr(obj, "act", None))):
-        raise ControllerImportError(f"controller {target!r} ({type(obj).__name__}) is neither a callable obs -> action, "
-                                "an object with act(obs), nor a class of either")
+        raise ControllerImportError(f"controller {target!r} ({type(obj).__name__}) is neither a callable "
+                                    "obs -> action, an object with act(obs), nor a class of either")
     return obj
 
 

@@ -25,8 +25,8 @@ from psvs_sim.geometry import invert_pose
 
 ENV_ID = "psvs_sim/Servo-v1"
 #: end_reason of an episode; the controller failures are ControllerError reasons.
-END_REASONS = ("success", "lost", "timeout", "controller_import_failed", "controller_build_failed", "controller_raised", "controller_bad_shape",
-               "controller_nonfinite", "reset_failed")
+END_REASONS = ("success", "lost", "timeout", "controller_import_failed", "controller_build_failed",
+               "controller_raised", "controller_bad_shape", "controller_nonfinite", "reset_failed")
 #: Envs kept per process (one per scenario and observation mode, most recently used first).
 ENV_CACHE_SIZE = 4
 _envs: OrderedDict = OrderedDict()

@@ -7,8 +7,8 @@ output folder. The folder then holds, written atomically:
 * ``run.json`` (schema ``psvs_sim.evaluation_run`` v1): the controllers, the episodes per
   variation, the library versions and the command that repeats the run;
   ``suite.json`` and ``suite_base_scenario.json``: the suite as it ran, self-contained;
-  ``scenarios/<variation>.json``: each variation's scenario (``psvs-sim servo --scenario``
-  replays one of its episodes);
+  ``scenarios/<variation>.json``: each variation's scenario (``gym.make`` of Servo-v1 with
+  it and ``reset(seed=)`` gives one of its episodes again);
 * ``episodes.csv`` (:mod:`psvs_sim.evaluation.table`), appended per finished episode;
   ``--resume`` runs only the episodes it does not hold yet;
 * when every episode is done: ``episodes.csv`` in the canonical order, ``summary.json``

@@ -239,8 +239,8 @@ def test_ctrl_c_prints_one_line_keeps_the_finished_episodes_and_resume_completes
     out, _ = reference
     exe = Path(sys.executable).parent / "psvs-sim"
     run = tmp_path / "run"
-    argv = [str(exe), "evaluate", "--suite", str(tiny), "--controller", "pbvs", "--controller", "ibvs", "--out", str(run),
-            "--workers", "2", "--no-progress"]
+    argv = [str(exe), "evaluate", "--suite", str(tiny), "--controller", "pbvs", "--controller", "ibvs",
+            "--out", str(run), "--workers", "2", "--no-progress"]
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     p = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, env=env)
     csv, t0 = run / "episodes.csv", time.monotonic()
