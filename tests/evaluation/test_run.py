@@ -6,10 +6,13 @@ import math
 import shutil
 import textwrap
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import psvs_sim  # noqa: F401  (registers the envs)
 from psvs_sim.cli import main
+from psvs_sim.control.policy import PBVSPolicy
 from psvs_sim.errors import FileFormatError, InvalidInputError
 from psvs_sim.evaluation import table
 from psvs_sim.evaluation.metrics import wilson_interval
@@ -97,6 +100,17 @@ def test_the_run_writes_every_file_and_rows_in_the_canonical_order(reference, ti
     run = read_json_document(out / "run.json", RUN_SCHEMA, (1,))
     assert run["command"] == (f"psvs-sim evaluate --suite {out}/suite.json --controller pbvs --controller ibvs "
                               "--episodes 2 --out NEW_FOLDER")
+    # a saved variation's scenario, stepped by hand with the policy, gives its row again
+    env = gym.make("psvs_sim/Servo-v1", scenario=str(out / "scenarios" / "latency_ms=100.json"), max_episode_steps=40)
+    policy = PBVSPolicy.for_env(env)
+    obs, _ = env.reset(seed=4)
+    for steps in range(1, 41):
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        if terminated or truncated:
+            break
+    env.close()
+    row = next(r for r in rows if (r["controller"], r["variation"], r["seed"]) == ("pbvs", "latency_ms=100", 4))
+    assert (steps, round(info["true_position_error_mm"], 4)) == (row["steps"], row["final_position_error_mm"])
     saved, original = load_suite(out / "suite.json"), load_suite(tiny)
     assert [v.scenario for v in saved.variations] == [v.scenario for v in original.variations]
     assert load_suite(out / "suite.json").record == {**TINY, "base_scenario": "suite_base_scenario.json"}
