@@ -172,5 +172,7 @@ def test_an_interrupt_leaves_nothing_and_says_one_line(tmp_path, sig, code, word
     # defect 6: a KeyboardInterrupt traceback, hidden .tmp files, a path file without its figure
     returncode, err = _interrupt(tmp_path, sig)
     assert returncode == code
-    assert err.strip().count("\n") == 0 and word in err and "Traceback" not in err, err
+    # progress lines written before the signal landed may still be in the pipe: not the interrupt's
+    said = [line for line in err.strip().splitlines() if not line.startswith("teach: t =")]
+    assert len(said) == 1 and word in said[0] and "Traceback" not in err, err
     assert _tree(tmp_path) == []

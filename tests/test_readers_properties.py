@@ -135,6 +135,14 @@ def _valid_scenario() -> Path:
     return load_scenario("puma560_b120_latency100_dropout10").save(WORK / "valid_scenario.json")
 
 
+def _valid_suite() -> Path:
+    from importlib import resources
+
+    path = WORK / "valid_suite.json"
+    path.write_bytes((resources.files("psvs_sim.evaluation") / "suites" / "quick.json").read_bytes())
+    return path
+
+
 def _valid_tables() -> Path:
     from psvs_sim.calibration.lut import BandTable, save_tables
 
@@ -200,6 +208,12 @@ def _scenario(p):
     assert isinstance(Scenario.load(p), Scenario)
 
 
+def _suite(p):
+    from psvs_sim.evaluation.suite import Suite, load_suite
+
+    assert isinstance(load_suite(p), Suite)
+
+
 def _tables(p):
     from psvs_sim.calibration.lut import load_tables
 
@@ -227,6 +241,7 @@ JSON_READERS = {  # name: (reader, valid file)
     "render document (sensor.render_file.read_render)": (_render, _valid_render),
     "joint limits (robot.model.read_limits_file)": (_limits, _valid_limits),
     "scenario (scenario.Scenario.load)": (_scenario, _valid_scenario),
+    "evaluation suite (evaluation.suite.load_suite)": (_suite, _valid_suite),
 }
 BINARY_READERS = {
     **JSON_READERS,
