@@ -7,14 +7,12 @@ import signal
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from psvs_sim.cli import join_negative_values, main, parse_args
 from psvs_sim.cli.outputs import Outputs
-from psvs_sim.errors import InvalidInputError
 from psvs_sim.fileio import atomic_write_text
 
 EXE = shutil.which("psvs-sim", path=str(Path(sys.executable).parent)) or shutil.which("psvs-sim")
@@ -26,12 +24,34 @@ def _tree(root: Path) -> list[str]:
 
 
 def _refused(capsys, argv, *words):
-    """``main(argv)`` exits 2 at once with one error line holding ``words``."""
-    t0 = time.perf_counter()
+    """``main(argv)`` exits 2 with one error line holding ``words``."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "error:" in err and all(w in err for w in words), err
-    return time.perf_counter() - t0
+
+
+def _record_work(monkeypatch) -> list[str]:
+    """Every command's work starts by building a MuJoCo or Pinocchio model, or (tolerance) by
+    the analysis itself: the names of those that were called, in order."""
+    import mujoco
+    import pinocchio
+
+    import psvs_sim.perception.tolerance as tolerance
+
+    calls: list[str] = []
+
+    def recording(owner, name):
+        original = getattr(owner, name)
+
+        def call(*a, **k):
+            calls.append(name)
+            return original(*a, **k)
+        return call
+
+    for owner, name in ((mujoco.MjModel, "from_xml_path"), (mujoco.MjModel, "from_xml_string"),
+                        (mujoco.MjSpec, "compile"), (pinocchio, "buildModelFromMJCF"), (tolerance, "analyse")):
+        monkeypatch.setattr(owner, name, recording(owner, name))  # a plain function: called on the class, it is not bound
+    return calls
 
 
 def test_teach_figure_cannot_overwrite_the_path_file(tmp_path, capsys):
@@ -54,8 +74,9 @@ def test_teach_figure_cannot_overwrite_the_path_file(tmp_path, capsys):
     (["edges", "--scene", "pliers", "--out", "{file}"], ("--out", "is a file")),
     (["compare", "--out", "{file}"], ("--out", "is a file")),
     (["calibrate-lut", "--sensor", "psvs", "--out", "{file}"], ("--out", "is a file")),
+    (["tolerance", "--out", "{file}"], ("--out", "is a file")),
 ])
-def test_bad_outputs_are_refused_before_any_work(tmp_path, capsys, argv, words):
+def test_bad_outputs_are_refused_before_any_work(tmp_path, capsys, monkeypatch, argv, words):
     # defect 4: these used to fail after the work (or half of the files), with a traceback
     (tmp_path / "a_file.txt").write_text("keep me\n")
     (tmp_path / "a_dir").mkdir()
@@ -63,8 +84,9 @@ def test_bad_outputs_are_refused_before_any_work(tmp_path, capsys, argv, words):
     path.write_text("{}")
     subs = {"file": tmp_path / "a_file.txt", "dir": tmp_path / "a_dir", "tmp": tmp_path, "path": path}
     before = _tree(tmp_path)
-    seconds = _refused(capsys, [a.format(**subs) for a in argv], *words)
-    assert seconds < 5.0  # refused before any rendering, planning or simulation (each takes longer)
+    work = _record_work(monkeypatch)
+    _refused(capsys, [a.format(**subs) for a in argv], *words)
+    assert work == []  # refused before any model was built: no rendering, planning, simulation or analysis
     assert _tree(tmp_path) == before and (tmp_path / "a_file.txt").read_text() == "keep me\n"
 
 
@@ -150,5 +172,7 @@ def test_an_interrupt_leaves_nothing_and_says_one_line(tmp_path, sig, code, word
     # defect 6: a KeyboardInterrupt traceback, hidden .tmp files, a path file without its figure
     returncode, err = _interrupt(tmp_path, sig)
     assert returncode == code
-    assert err.strip().count("\n") == 0 and word in err and "Traceback" not in err, err
+    # progress lines written before the signal landed may still be in the pipe: not the interrupt's
+    said = [line for line in err.strip().splitlines() if not line.startswith("teach: t =")]
+    assert len(said) == 1 and word in said[0] and "Traceback" not in err, err
     assert _tree(tmp_path) == []

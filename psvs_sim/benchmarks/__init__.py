@@ -11,5 +11,6 @@ AREAS = {
     "servo": "servo",
     "teach": "teach",
     "lut": "lut",
+    "evaluate": "evaluate",
     "remote": "remote",
 }

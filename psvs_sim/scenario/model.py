@@ -1,7 +1,8 @@
 """``Scenario``: one frozen, validated description of a run (world, task set-up, sensor,
 timing, disturbances, and what the controller believes), saved and loaded as JSON.
 
-File: schema ``psvs_sim.scenario`` v1, written atomically, every field present, units in
+File: schema ``psvs_sim.scenario`` v2 (a v1 file reads as a PSVS as drawn and believed
+as drawn: v2 added the PSVS record's build tolerances and ``belief.psvs_calibration``), written atomically, every field present, units in
 the field names (SI inside the PSVS and target records, the paper's mm and degrees in
 state vectors ``(x, y, z, thx, thy, thz)``, ``R = Rz(thz) Ry(thy) Rx(thx)``). Reading is
 strict: a missing, unknown or ill-typed field is a ``ConfigError`` naming it by its path.
@@ -12,7 +13,7 @@ Fields (see the bundled files in ``psvs_sim/scenario/bundled/`` for complete exa
 | --- | --- |
 | ``name``, ``description`` | text |
 | ``robot`` | ``"puma761"`` or ``"puma560"`` |
-| ``psvs`` | the true PSVS: a ``PSVSConfig`` record (SI), or the path of a PSVS config file |
+| ``psvs`` | the true PSVS: a ``PSVSConfig`` record (SI, with its build tolerances: non-zero ones make it a PSVS as built), or the path of a PSVS config file |
 | ``hand_eye`` | ``{"kind": "config"}``: the PSVS record's ``T_flange_cam``; ``{"kind": "aimed", "aim_state_mm_deg"}``: its camera position, tilted so the TOB is at the image centre with the flange at that state (paradigm 1's rule) |
 | ``target`` | the LED target (``LedTarget`` fields, m) |
 | ``goal`` | ``flange_state_mm_deg`` (where the flange is at the goal) and ``T_cam_tob_mm_deg`` (the TOB in the camera frame there); the TOB is placed so that both hold |
@@ -20,7 +21,7 @@ Fields (see the bundled files in ``psvs_sim/scenario/bundled/`` for complete exa
 | ``timing`` | ``physics_dt_s``, ``camera_rate_hz``, ``latency_s``, ``latency_jitter_s``, ``control_dt_s`` |
 | ``sensor`` | ``mode`` (``fast`` / ``image``), ``noise`` (bool), ``centroid_sigma_px`` (fast path), ``observation_image_size_px`` (``null`` or ``[w, h]`` for image observations) |
 | ``disturbances`` | ``frame_dropout_probability``; ``occlusions``: a list of ``{"led", "view" (left / right / both), "start_s", "end_s"}``; ``target_motion``: ``{"kind": "none"}``, ``{"kind": "constant_velocity", "velocity_mm_s", "angular_velocity_deg_s"}``, ``{"kind": "random_walk", "sigma_mm_per_sqrt_s"}``, ``{"kind": "path", "file", "speed"}`` or ``{"kind": "operator", "shape"}`` |
-| ``belief`` | calibration errors given to perception and the controller while the world keeps the truth: ``baseline_error_mm``, ``focal_length_error_pct``, ``principal_point_error_px``, ``hand_eye_error_mm_deg`` |
+| ``belief`` | what perception and the controller are given while the world keeps the truth: the PSVS as drawn (the record without its tolerances: the paper's equations) with the calibration errors ``baseline_error_mm``, ``focal_length_error_pct``, ``principal_point_error_px``, ``hand_eye_error_mm_deg``; or, with ``psvs_calibration`` (null or the path of a ``psvs_sim.psvs_calibration`` file of this PSVS, relative to the scenario's folder), the model that calibration holds, the errors then all zero |
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ from psvs_sim.scenario.timing import Timing
 from psvs_sim.targets import LedTarget
 
 SCHEMA = "psvs_sim.scenario"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 UNITS = {
     "psvs": "SI (m, rad) as PSVSConfig", "target": "m", "state_mm_deg": "mm, deg (x, y, z, thx, thy, thz)",
     "time": "s", "rate": "Hz", "pixels": "px", "probability": "0..1", "angles": "deg", "q_rad": "rad",
@@ -202,21 +204,33 @@ class Disturbances:
 
 @dataclass(frozen=True)
 class Belief:
-    """Calibration errors: what perception and the controller are told, minus the truth."""
+    """Calibration errors (what perception and the controller are told, minus the drawing),
+    or the calibration file whose model they are given (``psvs_calibration``, an absolute
+    path once read: :meth:`Scenario.from_dict` resolves it)."""
 
     baseline_error_mm: float = 0.0
     focal_length_error_pct: float = 0.0
     principal_point_error_px: tuple = (0.0, 0.0)
     hand_eye_error_mm_deg: tuple = (0.0,) * 6
+    psvs_calibration: str | None = None
 
     @classmethod
-    def from_dict(cls, d, where: str) -> "Belief":
+    def from_dict(cls, d, where: str, base_dir: Path | None = None) -> "Belief":
         d = F.record(d, where, ("baseline_error_mm", "focal_length_error_pct", "principal_point_error_px",
-                                "hand_eye_error_mm_deg"))
-        return cls(F.number(d["baseline_error_mm"], f"{where}.baseline_error_mm", -50.0, 50.0),
-                   F.number(d["focal_length_error_pct"], f"{where}.focal_length_error_pct", -50.0, 50.0),
-                   F.vector(d["principal_point_error_px"], f"{where}.principal_point_error_px", 2),
-                   F.vector(d["hand_eye_error_mm_deg"], f"{where}.hand_eye_error_mm_deg", 6))
+                                "hand_eye_error_mm_deg", "psvs_calibration"))
+        path = d["psvs_calibration"]
+        if path is not None:
+            path = Path(F.text(path, f"{where}.psvs_calibration"))
+            path = str(path if path.is_absolute() or base_dir is None else (base_dir / path).resolve())
+        b = cls(F.number(d["baseline_error_mm"], f"{where}.baseline_error_mm", -50.0, 50.0),
+                F.number(d["focal_length_error_pct"], f"{where}.focal_length_error_pct", -50.0, 50.0),
+                F.vector(d["principal_point_error_px"], f"{where}.principal_point_error_px", 2),
+                F.vector(d["hand_eye_error_mm_deg"], f"{where}.hand_eye_error_mm_deg", 6), path)
+        errors = [k for k, v in dataclasses.asdict(b).items() if k != "psvs_calibration" and v != getattr(cls(), k)]
+        if path is not None and errors:
+            raise ConfigError(f"{where}.psvs_calibration gives the model perception believes: {where}.{errors[0]} "
+                              f"must then be zero (a calibration's errors are in its file), got {getattr(b, errors[0])}")
+        return b
 
     def to_dict(self) -> dict:
         return {k: _jsonable(v) for k, v in dataclasses.asdict(self).items()}
@@ -278,8 +292,8 @@ class Scenario:
             timing=timing,
             sensor=SensorSpec.from_dict(d["sensor"], f"{where}.sensor"),
             disturbances=Disturbances.from_dict(d["disturbances"], f"{where}.disturbances"),
-            belief=Belief.from_dict(d["belief"], f"{where}.belief"),
-        )
+            belief=Belief.from_dict(d["belief"], f"{where}.belief", base_dir),
+        )._checked_belief(where)
 
     def to_dict(self) -> dict:
         return {
@@ -299,7 +313,7 @@ class Scenario:
         }
 
     def save(self, path) -> Path:
-        """Write the scenario (schema psvs_sim.scenario v1), atomically."""
+        """Write the scenario (schema psvs_sim.scenario, the current version), atomically."""
         from psvs_sim.fileio import write_json_document
 
         return write_json_document(path, SCHEMA, SCHEMA_VERSION, UNITS, {"scenario": self.to_dict()})
@@ -309,9 +323,12 @@ class Scenario:
         """Read a scenario file; any problem is a ``FileFormatError`` naming the file and the field."""
         from psvs_sim.fileio import read_json_document, require
 
-        doc = read_json_document(path, SCHEMA, (SCHEMA_VERSION,))
+        doc = read_json_document(path, SCHEMA, READABLE_VERSIONS)
+        record = require(doc, "scenario", str(path))
+        if doc["schema_version"] == 1 and isinstance(record, dict):
+            record = _from_v1(record)
         try:
-            return cls.from_dict(require(doc, "scenario", str(path)), "scenario", Path(path).parent)
+            return cls.from_dict(record, "scenario", Path(path).parent)
         except ConfigError as exc:
             raise FileFormatError(f"{path}: {exc}") from None
 
@@ -344,20 +361,48 @@ class Scenario:
                            self.T_world_flange_goal, self.T_cam_tob_desired)
         return self.psvs.replace(T_flange_cam=T)
 
-    def belief_config(self, true: PSVSConfig | None = None) -> PSVSConfig:
-        """The PSVS that perception and the controller are given: the truth plus the belief's errors."""
+    def belief_config(self, true: PSVSConfig | None = None):
+        """The PSVS model that perception and the controller are given: the truth as drawn
+        (``nominal()``: the record itself when it has no tolerances) plus the belief's
+        errors, or the model of ``belief.psvs_calibration`` (a ``PSVSConfig`` or a
+        ``CalibratedPSVS``) mounted as the truth is."""
         true = self.true_config() if true is None else true
         b = self.belief
+        if b.psvs_calibration is not None:
+            return self._calibrated_belief(true)
+        drawn = true.nominal()
         if b.is_exact:
-            return true
-        cx, cy = true.principal_point
+            return drawn
+        cx, cy = drawn.principal_point
         err = b.hand_eye_error_mm_deg
-        return true.replace(
+        return drawn.replace(
             baseline_m=true.baseline_m + b.baseline_error_mm / 1e3,
             focal_length_m=true.focal_length_m * (1.0 + b.focal_length_error_pct / 100.0),
             principal_point_px=(cx + b.principal_point_error_px[0], cy + b.principal_point_error_px[1]),
-            T_flange_cam=true.T_flange_cam @ state_to_pose(err),
+            T_flange_cam=drawn.T_flange_cam @ state_to_pose(err),
         )
+
+    def _calibrated_belief(self, true: PSVSConfig):
+        """The calibration file's model. Its hand-eye transform was calibrated with the PSVS
+        mounted as the record says; an aimed mounting turns the camera on the flange, and the
+        calibrated camera frame turns with it."""
+        from psvs_sim.calibration.files import load_psvs_calibration
+        from psvs_sim.perception.two_view import CalibratedPSVS
+
+        model = load_psvs_calibration(self.belief.psvs_calibration, expect=self.psvs)
+        T = true.T_flange_cam @ np.linalg.inv(self.psvs.T_flange_cam) @ model.T_flange_cam
+        if isinstance(model, CalibratedPSVS):
+            return dataclasses.replace(model, design=model.design.replace(T_flange_cam=T))
+        return model.replace(T_flange_cam=T)
+
+    def _checked_belief(self, where: str) -> "Scenario":
+        """The scenario, once its calibration file (if any) is read and found to be of its PSVS."""
+        if self.belief.psvs_calibration is not None:
+            try:
+                self._calibrated_belief(self.psvs)
+            except PsvsSimError as exc:
+                raise ConfigError(f"{where}.belief.psvs_calibration: {exc}") from None
+        return self
 
     def T_world_tob(self, true: PSVSConfig | None = None) -> np.ndarray:
         """Where the TOB stands: seen at ``goal.T_cam_tob`` with the flange at the goal state."""
@@ -387,9 +432,23 @@ def _psvs(value, where: str, base_dir: Path | None) -> PSVSConfig:
     return cfg
 
 
+def _from_v1(record: dict) -> dict:
+    """A v1 scenario record as v2: its PSVS record as drawn, its belief without a calibration file."""
+    from psvs_sim.optics.config import TOLERANCES
+
+    out = dict(record)
+    if isinstance(out.get("psvs"), dict):
+        out["psvs"] = {**_jsonable(TOLERANCES), **out["psvs"]}
+    if isinstance(out.get("belief"), dict):
+        out["belief"] = {"psvs_calibration": None, **out["belief"]}
+    return out
+
+
 def _jsonable(v):
     if isinstance(v, tuple):
         return [_jsonable(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
     if isinstance(v, np.ndarray):
         return v.tolist()
     return v

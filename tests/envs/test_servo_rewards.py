@@ -1,4 +1,4 @@
-"""Servo-v1 and Track-v1 rewards against an independent computation from the simulated poses,
+"""Servo-v1, Track-v1 and Replay-v1 rewards against an independent computation from the simulated poses,
 the terms summing to the reward, the lost-target penalty, and the drive-away exploit it closes."""
 
 import gymnasium as gym
@@ -8,6 +8,7 @@ from scipy.spatial.transform import Rotation
 
 import psvs_sim  # noqa: F401  (registers the envs)
 from psvs_sim.control.policy import PBVSPolicy
+from psvs_sim.envs.replay import ReplayPolicy
 
 TERMS = ("reward_position", "reward_orientation", "reward_effort", "reward_success", "reward_lost")
 
@@ -98,4 +99,44 @@ def test_driving_away_scores_below_pbvs_at_every_gain_that_succeeds():
             succeeded += 1
             assert np.mean([total for total, *_ in runs]) > drive_away, gain
     assert succeeded >= 3
+    env.close()
+
+
+@pytest.mark.parametrize("perturbation", [0.0, 0.3])
+def test_replay_reward_terms_are_the_true_tool_errors_and_sum_to_the_reward(perturbation):
+    """Replay-v1: the tool's pose from MuJoCo's flange (world frame = base frame) against the
+    plan's reference at the step's path index, by SciPy, at every step; the terms sum to the
+    reward; the success bonus is paid on the completing step only, and only when every error
+    stayed below 2 mm (ReplayPolicy alone: 1.44 mm; its first 12 actions perturbed by
+    +-0.3: 8.6 mm)."""
+    env = gym.make("psvs_sim/Replay-v1", max_episode_steps=2600)
+    base = env.unwrapped
+    obs, info = env.reset(seed=0)
+    policy = ReplayPolicy(env)
+    rng = np.random.default_rng(0)
+    worst, step = 0.0, 0
+    while True:
+        a = policy(obs)
+        if step < 12:
+            a = np.clip(a + rng.uniform(-perturbation, perturbation, 6), -1.5, 1.5).astype(np.float32)
+        obs, r, term, trunc, info = env.step(a)
+        step += 1
+        T_tool = base._world.T_world_flange() @ base.plan.T_flange_tool
+        T_ref = base.plan.tool_targets[info["path_index"]]
+        pos = np.linalg.norm(T_tool[:3, 3] - T_ref[:3, 3])
+        rot = Rotation.from_matrix(T_ref[:3, :3].T @ T_tool[:3, :3]).magnitude()
+        worst = max(worst, pos)
+        # MuJoCo's flange against the env's Pinocchio one: measured at most 3.6e-11 relative in
+        # the position term and 1.7e-14 absolute in the orientation term over both episodes
+        assert info["reward_position"] == pytest.approx(-pos / 0.01, rel=1e-10)
+        assert info["reward_orientation"] == pytest.approx(-rot / 0.05, rel=0, abs=5e-14)
+        a_used = np.clip(a.astype(np.float64), -1, 1)
+        assert info["reward_effort"] == pytest.approx(-0.01 * float(a_used @ a_used), rel=1e-12)
+        assert r == pytest.approx(sum(info[k] for k in TERMS[:4]), rel=1e-12, abs=1e-12)
+        if term or trunc:
+            break
+        assert info["reward_success"] == 0.0
+    assert term and info["path_index"] == len(base.plan.tool_targets) - 1
+    assert info["is_success"] == (perturbation == 0.0) == (worst < 2e-3)
+    assert info["reward_success"] == (10.0 if perturbation == 0.0 else 0.0)
     env.close()

@@ -30,7 +30,7 @@ def test_bundled_round_trip(name, tmp_path):
     path = s.save(tmp_path / "s.json")
     assert Scenario.load(path) == s
     doc = json.loads(path.read_text())
-    assert doc["schema"] == "psvs_sim.scenario" and doc["schema_version"] == 1 and "units" in doc
+    assert doc["schema"] == "psvs_sim.scenario" and doc["schema_version"] == 2 and "units" in doc
 
 
 def test_paradigm1_is_the_paper_set_up():
