@@ -12,4 +12,5 @@ AREAS = {
     "teach": "teach",
     "lut": "lut",
     "evaluate": "evaluate",
+    "remote": "remote",
 }

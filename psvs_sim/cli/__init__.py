@@ -24,6 +24,7 @@ SUBCOMMANDS = {
     "render": ("render", "one complex image of the LED target with its two views and ground truth (render.json)"),
     "evaluate": ("evaluate", "score controllers on a suite of seeded episodes: episodes.csv, summary.json, report.md, plots"),
     "scenario": ("scenario", "the bundled scenarios: list them, print one, save one to edit"),
+    "serve": ("serve", "the robot server: an outside controller drives the arm over TCP (protocol psvs_sim.remote v1)"),
     "bench": ("bench", "benchmarks, printed as JSON"),
     "compare": ("compare", "PSVS vs two-camera rig (Fig. 18), calibration, seed 002's focal fit and shutter offset"),
     "tolerance": ("tolerance", "what each build tolerance costs the PSVS measured with its drawing: sensitivities at 500-1300 mm (table, plot)"),
