@@ -83,7 +83,7 @@ def _json_bytes(doc) -> bytes:
 
 
 def _valid_path_file() -> Path:
-    from psvs_sim.teach.pathfile import TaughtPath, save_path
+    from psvs_sim.pathfile import TaughtPath, save_path
 
     t = np.arange(6) * 0.07
     states = np.column_stack([t * 100, t * 50, 300 + t, 170 + t, 2 * t, t])
@@ -161,7 +161,7 @@ def _valid_image() -> Path:
 
 
 def _load_path(p):
-    from psvs_sim.teach.pathfile import TaughtPath, load_path
+    from psvs_sim.pathfile import TaughtPath, load_path
 
     out = load_path(p)
     assert isinstance(out, TaughtPath) and len(out) >= 2 and np.all(np.isfinite(out.states))
@@ -234,7 +234,7 @@ def _points(p):
 
 
 JSON_READERS = {  # name: (reader, valid file)
-    "taught path (teach.pathfile.load_path)": (_load_path, _valid_path_file),
+    "taught path (pathfile.load_path)": (_load_path, _valid_path_file),
     "PSVS config (optics.config.PSVSConfig.load)": (_psvs_load, _valid_psvs_config),
     "PSVS calibration (calibration.files.load_psvs_calibration)": (_psvs_cal, _valid_psvs_calibration),
     "rig calibration (calibration.files.load_rig_calibration)": (_rig_cal, _valid_rig_calibration),

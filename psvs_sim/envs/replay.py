@@ -3,7 +3,7 @@
 ## Description
 
 The replay phase of the paper's paradigm 2 (Section VI-E, Fig. 17) as a control task. A
-taught path (a :class:`~psvs_sim.teach.pathfile.TaughtPath`, a path file, or by default the
+taught path (a :class:`~psvs_sim.pathfile.TaughtPath`, a path file, or by default the
 noise-free path of the simulated operator on ``shape``) is planned once as ``psvs-sim
 replay`` does (:func:`psvs_sim.teach.replay.plan_replay`: resampling to the cycle, speed
 factor, IK, reachability and limit checks, smoothing within the limits); the agent then
@@ -90,7 +90,7 @@ from psvs_sim.scenario import Timing, load_scenario
 from psvs_sim.sim.actions import apply_action
 from psvs_sim.sim.loop import ServoLoop
 from psvs_sim.sim.servo import pose_errors
-from psvs_sim.teach.pathfile import TaughtPath, load_path
+from psvs_sim.pathfile import TaughtPath, load_path
 from psvs_sim.teach.replay import plan_replay, replay_setup
 from psvs_sim.teach.teach import RECORD_CYCLE_S, make_operator
 from psvs_sim.validation import int_in_range, positive

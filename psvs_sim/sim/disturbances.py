@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from psvs_sim.geometry import invert_pose, make_pose, rotation_from_theta_u
+from psvs_sim.pathfile import load_path
 from psvs_sim.scenario.model import Occlusion, TargetMotion
 
 _VIEW_ROWS = {"left": (0,), "right": (1,), "both": (0, 1)}
@@ -85,8 +86,6 @@ def motion_of(spec: TargetMotion, T_world_tob: np.ndarray):
     if spec.kind == "random_walk":
         return RandomWalk(T_world_tob, spec.sigma_mm_per_sqrt_s / 1e3)
     if spec.kind == "path":
-        from psvs_sim.teach.pathfile import load_path
-
         return PathMotion(T_world_tob, load_path(spec.file), spec.speed)
     return None
 

@@ -6,7 +6,6 @@ moving TOB at the servo goal while its pose in the robot base frame is recorded 
 
 * :mod:`psvs_sim.teach.shapes` -- the trapezium piece and other paths (geometry, MJCF geom).
 * :mod:`psvs_sim.teach.operator` -- the operator model: TOB pose as a function of time.
-* :mod:`psvs_sim.teach.pathfile` -- the taught-path file (JSON, validated on load).
 * :mod:`psvs_sim.teach.resample` -- 70 ms samples to the 28 ms replay cycle.
 * :mod:`psvs_sim.teach.teach` -- the teach run (servo loop tracking the moving TOB).
 * :mod:`psvs_sim.teach.replay` -- the replay run (IK, reachability, Ruckig streaming).

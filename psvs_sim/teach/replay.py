@@ -44,7 +44,7 @@ import numpy as np
 
 from psvs_sim.errors import ConfigError, UnreachableError
 from psvs_sim.geometry import invert_pose, make_pose, pose_to_state, rotation_angle
-from psvs_sim.teach.pathfile import TaughtPath
+from psvs_sim.pathfile import TaughtPath
 from psvs_sim.teach.resample import least_smoothing_spline, resample_poses
 from psvs_sim.validation import positive
 
@@ -525,7 +525,7 @@ def replay_file(path, out, speed: float = 1.0, tool: str = "taught", tool_length
     from pathlib import Path
 
     from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_document
-    from psvs_sim.teach.pathfile import load_path
+    from psvs_sim.pathfile import load_path
 
     t0 = time.perf_counter()
     taught = load_path(path)

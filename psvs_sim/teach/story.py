@@ -106,7 +106,7 @@ Files: [`{rel['teach_path']}`]({rel['teach_path']}) (taught path), [`{rel['csv']
 
 def _replay_overview(path_file) -> np.ndarray:
     """Overview render: the arm at the start of the taught path, the piece's edges and the recorded path."""
-    from psvs_sim.teach.pathfile import load_path
+    from psvs_sim.pathfile import load_path
     from psvs_sim.teach.replay import replay_setup
 
     taught = load_path(path_file)

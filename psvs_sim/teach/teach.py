@@ -38,7 +38,7 @@ import numpy as np
 
 from psvs_sim.geometry import invert_pose, make_pose, rotation_angle
 from psvs_sim.teach.operator import Operator, OperatorParams
-from psvs_sim.teach.pathfile import TaughtPath
+from psvs_sim.pathfile import TaughtPath
 from psvs_sim.teach.shapes import make_shape
 
 RECORD_CYCLE_S = 0.070
@@ -344,7 +344,7 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
     Returns (summary, written paths). Nothing is written unless the run finished.
     """
     from psvs_sim.fileio import atomic_write_figure
-    from psvs_sim.teach.pathfile import save_path
+    from psvs_sim.pathfile import save_path
 
     out = Path(out)
     if figure_path(out) == out:

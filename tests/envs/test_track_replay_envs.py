@@ -10,7 +10,7 @@ from psvs_sim.envs.replay import ReplayEnv, ReplayPolicy
 from psvs_sim.envs.track import TrackEnv
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import make_pose
-from psvs_sim.teach.pathfile import TaughtPath
+from psvs_sim.pathfile import TaughtPath
 
 
 def _rollout(env, seed, n=15):
@@ -153,7 +153,7 @@ def test_replay_bad_actions(replay):
 
 
 def test_replay_registered_and_builds_from_a_file(tmp_path, short_path):
-    from psvs_sim.teach.pathfile import save_path
+    from psvs_sim.pathfile import save_path
 
     f = save_path(tmp_path / "p.json", short_path)
     env = gym.make("psvs_sim/Replay-v1", path=str(f))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from psvs_sim.cli import main
-from psvs_sim.teach.pathfile import TaughtPath, save_path
+from psvs_sim.pathfile import TaughtPath, save_path
 
 
 @pytest.fixture()

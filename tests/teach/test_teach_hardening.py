@@ -9,7 +9,7 @@ import pytest
 
 from psvs_sim.errors import FileFormatError, UnreachableError
 from psvs_sim.geometry import make_pose
-from psvs_sim.teach.pathfile import MAX_FILE_BYTES, TaughtPath, load_path, save_path
+from psvs_sim.pathfile import MAX_FILE_BYTES, TaughtPath, load_path, save_path
 from psvs_sim.teach.replay import plan_replay, tool_frames
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from psvs_sim.errors import FileFormatError, InvalidInputError
 from psvs_sim.geometry import state_to_pose
-from psvs_sim.teach.pathfile import TaughtPath, load_path, save_path
+from psvs_sim.pathfile import TaughtPath, load_path, save_path
 
 
 def _taught(n=5):

@@ -5,7 +5,7 @@ import pytest
 
 from psvs_sim.errors import UnreachableError
 from psvs_sim.geometry import make_pose
-from psvs_sim.teach.pathfile import TaughtPath
+from psvs_sim.pathfile import TaughtPath
 from psvs_sim.teach.replay import lead_in, plan_replay, run_replay, tool_frames
 
 

@@ -7,7 +7,7 @@ import pytest
 
 @pytest.mark.slow
 def test_run_stages_writes_files_and_report(tmp_path):
-    from psvs_sim.teach.pathfile import load_path
+    from psvs_sim.pathfile import load_path
     from psvs_sim.teach.story import run_stages
 
     summaries, md = run_stages(tmp_path, progress=False)
