@@ -21,6 +21,7 @@ Specs (:func:`parse_controller_spec`):
 | ``ibvs[:gain=G,interaction=current\\|desired\\|mean]`` | IBVS on the six LED image points (defaults 1.0, current) | ``features`` |
 | ``module:attr`` | a user's controller: an object of either form, or a class (built per env with no arguments, or by its ``for_env(env)``) | its ``obs_mode`` |
 | ``sb3:PATH.zip[:algo=PPO,obs_mode=pose,action_mode=twist,deterministic=true]`` | a saved Stable-Baselines3 model (``pip install -e ".[rl]"``) | ``obs_mode`` |
+| ``tcp://HOST:PORT`` | a controller in another process, a ``psvs_sim.remote`` client (``psvs-sim evaluate`` listens on HOST:PORT, port 0: a free one, printed; :mod:`psvs_sim.evaluation.ports`) | ``pose`` (the messages carry every observation), ``twist`` |
 
 Parameters are typed ``key=value`` pairs separated by commas; an unknown key or a bad value
 is an ``InvalidInputError`` naming the controller and the key. A ``module:attr`` whose module
@@ -208,9 +209,9 @@ def _parse_params(controller: str, kind: _Kind, text: str) -> dict:
 class ControllerSpec:
     """A parsed controller spec: call ``build(env)`` for a :class:`GuardedController`.
 
-    ``kind``: ``pbvs``, ``pbvs-adaptive``, ``ibvs``, ``module``, ``sb3`` (a key of
+    ``kind``: ``pbvs``, ``pbvs-adaptive``, ``ibvs``, ``module``, ``sb3``, ``tcp`` (a key of
     :data:`_BUILDERS`) or ``unavailable`` (:func:`unavailable_spec`); ``target``: the
-    ``module:attr``, the model path or the problem of an unavailable one; ``params``: the
+    ``module:attr``, the model path, the address or the problem of an unavailable one; ``params``: the
     typed parameters (defaults filled in); ``obs_mode`` / ``action_mode``: what the
     controller needs of the env.
     """
@@ -250,6 +251,11 @@ def _build_unavailable(spec: ControllerSpec, env, facts, p: dict):
     raise ControllerImportError(spec.target)
 
 
+def _build_tcp(spec: ControllerSpec, env, facts, p: dict):
+    raise InvalidInputError(f"controller {spec.name!r} runs in another process: it is played through its port "
+                            "by psvs-sim evaluate (psvs_sim.evaluation.ports), not built here")
+
+
 def _build_ibvs(spec: ControllerSpec, env, facts, p: dict):
     if not isinstance(facts.config, PSVSConfig):  # IBVS's interaction matrix lives in the drawing's views
         raise InvalidInputError(f"controller {spec.name!r} (IBVS) needs the PSVS as drawn, the scenario's "
@@ -264,6 +270,7 @@ _BUILDERS = {
     "ibvs": _build_ibvs,
     "module": _build_module,
     "sb3": lambda spec, env, facts, p: _SB3Controller(spec.target, p, env.observation_space.shape, spec.name),
+    "tcp": _build_tcp,
     "unavailable": _build_unavailable,
 }
 
@@ -348,8 +355,20 @@ def _parse_sb3(text: str, rest: str) -> ControllerSpec:
     return ControllerSpec(text, "sb3", params["obs_mode"], params["action_mode"], tuple(params.items()), path)
 
 
+def _parse_tcp(text: str, rest: str) -> ControllerSpec:
+    from psvs_sim.remote import parse_address
+
+    if not rest.startswith("//"):
+        raise InvalidInputError(f"controller {text!r}: a remote controller is tcp://HOST:PORT")
+    try:
+        host, port = parse_address(text, listening=True)
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"controller {text!r}: {exc}") from None
+    return ControllerSpec(text, "tcp", "pose", "twist", (("host", host), ("port", port)), text)
+
+
 #: ``scheme:`` prefix -> its parser ``(text, rest after the colon) -> ControllerSpec``.
-_SCHEMES = {"sb3": _parse_sb3}
+_SCHEMES = {"sb3": _parse_sb3, "tcp": _parse_tcp}
 
 
 def _sb3_algorithm(name: str, algo: str):

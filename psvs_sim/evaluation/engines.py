@@ -36,6 +36,7 @@ class Task:
     spec: object  # ControllerSpec
     scenario: object  # Scenario
     max_episode_steps: int
+    about: tuple = ()  # (key, JSON value) pairs naming the episode, told to a remote controller
 
 
 def execute(task: Task) -> tuple[int, int, int, dict]:
@@ -43,7 +44,7 @@ def execute(task: Task) -> tuple[int, int, int, dict]:
     from psvs_sim.evaluation.episode import run_episode
 
     return task.controller, task.variation, task.seed, run_episode(task.spec, task.scenario, task.seed,
-                                                                   task.max_episode_steps)
+                                                                   task.max_episode_steps, dict(task.about))
 
 
 def check_engine(engine: str, workers: int, ray_address: str | None) -> None:

@@ -19,10 +19,15 @@ output folder. The folder then holds, written atomically:
 A ``module:attr`` controller whose module does not import (or holds no controller) does
 not stop the run: each of its episodes is recorded as ``controller_import_failed`` with
 the message, and a warning line says so at the start.
+
+A remote controller (``tcp://HOST:PORT``, :mod:`psvs_sim.evaluation.ports`) runs in a
+process of its own: its port listens and its controller connects after the checks and
+before anything is written; the run then needs the local engine and one worker.
 """
 
 from __future__ import annotations
 
+import os
 import shlex
 import sys
 import time
@@ -31,6 +36,7 @@ from pathlib import Path
 from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError
 from psvs_sim.evaluation import table
 from psvs_sim.evaluation.engines import Task, check_engine, run_tasks
+from psvs_sim.evaluation.ports import RemoteControllers, check_remote_engine
 from psvs_sim.evaluation.summary import breakpoints, jsonable, summarize
 from psvs_sim.evaluation.suite import load_suite, save_suite
 
@@ -127,11 +133,13 @@ def _specs(controllers: list[str]) -> list:
     return specs
 
 
-def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None, workers: int = 1,
+def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None, workers: int | None = 1,
              engine: str = "local", ray_address: str | None = None, resume: bool = False, progress: bool = True,
-             finish_into=None) -> dict:
+             finish_into=None, remote: RemoteControllers | None = None) -> dict:
     """Run (or ``resume``) an evaluation into ``out`` (module docstring); returns
-    ``{"paths": [...], "cells": [...], "breakpoints": {...}, "episodes": n}``."""
+    ``{"paths": [...], "cells": [...], "breakpoints": {...}, "episodes": n}``. ``workers``
+    None: the CPU count, or 1 with a remote controller; ``remote``: the options of the
+    remote controllers' ports (default :class:`RemoteControllers`'s)."""
     from psvs_sim.fileio import read_json_document, require, write_json_document
 
     if not controllers:
@@ -140,7 +148,11 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
     names = [s.text for s in specs]
     if len(set(names)) != len(names):
         raise InvalidInputError(f"a controller is given twice: {names}")
+    if workers is None:
+        workers = 1 if any(s.kind == "tcp" for s in specs) else os.cpu_count() or 1
     check_engine(engine, workers, ray_address)
+    check_remote_engine(specs, engine, workers)
+    remote = RemoteControllers() if remote is None else remote
     suite = load_suite(suite_ref)
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
         raise InvalidInputError(f"--episodes must be an integer >= 1, got {episodes!r}")
@@ -174,25 +186,12 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
             if key in done:
                 raise InvalidInputError(f"--resume: {csv_path} holds the episode {key} twice")
             done[key] = r
-        table.write_rows(csv_path, done.values())  # drops a torn last line before appending
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        save_suite(out / "suite.json", suite.record, suite.base)
-        for v in suite.variations:
-            v.scenario.save(out / "scenarios" / f"{v.name}.json")
-        repeat = shlex.join(["psvs-sim", "evaluate", "--suite", str(out / "suite.json"),
-                             *(a for c in names for a in ("--controller", c)), "--episodes", str(n),
-                             "--out", "NEW_FOLDER"])
-        write_json_document(run_path, RUN_SCHEMA, SCHEMA_VERSION, {"episodes_per_variation": "episodes"}, {
-            "plan": plan, "suite_file": "suite.json", "engine": engine, "workers": workers,
-            "versions": versions(("ray",) if engine == "ray" else ()), "command": repeat})
-
-    tasks = [Task(ci, v.index, seed, spec, v.scenario, suite.max_episode_steps)
+    tasks = [Task(ci, v.index, seed, spec, v.scenario, suite.max_episode_steps,
+                  (("variation", v.name), ("axis", v.axis), ("sweep_value", v.value)))
              for ci, spec in enumerate(specs) for v in suite.variations for seed in seeds
              if (spec.text, v.name, seed) not in done]
-    total = len(specs) * len(suite.variations) * len(seeds)
-    bar = Progress(total, len(done)) if progress else None
     rows = list(done.values())
+    bar = None
 
     def finished(result) -> None:
         ci, vi, seed, measured = result
@@ -201,17 +200,34 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
                **measured}
         log.append(row)
         rows.append(row)
+        ports.finished(specs[ci])
         if bar is not None:
             bar.update()
 
+    from psvs_sim.evaluation.episode import close_envs
+
     try:
-        with table.EpisodeLog(csv_path) as log:
-            run_tasks(tasks, finished, engine, workers, ray_address)
+        # the remote controllers connect before anything is written: a Ctrl-C while waiting leaves no run
+        with remote.listening(tasks) as ports:
+            if resume:
+                table.write_rows(csv_path, done.values())  # drops a torn last line before appending
+            else:
+                out.mkdir(parents=True, exist_ok=True)
+                save_suite(out / "suite.json", suite.record, suite.base)
+                for v in suite.variations:
+                    v.scenario.save(out / "scenarios" / f"{v.name}.json")
+                repeat = shlex.join(["psvs-sim", "evaluate", "--suite", str(out / "suite.json"),
+                                     *(a for c in names for a in ("--controller", c)), "--episodes", str(n),
+                                     "--out", "NEW_FOLDER"])
+                write_json_document(run_path, RUN_SCHEMA, SCHEMA_VERSION, {"episodes_per_variation": "episodes"}, {
+                    "plan": plan, "suite_file": "suite.json", "engine": engine, "workers": workers,
+                    "versions": versions(("ray",) if engine == "ray" else ()), "command": repeat})
+            bar = Progress(len(specs) * len(suite.variations) * len(seeds), len(done)) if progress else None
+            with table.EpisodeLog(csv_path) as log:
+                run_tasks(tasks, finished, engine, workers, ray_address)
     finally:
         if bar is not None:
             bar.close()
-        from psvs_sim.evaluation.episode import close_envs
-
         close_envs()
 
     rows.sort(key=lambda r: (ctrl_index[r["controller"]], var_index[r["variation"]], r["seed"]))

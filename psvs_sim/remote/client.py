@@ -31,8 +31,9 @@ class RemoteError(PsvsSimError):
         self.code, self.field, self.reply = reply.get("code"), reply.get("field"), reply
 
 
-def parse_address(address) -> tuple[str, int]:
-    """``"tcp://HOST:PORT"``, ``"HOST:PORT"`` or ``(host, port)`` -> ``(host, port)``."""
+def parse_address(address, *, listening: bool = False) -> tuple[str, int]:
+    """``"tcp://HOST:PORT"``, ``"HOST:PORT"`` or ``(host, port)`` -> ``(host, port)``; an
+    address to listen on (``listening``) may give port 0, a free port."""
     if isinstance(address, tuple) and len(address) == 2:
         host, port = address
     elif isinstance(address, str):
@@ -47,8 +48,9 @@ def parse_address(address) -> tuple[str, int]:
         port = int(port)
     except (TypeError, ValueError):
         raise InvalidInputError(f"the port of {address!r} must be an integer") from None
-    if not 0 < port < 65536:
-        raise InvalidInputError(f"the port of {address!r} must be in 1..65535")
+    low = 0 if listening else 1
+    if not low <= port < 65536:
+        raise InvalidInputError(f"the port of {address!r} must be in {low}..65535")
     return str(host), port
 
 

@@ -54,6 +54,7 @@ class ControllerPort:
         self.conn: Connection | None = None
         self.image_hw = None
         self.episodes = 0
+        self._reset_pending = False
 
     # ------------------------------------------------------------------ connection
     def accept(self, env, timeout_s: float | None = None) -> None:
@@ -96,6 +97,7 @@ class ControllerPort:
         if self.conn is not None:
             self.conn.close()
             self.conn = None
+        self._reset_pending = False
 
     def _next_message(self) -> dict:
         """The controller's next well-formed message; malformed ones are answered here, other
@@ -152,7 +154,7 @@ class ControllerPort:
     def _play(self, env, seed: int, episode: dict):
         if self.conn is None:
             raise ControllerError("controller_disconnected", "no controller is connected (accept first)")
-        while True:  # the controller's reset
+        while not self._reset_pending:  # the controller's reset
             try:
                 kind = M.message_type(msg := self._next_message(), True)
                 if kind == "close":
@@ -164,10 +166,13 @@ class ControllerPort:
                     if value:
                         raise P.ProtocolError("bad_field", f"{name}: the episodes of a scored run are the "
                                               "server's; send reset without it", name)
-                break
+                self._reset_pending = True
             except P.ProtocolError as exc:
                 self.conn.send(exc.reply())
+        # an env that cannot reset (the caller records that episode) leaves the controller's
+        # reset waiting for the next episode's
         obs, info = env.reset(seed=seed)
+        self._reset_pending = False
         self.episodes += 1
         cycle = 0
         self.conn.send(*M.observation_reply(env, obs, cycle, None, False, False, info, self.image_hw,
@@ -202,8 +207,7 @@ class ControllerPort:
         if self.conn is not None:
             self.step_timeout_s = wait_s
             try:
-                msg = self._next_message()
-                if msg.get("type") in ("reset", "close"):
+                if self._reset_pending or self._next_message().get("type") in ("reset", "close"):
                     self.conn.send({"type": "closed", "reason": "all episodes played", "episodes": self.episodes,
                                     "timing": None, "arm": None})
             except (ControllerError, OSError):
