@@ -150,8 +150,8 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
         raise InvalidInputError(f"a controller is given twice: {names}")
     if workers is None:
         workers = 1 if any(s.kind == "tcp" for s in specs) else os.cpu_count() or 1
+    check_remote_engine(specs, engine, workers)  # first: a tcp controller needs no Ray
     check_engine(engine, workers, ray_address)
-    check_remote_engine(specs, engine, workers)
     remote = RemoteControllers() if remote is None else remote
     suite = load_suite(suite_ref)
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):

@@ -116,8 +116,8 @@ class ControllerPort:
             ready = select.select([self.conn.sock, self._listener], [], [], self.step_timeout_s)[0]
             if not ready:
                 raise ControllerError("controller_timeout", f"the controller sent nothing for {self.step_timeout_s} s")
-            if self._listener in ready:
-                self._refuse_busy()
+            # the controller's own socket first: a controller that left and reconnects at once
+            # is the next one, not a busy second
             if self.conn.sock in ready:
                 try:
                     alive = self.conn.fill()
@@ -125,6 +125,8 @@ class ControllerPort:
                     continue
                 if not alive:
                     raise ControllerError("controller_disconnected", "the controller disconnected")
+            if self._listener in ready:
+                self._refuse_busy()
 
     def _refuse_busy(self) -> None:
         sock, _ = self._listener.accept()
