@@ -39,7 +39,8 @@ def tiny(tmp_path_factory):
 
 def pbvs_client(address, leave_at=None) -> list:
     """PBVS in a psvs_sim.remote client, until the run is over or, with ``leave_at=(i, k)``,
-    until it disconnects after ``k`` acts of its episode ``i``; returns what it was told."""
+    until it disconnects after ``k`` acts of its episode ``i`` (k None: after the episode,
+    before the next reset); returns what it was told."""
     c = Client(address, timeout_s=300)
     policy = PBVSPolicy(1.0, c.hello["action"]["scale"])
     seen = []
@@ -56,6 +57,8 @@ def pbvs_client(address, leave_at=None) -> list:
                 return seen
             obs = c.act(obs["cycle"], policy(pose_vector(obs)))
             k += 1
+        if leave_at == (len(seen) - 1, None):
+            break
     c.conn.close()
     return seen
 
@@ -121,7 +124,7 @@ def _five_pbvs_steps(scenario_file, seed):
     for _ in range(5):
         obs, _, _, _, info = env.step(policy(obs))
     env.close()
-    return info["true_position_error_mm"], info["sim_time_s"], loop.peak_velocity_ratio
+    return info["true_position_error_mm"], info["sim_time_s"], loop.peak_velocity_ratio, loop.peak_acceleration_ratio
 
 
 def test_serve_suite_records_a_disconnect_in_its_episode_and_plays_the_rest_with_the_next_client(
@@ -132,24 +135,27 @@ def test_serve_suite_records_a_disconnect_in_its_episode_and_plays_the_rest_with
     try:
         address = f"tcp://127.0.0.1:{int(p.stdout.readline())}"
         first = pbvs_client(address, leave_at=(1, 5))  # leaves in its second episode, after 5 acts
-        second = pbvs_client(address)
+        second = pbvs_client(address, leave_at=(0, None))  # leaves between episodes: loses none
+        third = pbvs_client(address)
         err = p.communicate(timeout=300)[1]
     finally:
         p.kill()
     assert p.returncode == 0, err
-    assert [e["index"] for e in first] == [0, 1] and [e.get("index") for e in second] == [2, 3, None]
+    assert [[e.get("index") for e in c] for c in (first, second, third)] == [[0, 1], [2], [3, None]]
+    assert [[e.get("seed") for e in c] for c in (first, second, third)] == [[3, 4], [3], [4, None]]
     gone = table.read_rows(out / "episodes.csv")[1]
     assert (gone["end_reason"], gone["steps"], gone["success"], gone["seed"]) == ("controller_disconnected", 5, 0, 4)
     assert "disconnected" in gone["detail"]
     # its figures are those of the fifth step, before the port braked the arm
-    position_mm, time_s, peak = _five_pbvs_steps(out / "scenarios" / "latency_ms=0.json", 4)
+    position_mm, time_s, peak_v, peak_a = _five_pbvs_steps(out / "scenarios" / "latency_ms=0.json", 4)
     assert gone["final_position_error_mm"] == pytest.approx(position_mm, abs=5e-5)
     assert gone["sim_time_s"] == pytest.approx(time_s, abs=5e-4)
-    assert gone["peak_velocity_ratio"] == pytest.approx(peak, abs=5e-6)
+    assert gone["peak_velocity_ratio"] == pytest.approx(peak_v, abs=5e-6)
+    assert gone["peak_acceleration_ratio"] == pytest.approx(peak_a, abs=5e-6)
     served = lines_by_controller(out / "episodes.csv")["tcp://127.0.0.1:0"]
     reference = lines_by_controller(scored[0] / "episodes.csv")["pbvs"]
     assert [served[i] for i in (0, 2, 3)] == [reference[i] for i in (0, 2, 3)]
-    assert "is gone; waiting on" in err
+    assert "is gone; waiting on" in err and "left before its episode began" in err
 
 
 def test_a_tcp_spec_is_parsed_before_any_episode_and_pickles():
