@@ -54,6 +54,7 @@ class ControllerPort:
         self.conn: Connection | None = None
         self.image_hw = None
         self.episodes = 0
+        self._reset_pending = False
 
     # ------------------------------------------------------------------ connection
     def accept(self, env, timeout_s: float | None = None) -> None:
@@ -96,6 +97,7 @@ class ControllerPort:
         if self.conn is not None:
             self.conn.close()
             self.conn = None
+        self._reset_pending = False
 
     def _next_message(self) -> dict:
         """The controller's next well-formed message; malformed ones are answered here, other
@@ -114,8 +116,8 @@ class ControllerPort:
             ready = select.select([self.conn.sock, self._listener], [], [], self.step_timeout_s)[0]
             if not ready:
                 raise ControllerError("controller_timeout", f"the controller sent nothing for {self.step_timeout_s} s")
-            if self._listener in ready:
-                self._refuse_busy()
+            # the controller's own socket first: a controller that left and reconnects at once
+            # is the next one, not a busy second
             if self.conn.sock in ready:
                 try:
                     alive = self.conn.fill()
@@ -123,6 +125,8 @@ class ControllerPort:
                     continue
                 if not alive:
                     raise ControllerError("controller_disconnected", "the controller disconnected")
+            if self._listener in ready:
+                self._refuse_busy()
 
     def _refuse_busy(self) -> None:
         sock, _ = self._listener.accept()
@@ -152,7 +156,7 @@ class ControllerPort:
     def _play(self, env, seed: int, episode: dict):
         if self.conn is None:
             raise ControllerError("controller_disconnected", "no controller is connected (accept first)")
-        while True:  # the controller's reset
+        while not self._reset_pending:  # the controller's reset
             try:
                 kind = M.message_type(msg := self._next_message(), True)
                 if kind == "close":
@@ -164,10 +168,13 @@ class ControllerPort:
                     if value:
                         raise P.ProtocolError("bad_field", f"{name}: the episodes of a scored run are the "
                                               "server's; send reset without it", name)
-                break
+                self._reset_pending = True
             except P.ProtocolError as exc:
                 self.conn.send(exc.reply())
+        # an env that cannot reset (the caller records that episode) leaves the controller's
+        # reset waiting for the next episode's
         obs, info = env.reset(seed=seed)
+        self._reset_pending = False
         self.episodes += 1
         cycle = 0
         self.conn.send(*M.observation_reply(env, obs, cycle, None, False, False, info, self.image_hw,
@@ -202,8 +209,7 @@ class ControllerPort:
         if self.conn is not None:
             self.step_timeout_s = wait_s
             try:
-                msg = self._next_message()
-                if msg.get("type") in ("reset", "close"):
+                if self._reset_pending or self._next_message().get("type") in ("reset", "close"):
                     self.conn.send({"type": "closed", "reason": "all episodes played", "episodes": self.episodes,
                                     "timing": None, "arm": None})
             except (ControllerError, OSError):
