@@ -102,7 +102,7 @@ def test_driving_away_scores_below_pbvs_at_every_gain_that_succeeds():
     env.close()
 
 
-@pytest.mark.parametrize("perturbation", [0.0, 0.3])
+@pytest.mark.parametrize("perturbation", [0.0, pytest.param(0.3, marks=pytest.mark.slow)])
 def test_replay_reward_terms_are_the_true_tool_errors_and_sum_to_the_reward(perturbation):
     """Replay-v1: the tool's pose from MuJoCo's flange (world frame = base frame) against the
     plan's reference at the step's path index, by SciPy, at every step; the terms sum to the
