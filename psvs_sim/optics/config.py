@@ -61,7 +61,7 @@ from typing import NamedTuple
 import numpy as np
 
 from psvs_sim.errors import ConfigError, FileFormatError, PsvsSimError
-from psvs_sim.optics import lens, mirrors, refraction, tolerances
+from psvs_sim.optics import kernel_terms, lens, mirrors, refraction, tolerances
 
 SCHEMA = "psvs_sim.psvs_config"
 #: v2 adds the build tolerances; a v1 file is a PSVS as drawn (every tolerance zero).
@@ -569,6 +569,23 @@ class PSVSConfig:
     def min_common_view_m(self) -> float:
         """Eq. 5 for the system's field of view (no refraction): b / (2 tan a) - b / 2."""
         return mirrors.min_common_view_distance(self.baseline_m, self.system_half_fov_rad)
+
+    # ------------------------------------------------------------------ what the compiled kernels take
+    @cached_property
+    def kernel_K(self) -> np.ndarray:
+        """:attr:`K` as a writable C-contiguous float64 copy, which the kernels only read: one
+        compiled signature whatever the flags of :attr:`K` (Numba types read-only arrays apart)."""
+        return np.array(self.K, dtype=np.float64, order="C")
+
+    @cached_property
+    def pair_terms(self) -> kernel_terms.PairTerms:
+        """(f, cx, cy, b, B, l) of the reconstruction kernels (:func:`kernel_terms.pair_terms`)."""
+        return kernel_terms.pair_terms(self)
+
+    @cached_property
+    def projection_tables(self) -> kernel_terms.ProjectionTables:
+        """Constants of the exact and pinhole projections (:func:`kernel_terms.projection_tables`)."""
+        return kernel_terms.projection_tables(self)
 
     # ------------------------------------------------------------------ files and copies
     def replace(self, **changes) -> "PSVSConfig":

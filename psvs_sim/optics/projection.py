@@ -25,14 +25,14 @@ and, for the exact projection, the ray meets every mirror face within its finite
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import kernel_input, njit
-from psvs_sim.optics.config import N_SPLITTER, PSVSConfig
+from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.optics.kernel_terms import ProjectionTables, through
 from psvs_sim.optics.lens import lens_pixel
 
 VIEWS = ("left", "right")
@@ -102,19 +102,10 @@ def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray, npts: int) -> 
     (:func:`ray_pixel`, or :func:`lens_pixel` for a lens that distorts or a tilted sensor).
     The pixels are contiguous (view, point, u/v), as OpenCV takes them."""
     if config.has_lens_model:
-        return _lens_sensor_kernel(_K(config), kernel_input(np.asarray(config.lens_distortion)), kernel_input(config.sensor_tilt_matrix),
+        return _lens_sensor_kernel(config.kernel_K, kernel_input(np.asarray(config.lens_distortion)), kernel_input(config.sensor_tilt_matrix),
                                    kernel_input(d), kernel_input(ahead, np.bool_), config.width_px - 0.5, config.height_px - 0.5)
-    return _sensor_kernel(_K(config), kernel_input(d), kernel_input(ahead, np.bool_),
+    return _sensor_kernel(config.kernel_K, kernel_input(d), kernel_input(ahead, np.bool_),
                           config.width_px - 0.5, config.height_px - 0.5)
-
-
-def _K(config: PSVSConfig) -> np.ndarray:
-    """config.K as a writable C-contiguous float64 copy (one compiled signature for the
-    kernels whatever the flags of the configuration's array), cached on the configuration."""
-    K = config.__dict__.get("_K_kernel")
-    if K is None:
-        K = config.__dict__["_K_kernel"] = np.array(config.K, dtype=np.float64, order="C")  # config.K is read-only
-    return K
 
 
 def project_pinhole(config: PSVSConfig, points_cam) -> Projection:
@@ -130,8 +121,8 @@ def project_pinhole_unchecked(config: PSVSConfig, points_cam: np.ndarray) -> Pro
     good: ``points_cam`` a finite (N, 3) float array."""
     if not config.is_ideal:
         return _project_built_pinhole(config, points_cam)
-    tab = _tables(config)
-    return Projection(*_pinhole_kernel(kernel_input(points_cam), _K(config), tab.centres,
+    tab = config.projection_tables
+    return Projection(*_pinhole_kernel(kernel_input(points_cam), config.kernel_K, tab.centres,
                                        config.width_px - 0.5, config.height_px - 0.5, float(config.housing_front_m)))
 
 
@@ -159,110 +150,6 @@ def _pinhole_kernel(p, K, centres, u_hi, v_hi, front):
     return uv, vis
 
 
-class _Faces(NamedTuple):
-    """Mirror faces unfolded onto the real camera's side of the mirrors, as arrays."""
-
-    normal: np.ndarray  # (K, 3)
-    offset: np.ndarray  # (K, 1): plane normal . x = offset
-    axis_u: np.ndarray  # (K, 3)
-    u_centre: np.ndarray  # (K, 1): axis_u . centre
-    u_min: np.ndarray  # (K, 1)
-    u_max: np.ndarray
-    half_height: np.ndarray
-
-
-def _faces(config: PSVSConfig, names: tuple[str, ...]) -> _Faces:
-    by_name = {mr.name: mr for mr in config.mirrors}
-    rows = []
-    for name in names:
-        mr = by_name["splitter" if name == "plate_back" else name]
-        # Unfolded, every face crosses the real optical axis at Z = OB (Fig. 3); the
-        # plate's back face lies one thickness further along its normal.
-        centre = np.array([0.0, 0.0, mr.ob]) + (mr.thickness * mr.normal if name == "plate_back" else 0.0)
-        rows.append((mr.normal, mr.normal @ centre, mr.axis_u, mr.axis_u @ centre, mr.u_min, mr.u_max, mr.half_height))
-    normal, offset, axis_u, u_centre, u_min, u_max, half_height = (np.array(c) for c in zip(*rows))
-    col = lambda a: a.reshape(-1, 1)  # noqa: E731
-    return _Faces(normal, col(offset), axis_u, col(u_centre), col(u_min), col(u_max), col(half_height))
-
-
-def _through(faces: _Faces, origin, d: np.ndarray, slack: float = 0.0) -> np.ndarray:
-    """(N,) True where the lines origin + t d (origin (3, N), or 0) meet every face ahead
-    (t > 0) inside its rectangle shrunk by ``slack`` metres. Call inside np.errstate."""
-    t = (faces.offset - faces.normal @ origin) / (faces.normal @ d)
-    su = faces.axis_u @ origin + t * (faces.axis_u @ d) - faces.u_centre
-    sy = np.abs(origin[1] + t * d[1])
-    inside = (t > 0) & (su >= faces.u_min + slack) & (su <= faces.u_max - slack) & (sy <= faces.half_height - slack)
-    return inside.all(axis=0)
-
-
-_LEFT_FACES = ("splitter", "mirror2")
-_RIGHT_ENTRY_FACES = ("splitter",)
-_RIGHT_EXIT_FACES = ("plate_back", "mirror3", "mirror4")
-
-#: Rays of the image's corners, edges and interior must clear every face by this much for
-#: the mirrors to count as serving the whole image (far more than the sub-micrometre
-#: non-projectivity of the plate's exit lines between grid rays).
-_SERVE_SLACK_M = 1e-4
-
-
-class _Tables(NamedTuple):
-    """Per-configuration constants of the projections (computed once, cached on the configuration)."""
-
-    centres: np.ndarray  # (2, 3) virtual optical centres O1, O2 of the pinhole model
-    t_left: np.ndarray  # (3, 1) translation of the left view by mirrors (1)-(2)
-    t_right: np.ndarray  # (3, 1) translation of the right view by mirrors (3)-(4)
-    n: np.ndarray  # (3,) plate normal (1, 0, 1)/sqrt2
-    n_col: np.ndarray  # (3, 1)
-    g_axis: np.ndarray  # 0-d: tan(theta_r) of the optical axis (0-d arrays are NumPy's cheapest constants)
-    dp: np.ndarray  # 0-d plate thickness
-    n2: np.ndarray  # 0-d index squared
-    n2m1: np.ndarray
-    faces: tuple[_Faces, _Faces, _Faces] | None  # None: the mirrors serve the whole image
-    unfold: tuple[np.ndarray, np.ndarray] | None  # built PSVS: (A_left, A_right) 4x4; None: the translations
-
-
-def _tables(config: PSVSConfig) -> _Tables:
-    tab = config.__dict__.get("_exact_tables")  # frozen dataclass: cached beside its cached_property values
-    if tab is not None:
-        return tab
-    n = config.plate_index
-    faces = (_faces(config, _LEFT_FACES), _faces(config, _RIGHT_ENTRY_FACES), _faces(config, _RIGHT_EXIT_FACES))
-    normal = config.plate_normal if config.has_tolerances else N_SPLITTER
-    # tan(theta_r) of the optical axis, the plate solver's first guess: sin theta_i = |n x z|
-    sin_i = math.hypot(normal[0], normal[1])
-    tab = _Tables(
-        np.array([config.centres_m["left"], config.centres_m["right"]], dtype=np.float64),
-        config.left_translation_m.reshape(3, 1), config.right_translation_m.reshape(3, 1), normal,
-        normal.reshape(3, 1), np.array(1.0 / math.sqrt(2 * n * n - 1.0) if not config.has_tolerances else
-                                       sin_i / math.sqrt(n * n - sin_i * sin_i)),
-        np.array(config.plate_thickness_built_m), np.array(n * n), np.array(n * n - 1.0), faces,
-        (config.unfolding["left"], config.unfolding["right"]) if config.has_tolerances else None,
-    )
-    if _mirrors_serve_image(config, faces):
-        tab = tab._replace(faces=None)
-    config.__dict__["_exact_tables"] = tab
-    return tab
-
-
-def _mirrors_serve_image(config: PSVSConfig, faces) -> bool:
-    """True when the rays of every pixel clear every mirror face in both views: tested on
-    a 65 x 49 grid over the sensor including its outer edges (-0.5 and W - 0.5). The hit
-    points of the rays through O are a projective image of the sensor rectangle, so its
-    corners decide; the plate's exit lines deviate from that by far less than the slack."""
-    from psvs_sim.optics.refraction import trace_plate
-
-    W, H = config.width_px, config.height_px
-    u, v = np.meshgrid(np.linspace(-0.5, W - 0.5, 65), np.linspace(-0.5, H - 0.5, 49))
-    cx, cy = config.principal_point
-    d = np.vstack([(u.ravel() - cx) / config.f_px, (v.ravel() - cy) / config.f_px, np.ones(u.size)])
-    entry, exit_, _ = trace_plate(d.T, N_SPLITTER, config.plate_thickness_m, config.plate_index, (0.0, 0.0, config.splitter_distance_m))
-    zero = np.zeros_like(d)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ok = _through(faces[0], zero, d, _SERVE_SLACK_M) & _through(faces[1], zero, d, _SERVE_SLACK_M)
-        ok &= _through(faces[2], (exit_ - entry).T, d, _SERVE_SLACK_M)
-    return bool(ok.all())
-
-
 _EXTRA_NEWTON_STEPS = 12
 
 
@@ -276,10 +163,10 @@ def _newton_step(T, alpha, beta, n2, n2m1):
 def mirrors_serve_image(config: PSVSConfig) -> bool:
     """Whether the mirrors (sized for the field of view 2a) pass the rays of every pixel of
     the sensor in both views; if not, :func:`project_exact` flags the vignetted points."""
-    return _tables(config).faces is None
+    return config.projection_tables.faces is None
 
 
-def _solve_plate(tab: _Tables, q: np.ndarray):
+def _solve_plate(tab: ProjectionTables, q: np.ndarray):
     """Real-camera ray directions d (3, N) whose exit from the splitter plate passes
     through the points q (3, N) (already unfolded through mirrors (4)-(3)); also the unit
     vectors e (3, N) and T = tan(theta) for :func:`_exit_offset`, and where a solution exists.
@@ -325,7 +212,7 @@ def _solve_plate(tab: _Tables, q: np.ndarray):
     return e * T + tab.n_col, e, T, ok
 
 
-def _exit_offset(tab: _Tables, e: np.ndarray, T: np.ndarray) -> np.ndarray:
+def _exit_offset(tab: ProjectionTables, e: np.ndarray, T: np.ndarray) -> np.ndarray:
     """Offsets (3, N) of the exit lines: thickness * (tan theta_r e + n)."""
     return e * (tab.dp * T / np.sqrt(tab.n2 + tab.n2m1 * (T * T))) + tab.dp * tab.n_col
 
@@ -335,7 +222,7 @@ def project_exact(config: PSVSConfig, points_cam) -> Projection:
     for the right view (converged to machine precision), finite mirror apertures and the
     housing front checked for visibility."""
     p = _points(points_cam)
-    tab = _tables(config)
+    tab = config.projection_tables
     npts = p.shape[1]
     with np.errstate(divide="ignore", invalid="ignore"):
         if tab.unfold is None:
@@ -351,7 +238,7 @@ def project_exact(config: PSVSConfig, points_cam) -> Projection:
         vis &= p[2] > config.housing_front_m
         if tab.faces is not None:  # mirrors smaller than the image: test every face
             zero = np.zeros_like(d_left)
-            vis[0] &= _through(tab.faces[0], zero, d_left)
+            vis[0] &= through(tab.faces[0], zero, d_left)
             offset = _exit_offset(tab, e, T)
-            vis[1] &= _through(tab.faces[1], zero, d_right) & _through(tab.faces[2], offset, d_right)
+            vis[1] &= through(tab.faces[1], zero, d_right) & through(tab.faces[2], offset, d_right)
     return Projection(uv, vis)

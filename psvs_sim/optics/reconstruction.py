@@ -174,24 +174,7 @@ def reconstruct_pairs(config: PSVSConfig, L: np.ndarray, R: np.ndarray, disparit
     ``L``, ``R`` finite (N, 2) float arrays; ``disparity`` (default ``L[:, 0] - R[:, 0]``)
     must be positive (a non-positive one gives a point at z <= -b/2 or inf, not an error)."""
     disp = L[:, 0] - R[:, 0] if disparity is None else disparity
-    return _points_of(L, R, disp, pair_terms(config))
-
-
-def pair_terms(config: PSVSConfig) -> tuple[float, float, float, float, float, float]:
-    """(f, cx, cy, b, B, l) of :func:`pair_point` for ``config.case`` and its virtual
-    centres, as Python floats (cached on the frozen configuration)."""
-    terms = config.__dict__.get("_pair_terms")
-    if terms is None:
-        b = config.baseline_m
-        if config.case == 1:
-            o2 = config.centres_m["right"]
-            B, l = o2[0] + b / 2, o2[2] + b / 2
-        else:
-            B, l = config.effective_baseline_m, 0.0
-        cx, cy = config.principal_point
-        terms = tuple(float(t) for t in (config.f_px, cx, cy, b, B, l))
-        config.__dict__["_pair_terms"] = terms
-    return terms
+    return _points_of(L, R, disp, config.pair_terms)
 
 
 class PairGeometry(NamedTuple):
@@ -203,7 +186,7 @@ class PairGeometry(NamedTuple):
 def reconstruct_pairs_jacobian(config: PSVSConfig, L: np.ndarray, R: np.ndarray) -> PairGeometry:
     """:func:`reconstruct_pairs` (unchecked, positive disparities) with the analytic
     derivatives of eqs. 12-19 and each pair's epipolar residual (:func:`pair_geometry`)."""
-    return PairGeometry(*_geometry_kernel(kernel_input(L), kernel_input(R), *pair_terms(config)))
+    return PairGeometry(*_geometry_kernel(kernel_input(L), kernel_input(R), *config.pair_terms))
 
 
 def vertical_disparity(config: PSVSConfig, points_cam) -> np.ndarray:

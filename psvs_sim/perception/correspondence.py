@@ -34,7 +34,7 @@ import numpy as np
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import kernel_input, njit
-from psvs_sim.optics.reconstruction import pair_geometry, pair_terms
+from psvs_sim.optics.reconstruction import pair_geometry
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.detection import lower_median
 from psvs_sim.perception.stereo import pair_covariance
@@ -150,7 +150,7 @@ def _candidates(config, cl: np.ndarray, cr: np.ndarray, sig: np.ndarray, setting
     d_min, d_max = stereo.disparity_range(config, settings.z_min_m, settings.z_max_m)
     cl = kernel_input(cl)
     return _candidates_kernel(
-        cl, cl if cr is cl else kernel_input(cr), kernel_input(sig), *pair_terms(config),
+        cl, cl if cr is cl else kernel_input(cr), kernel_input(sig), *config.pair_terms,
         0.8 * d_min, 1.25 * d_max, 0.02 * d_max, float(settings.epipolar_tol_px), float(settings.k_sigma),
         float(settings.z_min_m), float(settings.z_max_m),
     )

@@ -12,25 +12,56 @@ epipolar line, exact for both cases.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from psvs_sim.errors import ConfigError
 from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_pinhole
-from psvs_sim.optics.reconstruction import pair_geometry, pair_terms, reconstruct
+from psvs_sim.optics.reconstruction import pair_geometry, reconstruct
 from psvs_sim.perception.two_view import CalibratedPSVS
+
+
+class _PerConfig:
+    """Values perception derives from a frozen configuration, held here by the object's
+    identity (hashing a configuration costs more than most of them) and forgotten with it:
+    the configuration itself is never written."""
+
+    def __init__(self):
+        self._values: dict[tuple, tuple[weakref.ref, object]] = {}
+
+    def get(self, config, key, compute):
+        k = (id(config), key)
+        hit = self._values.get(k)
+        if hit is not None and hit[0]() is config:
+            return hit[1]
+        value = compute()
+        try:
+            ref = weakref.ref(config, lambda _, k=k: self._values.pop(k, None))
+        except TypeError:  # an object without weak references (a duck-typed configuration): not remembered
+            return value
+        self._values[k] = (ref, value)
+        return value
+
+
+_per_config = _PerConfig()
 
 
 def check_config(config) -> None:
     """Refuse a configuration perception cannot use (NaN intrinsics, zero baseline...), and
     a built PSVS (non-zero tolerances): perception needs a model of it, the drawing
     (``config.nominal()``, the paper's equations) or a calibration (:class:`CalibratedPSVS`).
-    A configuration that passed is marked on the object (it is frozen), so per-frame
+    A frozen configuration that passed is remembered (:class:`_PerConfig`), so per-frame
     callers pay for the checks once."""
-    frozen = isinstance(config, (PSVSConfig, CalibratedPSVS))
-    if frozen and config.__dict__.get("_perception_checked"):
-        return
+    if isinstance(config, (PSVSConfig, CalibratedPSVS)):
+        _per_config.get(config, "checked", lambda: _check(config))
+    else:
+        _check(config)
+
+
+def _check(config) -> bool:
     if isinstance(config, PSVSConfig) and not config.is_ideal:
         named = [n for n, v in config.tolerance_values().items() if v != config.nominal().tolerance_values()[n]]
         raise ConfigError(
@@ -49,8 +80,7 @@ def check_config(config) -> None:
             raise ConfigError(f"config.{name} must be positive and finite, got {v}")
     if min(size) < 8:
         raise ConfigError(f"config image size {size} is too small")
-    if frozen:
-        config.__dict__["_perception_checked"] = True
+    return True
 
 
 def triangulate(config, uv_left: np.ndarray, uv_right: np.ndarray) -> np.ndarray:
@@ -71,15 +101,16 @@ def reproject(config, points: np.ndarray) -> np.ndarray:
 
 
 def disparity_range(config, z_min_m: float, z_max_m: float) -> tuple[float, float]:
-    """(d_min, d_max) of on-axis points between the two depths, in pixels (cached on the
-    configuration object, which is frozen: hashing a configuration costs more than this)."""
-    cache = config.__dict__.setdefault("_disparity_ranges", {})
-    key = (z_min_m, z_max_m)
-    if key not in cache:
-        uv = reproject(config, np.array([[0.0, 0.0, z_max_m], [0.0, 0.0, z_min_m]]))
-        d = uv[0, :, 0] - uv[1, :, 0]
-        cache[key] = (float(d[0]), float(d[1]))
-    return cache[key]
+    """(d_min, d_max) of on-axis points between the two depths, in pixels (remembered per
+    configuration, :class:`_PerConfig`)."""
+    return _per_config.get(config, ("disparity_range", z_min_m, z_max_m),
+                           lambda: _disparity_range(config, z_min_m, z_max_m))
+
+
+def _disparity_range(config, z_min_m: float, z_max_m: float) -> tuple[float, float]:
+    uv = reproject(config, np.array([[0.0, 0.0, z_max_m], [0.0, 0.0, z_min_m]]))
+    d = uv[0, :, 0] - uv[1, :, 0]
+    return float(d[0]), float(d[1])
 
 
 @njit
@@ -118,4 +149,4 @@ def pair_points(config, uv_left: np.ndarray, uv_right: np.ndarray, sigma_left, s
     n = len(uvl)
     sl = kernel_input(np.broadcast_to(np.asarray(sigma_left, dtype=float), (n,)))
     sr = kernel_input(np.broadcast_to(np.asarray(sigma_right, dtype=float), (n,)))
-    return _pair_points_kernel(uvl, uvr, sl, sr, *pair_terms(config))
+    return _pair_points_kernel(uvl, uvr, sl, sr, *config.pair_terms)

@@ -8,6 +8,7 @@ import pytest
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics import PSVSConfig, project_exact, project_pinhole
 from psvs_sim.optics import projection as proj
+from psvs_sim.optics import kernel_terms
 from psvs_sim.optics.config import N_RIGHT, N_SPLITTER
 from psvs_sim.optics.mirrors import min_common_view_distance
 from psvs_sim.optics.refraction import trace_plate
@@ -106,12 +107,12 @@ def test_fast_visibility_shortcut_equals_the_full_aperture_test():
     """The default mirrors serve the whole image, so project_exact skips the per-face test;
     forcing the test on gives the same flags everywhere (on and off the image)."""
     c = PSVSConfig()
-    assert proj._tables(c).faces is None
+    assert c.projection_tables.faces is None
     forced = PSVSConfig()
-    tab = proj._tables(forced)
-    forced.__dict__["_exact_tables"] = tab._replace(
-        faces=(proj._faces(forced, proj._LEFT_FACES), proj._faces(forced, proj._RIGHT_ENTRY_FACES), proj._faces(forced, proj._RIGHT_EXIT_FACES))
-    )
+    names = (kernel_terms.LEFT_FACES, kernel_terms.RIGHT_ENTRY_FACES, kernel_terms.RIGHT_EXIT_FACES)
+    # the cached property's slot: this configuration's tables with the per-face test on
+    forced.__dict__["projection_tables"] = forced.projection_tables._replace(
+        faces=tuple(kernel_terms.faces(forced, n) for n in names))
     pts = scene_points(3000, seed=3)
     a, b = project_exact(c, pts), project_exact(forced, pts)
     assert np.array_equal(a.visible, b.visible) and 0.2 < a.visible.mean() < 0.9
