@@ -8,15 +8,21 @@ are therefore written as loops and compiled with :func:`njit`. One set of option
   so a kernel means what the array code it replaces meant.
 * no ``fastmath``: results are bitwise reproducible (the environments promise that).
 * ``nogil``: kernels release the GIL (vector-env threads, users' thread pools).
-* a disk cache, so only the first process after an install or an edit pays the compile time
-  (spawned vector-env workers load it). Numba's own cache checks only the stamp of the
-  file that defines a kernel, not of the files whose kernels it calls and inlines
+* a disk cache, so only the first process after an install or an edit of a kernel pays the
+  compile time (spawned vector-env workers load it). Numba's own cache checks only the stamp
+  of the file that defines a kernel, not of the files whose kernels it calls and inlines
   (numba#1833): editing ``optics/reconstruction.py`` would leave the perception kernels
   built on it running the old code, silently. So the cache lives in a directory named after
-  the stamps (modification time and size) of every source file of the package,
-  :func:`cache_dir`, and any edit starts a fresh one. A cache file that cannot be read
-  (truncated by a full disk or a killed process, garbled) counts as a miss: that kernel's
-  files are removed, it is compiled and cached again, and one line on stderr says so
+  the contents of every module that defines a kernel (:data:`KERNEL_MODULES`, with this
+  one, whose options they are compiled with), :func:`cache_dir`: an edit of any of them
+  starts a fresh cache, an edit anywhere else (the CLI, the environments) costs no
+  recompile, and neither does a touch or a fresh checkout of unchanged files (the cache
+  files carry the same content digest instead of Numba's modification time). A kernel
+  only calls kernels and reads constants of these modules (``tests/test_jit.py`` checks
+  the list against the source). Kernels compile lazily, on their first call, so a path
+  compiles only the kernels it runs. A cache file that cannot be read (truncated by a
+  full disk or a killed process, garbled) counts as a miss: that kernel's files are
+  removed, it is compiled and cached again, and one line on stderr says so
   (:class:`RecoveringCache`); Numba alone would fail on every call until the folder was
   deleted by hand.
 
@@ -43,12 +49,31 @@ _PACKAGE = Path(__file__).resolve().parent
 _STALE_AFTER_S = 24 * 3600.0
 
 
-def source_stamp(package: Path = _PACKAGE) -> str:
-    """A digest of the path, modification time and size of every ``.py`` file under ``package``."""
+#: The modules (relative to the package) that define compiled kernels: what the kernels'
+#: machine code depends on.
+KERNEL_MODULES = (
+    "jit.py",
+    "optics/lens.py",
+    "optics/projection.py",
+    "optics/reconstruction.py",
+    "perception/correspondence.py",
+    "perception/pipeline.py",
+    "perception/pose.py",
+    "perception/stereo.py",
+    "control/dls.py",
+    "control/limits.py",
+    "sim/loop.py",
+)
+
+
+def source_stamp(package: Path = _PACKAGE, modules=KERNEL_MODULES) -> str:
+    """A digest of the path and contents of each of ``modules`` under ``package``."""
     h = hashlib.blake2b(digest_size=8)
-    for path in sorted(package.rglob("*.py")):
-        st = path.stat()
-        h.update(f"{path.relative_to(package)}\0{st.st_mtime_ns}\0{st.st_size}\n".encode())
+    for name in sorted(modules):
+        path = package / name
+        h.update(f"{name}\0".encode())
+        h.update(path.read_bytes() if path.exists() else b"\0missing")
+        h.update(b"\n")
     return h.hexdigest()
 
 
@@ -57,11 +82,11 @@ def cache_dir() -> Path:
     ``~/.cache``) ``/psvs_sim/numba/<source stamp>``."""
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "psvs_sim")
-    return Path(base) / "numba" / source_stamp()
+    return Path(base) / "numba" / _STAMP
 
 
 def _prune_stale(current: Path) -> None:
-    """Remove the caches of older sources that nobody has written to for a day."""
+    """Remove the caches of other kernel sources that nobody has written to for a day."""
     now = time.time()
     for other in current.parent.glob("*"):
         try:
@@ -71,6 +96,7 @@ def _prune_stale(current: Path) -> None:
             pass
 
 
+_STAMP = source_stamp()
 _CACHE_DIR = cache_dir()
 if not _CACHE_DIR.exists():
     _prune_stale(_CACHE_DIR)
@@ -80,6 +106,12 @@ class RecoveringCache(FunctionCache):
     """Numba's disk cache of one kernel, reading an unreadable file as a miss (module docstring)."""
 
     reported = False  # one line per process, however many kernels were hit
+
+    def __init__(self, py_func):
+        super().__init__(py_func)
+        # The directory already names the kernels' sources; Numba's stamp (the defining
+        # file's modification time) would only add recompiles after a touch or a checkout.
+        self._cache_file._source_stamp = _STAMP
 
     def load_overload(self, sig, target_context):
         try:

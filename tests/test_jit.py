@@ -1,45 +1,96 @@
-"""The kernels' disk cache follows every source file of the package (numba#1833 guard)."""
+"""The kernels' disk cache follows the contents of the kernel modules (numba#1833 guard)."""
 
+import ast
+import importlib
+import inspect
 import os
+import types
+
+from pathlib import Path
 
 import numpy as np
 
 from psvs_sim import jit
 
+PACKAGE = Path(jit.__file__).resolve().parent
+
 
 def _tree(tmp_path):
     pkg = tmp_path / "pkg"
     (pkg / "sub").mkdir(parents=True)
-    (pkg / "a.py").write_text("x = 1\n")
-    (pkg / "sub" / "b.py").write_text("y = 2\n")
+    (pkg / "kern.py").write_text("x = 1\n")
+    (pkg / "sub" / "inlined.py").write_text("y = 2\n")
+    (pkg / "cli.py").write_text("z = 3\n")
     return pkg
 
 
-def test_source_stamp_changes_with_any_file_of_the_tree(tmp_path):
+def test_source_stamp_follows_the_kernel_modules_contents_only(tmp_path):
     pkg = _tree(tmp_path)
-    first = jit.source_stamp(pkg)
-    assert jit.source_stamp(pkg) == first  # deterministic
-    b = pkg / "sub" / "b.py"
-    st = b.stat()
-    os.utime(b, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # an edit in a nested file
-    edited = jit.source_stamp(pkg)
+    modules = ("kern.py", "sub/inlined.py")
+    first = jit.source_stamp(pkg, modules)
+    assert jit.source_stamp(pkg, modules) == first  # deterministic
+    inlined = pkg / "sub" / "inlined.py"
+    st = inlined.stat()
+    os.utime(inlined, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # a touch (checkout, copy): no change
+    assert jit.source_stamp(pkg, modules) == first
+    inlined.write_text("y = 3\n")  # an edit of a kernel module, same size
+    edited = jit.source_stamp(pkg, modules)
     assert edited != first
-    b.write_text("y = 20\n")  # a change of size
-    os.utime(b, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # with the same modification time
-    resized = jit.source_stamp(pkg)
-    assert resized != edited
-    (pkg / "c.py").write_text("")  # a new file
-    added = jit.source_stamp(pkg)
-    assert added != resized
-    (pkg / "c.py").unlink()  # and its removal
-    assert jit.source_stamp(pkg) == resized
-    (pkg / "notes.txt").write_text("not source")  # files other than .py do not count
-    assert jit.source_stamp(pkg) == resized
+    (pkg / "cli.py").write_text("z = 30  # edited\n")  # an edit outside the kernels: no recompile
+    (pkg / "new.py").write_text("")
+    assert jit.source_stamp(pkg, modules) == edited
+    inlined.unlink()  # a kernel module removed
+    assert jit.source_stamp(pkg, modules) != edited
 
 
-def test_cache_dir_is_keyed_by_the_package_stamp(monkeypatch, tmp_path):
+def test_cache_dir_is_keyed_by_the_kernel_stamp(monkeypatch, tmp_path):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert jit.cache_dir() == tmp_path / "numba" / jit.source_stamp()
+
+
+def _kernel_modules():
+    """Modules of the package that compile kernels with psvs_sim.jit (read from the source)."""
+    found = set()
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module == "psvs_sim.jit" and any(a.name == "njit" for a in node.names):
+                found.add(path.relative_to(PACKAGE).as_posix())
+    return found
+
+
+def test_the_listed_kernel_modules_are_the_ones_that_define_kernels():
+    assert _kernel_modules() | {"jit.py"} == set(jit.KERNEL_MODULES)
+
+
+def test_kernels_use_only_kernels_and_constants_of_the_listed_modules():
+    """What Numba freezes into a kernel (the callees it inlines, the global constants it
+    reads) must come from a listed module, or an edit elsewhere would go unseen."""
+    listed = {"psvs_sim." + m[:-3].replace("/", ".") for m in jit.KERNEL_MODULES}
+    for name in sorted(listed - {"psvs_sim.jit"}):
+        module = importlib.import_module(name)
+        source = ast.parse(inspect.getsource(module))
+        own = {t.id for node in source.body if isinstance(node, (ast.Assign, ast.AnnAssign))
+               for target in (node.targets if isinstance(node, ast.Assign) else [node.target])
+               for t in ast.walk(target) if isinstance(t, ast.Name)}
+        imported_from = {a.asname or a.name: node.module for node in source.body if isinstance(node, ast.ImportFrom)
+                         for a in node.names}
+        for kname, kernel in vars(module).items():
+            if not (hasattr(kernel, "py_func") and kernel.py_func.__module__ == name):
+                continue
+            for ref in kernel.py_func.__code__.co_names:
+                if ref not in kernel.py_func.__globals__:
+                    continue  # an attribute name (np.empty's "empty"), not a global
+                value = kernel.py_func.__globals__[ref]
+                where = f"{name}.{kname} uses {ref}"
+                if isinstance(value, types.ModuleType):
+                    assert not value.__name__.startswith("psvs_sim") or value.__name__ in listed, where
+                elif hasattr(value, "py_func"):
+                    assert value.py_func.__module__ in listed, where
+                elif ref in imported_from:
+                    assert imported_from[ref] in listed or not imported_from[ref].startswith("psvs_sim"), where
+                else:
+                    assert ref in own or isinstance(value, type) or callable(value), where
 
 
 def test_kernels_cache_in_the_stamped_directory_and_leave_numbas_setting_alone(tmp_path):

@@ -355,7 +355,16 @@ def _hypotheses(ii, jj, P, cov, pop, model, side_models, model_sigma_m, gate, ma
                                                                  iterations, tol)
         if status == pose._NOT_FINITE or status == pose._OK or chi2.min() <= gate:
             if count == 0 or status == pose._NOT_FINITE:
-                trip0[:], order0[:], chi2_0[:], T0[:], cov0[:] = trip[t], order, chi2, T, C
+                # element by element: an array assigned to a slice compiles Numba's formatted
+                # shape-mismatch error, some seconds of every first start
+                for a in range(3):
+                    trip0[a], order0[a], chi2_0[a] = trip[t, a], order[a], chi2[a]
+                for a in range(4):
+                    for c in range(4):
+                        T0[a, c] = T[a, c]
+                for a in range(6):
+                    for c in range(6):
+                        cov0[a, c] = C[a, c]
                 status0, best0, second0 = status, best, second
             if status == pose._NOT_FINITE:
                 return 1, trip0, status0, order0, chi2_0, T0, cov0, best0, second0
