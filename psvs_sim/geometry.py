@@ -142,6 +142,17 @@ def rotation_angle(R: np.ndarray) -> float:
     return float(np.linalg.norm(theta_u(R)))
 
 
+def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
+    """Position (m) and orientation (rad) distance between two poses."""
+    return float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])), rotation_angle(T_a[:3, :3].T @ T_b[:3, :3])
+
+
+def pose_errors(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pose_error` of each pair of two (N, 4, 4) stacks: (N,) m and (N,) rad."""
+    pos = np.linalg.norm(A[:, :3, 3] - B[:, :3, 3], axis=1)
+    return pos, np.array([rotation_angle(a[:3, :3].T @ b[:3, :3]) for a, b in zip(A, B)])
+
+
 def matrix_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z), MuJoCo's order, with w >= 0."""
     m = R

@@ -30,7 +30,8 @@ from psvs_sim.sensor.exposure import LIT_SCENE_GAIN, led_exposure_model  # noqa:
 from psvs_sim.sensor.ground_truth import led_pixels  # noqa: E402
 from psvs_sim.sensor.plate_pinhole import project  # noqa: E402
 from psvs_sim.sensor.psvs_rig import view_pinhole  # noqa: E402
-from psvs_sim.sim.servo import T_CAM_TOB_DESIRED, paradigm1_setup, pose_errors  # noqa: E402
+from psvs_sim.geometry import pose_error  # noqa: E402
+from psvs_sim.sim.servo import T_CAM_TOB_DESIRED, paradigm1_setup  # noqa: E402
 
 
 def main() -> None:
@@ -69,7 +70,7 @@ def main() -> None:
         err_drawn.append(got - np.array([project(K, T[:3, 3], leds) for K, T in drawn]))
         err_exact.append(got - led_pixels(cfg, T_true, world.target).uv)
         E = invert_pose(T_true) @ res.T_cam_tob
-        p, r = pose_errors(E @ T_tob_flange_goal, T_tob_flange_goal)
+        p, r = pose_error(E @ T_tob_flange_goal, T_tob_flange_goal)
         rest.append((p * 1e3, np.degrees(r)))
     for name, e in (("vs the drawn pinhole", err_drawn), ("vs the exact projection", err_exact)):
         n = np.linalg.norm(np.array(e), axis=-1)  # (poses, view, LED)

@@ -70,3 +70,16 @@ def test_invert_and_transform():
 
 def test_mujoco_camera_convention_is_a_half_turn_about_x():
     assert np.allclose(g.R_MJCAM_CVCAM, g.rot_x(np.pi), atol=1e-12)
+
+
+def test_pose_error_is_the_distance_and_the_relative_rotation_angle():
+    from psvs_sim.geometry import make_pose, pose_error, pose_errors, rotation_from_theta_u
+
+    T_a = make_pose(rotation_from_theta_u([0.2, -0.1, 0.4]), [0.5, -0.2, 1.0])
+    # 50 mm away, turned by 0.3 rad about an axis of its own frame
+    T_b = make_pose(T_a[:3, :3] @ rotation_from_theta_u(0.3 * np.array([0.0, 0.6, 0.8])), T_a[:3, 3] + [0.03, 0.04, 0.0])
+    pos, rot = pose_error(T_a, T_b)
+    assert np.isclose(pos, 0.05, rtol=0, atol=1e-15) and np.isclose(rot, 0.3, rtol=0, atol=1e-12)
+    assert pose_error(T_b, T_a) == pytest.approx((pos, rot), abs=1e-15)
+    P, R = pose_errors(np.array([T_a, T_b]), np.array([T_b, T_b]))
+    assert np.array_equal(P, [pos, 0.0]) and R[0] == rot and abs(R[1]) < 1e-7

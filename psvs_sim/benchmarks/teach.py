@@ -32,7 +32,8 @@ def _teach(shape: str, seed: int = 0, feedforward: bool = True):
 
 
 def _replay(taught):
-    from psvs_sim.teach.replay import plan_replay, replay_setup, run_replay
+    from psvs_sim.teach.replay import run_replay
+    from psvs_sim.teach.replay_plan import plan_replay, replay_setup
 
     kin, world, T_ft, T_tt, q_seed = replay_setup(taught)
     plan = plan_replay(taught, kin, T_ft, T_tt, q_seed)

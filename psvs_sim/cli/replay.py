@@ -22,7 +22,7 @@ def run(args) -> int:
 
     from psvs_sim.fileio import to_json
     from psvs_sim.scenario import load_scenario
-    from psvs_sim.teach.replay import replay_file
+    from psvs_sim.teach.replay_report import replay_file
     from psvs_sim.validation import in_range, positive
 
     speed = in_range(args.speed, "--speed", 0.1, 10.0)

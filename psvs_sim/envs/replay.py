@@ -5,7 +5,7 @@
 The replay phase of the paper's paradigm 2 (Section VI-E, Fig. 17) as a control task. A
 taught path (a :class:`~psvs_sim.pathfile.TaughtPath`, a path file, or by default the
 noise-free path of the simulated operator on ``shape``) is planned once as ``psvs-sim
-replay`` does (:func:`psvs_sim.teach.replay.plan_replay`: resampling to the cycle, speed
+replay`` does (:func:`psvs_sim.teach.replay_plan.plan_replay`: resampling to the cycle, speed
 factor, IK, reachability and limit checks, smoothing within the limits); the agent then
 moves the tool along it. One step is one control cycle (28 ms) of CONTROL's multi-rate loop
 (:class:`psvs_sim.sim.loop.ServoLoop`, 2 ms physics, built without a camera) with the same
@@ -85,13 +85,12 @@ from gymnasium import spaces
 from psvs_sim.control.dls import CameraTwistResolver
 from psvs_sim.envs.base import BaseEnv, OverviewRenderer, check_options, scenario_of
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.geometry import matrix_to_quat_wxyz
+from psvs_sim.geometry import matrix_to_quat_wxyz, pose_error
 from psvs_sim.scenario import Timing, load_scenario
 from psvs_sim.sim.actions import apply_action
 from psvs_sim.sim.loop import ServoLoop
-from psvs_sim.sim.servo import pose_errors
 from psvs_sim.pathfile import TaughtPath, load_path
-from psvs_sim.teach.replay import plan_replay, replay_setup
+from psvs_sim.teach.replay_plan import plan_replay, replay_setup
 from psvs_sim.teach.teach import RECORD_CYCLE_S, make_operator
 from psvs_sim.validation import int_in_range, positive
 
@@ -169,7 +168,7 @@ class ReplayEnv(BaseEnv):
         return self._kin.forward(self._world.q, "flange") @ self.plan.T_flange_tool
 
     def _errors(self) -> tuple[float, float]:
-        return pose_errors(self.tool_pose(), self.plan.tool_targets[self._k])
+        return pose_error(self.tool_pose(), self.plan.tool_targets[self._k])
 
     def _observation(self) -> np.ndarray:
         M = len(self._refs7)

@@ -30,7 +30,6 @@ from __future__ import annotations
 import os
 import shlex
 import sys
-import time
 from pathlib import Path
 
 from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError
@@ -39,6 +38,7 @@ from psvs_sim.evaluation.engines import Task, check_engine, run_tasks
 from psvs_sim.evaluation.ports import RemoteControllers, check_remote_engine
 from psvs_sim.evaluation.summary import breakpoints, jsonable, summarize
 from psvs_sim.evaluation.suite import load_suite, save_suite
+from psvs_sim.progress import Progress
 
 RUN_SCHEMA, SUMMARY_SCHEMA, SCHEMA_VERSION = "psvs_sim.evaluation_run", "psvs_sim.evaluation_summary", 1
 SUMMARY_UNITS = {"convergence_time": "s", "final_position_error": "mm", "final_orientation_error": "deg",
@@ -75,42 +75,6 @@ def check_worlds(suite) -> None:
             build_session(v.scenario, track_peaks=False).close()
         except PsvsSimError as exc:
             raise ConfigError(f"suite {suite.name!r}, variation {v.name}: {exc}") from None
-
-
-class Progress:
-    """A one-line progress bar on stderr (a line per tenth when stderr is not a terminal)."""
-
-    def __init__(self, total: int, done: int, stream=None):
-        self.total, self.done, self.start_done = total, done, done
-        self.stream = sys.stderr if stream is None else stream
-        self.tty = getattr(self.stream, "isatty", lambda: False)()
-        self.t0 = self.last = time.monotonic()
-        self.shown_tenth = -1
-        self.show(force=True)
-
-    def update(self) -> None:
-        self.done += 1
-        self.show(force=self.done == self.total)
-
-    def show(self, force: bool = False) -> None:
-        now = time.monotonic()
-        tenth = 10 * self.done // max(self.total, 1)
-        if self.tty and not force and now - self.last < 0.2:
-            return
-        if not self.tty and not force and tenth == self.shown_tenth:
-            return
-        self.last, self.shown_tenth = now, tenth
-        ran, elapsed = self.done - self.start_done, now - self.t0
-        rate = ran / elapsed if elapsed > 0 and ran else 0.0
-        eta = f", {(self.total - self.done) / rate:.0f} s left" if rate and self.done < self.total else ""
-        width = 30
-        bar = "#" * (width * self.done // max(self.total, 1))
-        text = f"evaluate [{bar:<{width}}] {self.done}/{self.total} episodes, {rate:.1f}/s{eta}"
-        print(("\r" + text) if self.tty else text, end="" if self.tty else "\n", file=self.stream, flush=True)
-
-    def close(self) -> None:
-        if self.tty:
-            print(file=self.stream, flush=True)
 
 
 def _plan_record(suite, specs, episodes: int) -> dict:
@@ -222,7 +186,7 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
                 write_json_document(run_path, RUN_SCHEMA, SCHEMA_VERSION, {"episodes_per_variation": "episodes"}, {
                     "plan": plan, "suite_file": "suite.json", "engine": engine, "workers": workers,
                     "versions": versions(("ray",) if engine == "ray" else ()), "command": repeat})
-            bar = Progress(len(specs) * len(suite.variations) * len(seeds), len(done)) if progress else None
+            bar = Progress("evaluate", len(specs) * len(suite.variations) * len(seeds), len(done), "episodes") if progress else None
             with table.EpisodeLog(csv_path) as log:
                 run_tasks(tasks, finished, engine, workers, ray_address)
     finally:

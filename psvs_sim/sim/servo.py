@@ -10,14 +10,14 @@ Z axis, and the camera mount is aimed so that the TOB is centred at the start
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from psvs_sim.control.pbvs import pbvs_error, pbvs_twist_unchecked, saturate_twist
-from psvs_sim.geometry import make_pose, pose_to_state, rotation_angle, state_to_pose
+from psvs_sim.geometry import make_pose, pose_error, pose_to_state, state_to_pose
+from psvs_sim.progress import Progress
 from psvs_sim.scenario import Scenario, load_scenario
 from psvs_sim.scenario.placement import aimed_hand_eye
 from psvs_sim.sim.loop import ServoLoop
@@ -45,11 +45,6 @@ def paradigm1_hand_eye(T_flange_cam: np.ndarray) -> np.ndarray:
     from the paper's initial state."""
     return aimed_hand_eye(T_flange_cam, state_to_pose(PAPER_INITIAL_STATE), state_to_pose(PAPER_FINAL_STATE),
                           T_CAM_TOB_DESIRED)
-
-
-def pose_errors(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
-    """Position (m) and orientation (rad) distance between two poses."""
-    return float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])), rotation_angle(T_a[:3, :3].T @ T_b[:3, :3])
 
 
 class PBVSController:
@@ -144,6 +139,7 @@ def run_servo(setup: ServoSetup, duration_s: float = 20.0, seed: int = 0, tol_mm
     rows, inside_since = [], None
     n_cycles = int(round(duration_s / loop.timing.control_dt))
     lost_cycles, was_tracked = 0, True
+    bar = Progress("servo", n_cycles, unit="cycles", enabled=progress)
     t_wall = time.perf_counter()
     for _ in range(n_cycles + 1):
         row = _log_row(setup, loop)
@@ -157,19 +153,18 @@ def run_servo(setup: ServoSetup, duration_s: float = 20.0, seed: int = 0, tol_mm
             break
         tracked = ctl.act(loop)
         lost_cycles += not tracked
-        if progress and tracked != was_tracked:
+        if tracked != was_tracked:
             what = "found again, servoing" if tracked else f"lost ({loop.frame.result.status}), braking to rest"
-            print(f"servo: t = {loop.time:6.2f} s, target {what}", file=sys.stderr)
+            bar.note(f"t = {loop.time:6.2f} s, target {what}")
         was_tracked = tracked
         row[LOG_COLUMNS.index("cam_vx_mm_s"):LOG_COLUMNS.index("cam_wz_deg_s") + 1] = list(
             np.concatenate([ctl.twist[:3] * 1e3, np.degrees(ctl.twist[3:])]))
         loop.run_cycle()
-        if progress and loop.cycle % 50 == 0:
-            print(f"servo: t = {loop.time:6.2f} s, position error {pos_err:8.3f} mm, orientation error "
-                  f"{rot_err:7.3f} deg, status {loop.frame.result.status}", file=sys.stderr)
+        bar.update(text=f"t = {loop.time:.2f} s, error {pos_err:.3f} mm {rot_err:.3f} deg, {loop.frame.result.status}")
+    bar.close()
     wall = time.perf_counter() - t_wall
     final_image = setup.complex_image() if images else None
-    pos_err, rot_err = pose_errors(world.T_world_flange(), setup.T_world_flange_goal)
+    pos_err, rot_err = pose_error(world.T_world_flange(), setup.T_world_flange_goal)
     converged = inside_since is not None
     summary = {
         "converged": bool(converged),
@@ -213,7 +208,7 @@ def _log_row(setup: ServoSetup, loop: ServoLoop) -> list:
         est = list(np.concatenate([e[:3] * 1e3, np.degrees(e[3:])]))
     else:
         est = [float("nan")] * 6
-    pos_err, rot_err = pose_errors(world.T_world_flange(), setup.T_world_flange_goal)
+    pos_err, rot_err = pose_error(world.T_world_flange(), setup.T_world_flange_goal)
     return (
         [loop.cycle, loop.time, res.status, loop.frame.index, loop.frame_age_s]
         + list(pose_to_state(T_wf))

@@ -8,5 +8,8 @@ moving TOB at the servo goal while its pose in the robot base frame is recorded 
 * :mod:`psvs_sim.teach.operator` -- the operator model: TOB pose as a function of time.
 * :mod:`psvs_sim.teach.resample` -- 70 ms samples to the 28 ms replay cycle.
 * :mod:`psvs_sim.teach.teach` -- the teach run (servo loop tracking the moving TOB).
-* :mod:`psvs_sim.teach.replay` -- the replay run (IK, reachability, Ruckig streaming).
+* :mod:`psvs_sim.teach.replay_plan` -- planning a replay (tool, resampling, IK, reachability, limits).
+* :mod:`psvs_sim.teach.streamer` -- Ruckig position streaming to the arm's actuators.
+* :mod:`psvs_sim.teach.replay` -- the replay run and its accuracy.
+* :mod:`psvs_sim.teach.replay_report` -- a path file's replay and its files (CSV, JSON, Fig. 17).
 """

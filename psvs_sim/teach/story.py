@@ -48,7 +48,7 @@ def overview_image(world, piece: TrapeziumPiece | None, T_base_piece, path_point
 def run_stages(out, seed: int = 0, progress: bool = True) -> tuple[dict, str]:
     """Teach the trapezium, replay it, write the files; returns (summaries, Markdown section)."""
     from psvs_sim.fileio import atomic_write_png
-    from psvs_sim.teach.replay import replay_file
+    from psvs_sim.teach.replay_report import replay_file
     from psvs_sim.teach.teach import teach_to_file
 
     out = Path(out)
@@ -107,7 +107,7 @@ Files: [`{rel['teach_path']}`]({rel['teach_path']}) (taught path), [`{rel['csv']
 def _replay_overview(path_file) -> np.ndarray:
     """Overview render: the arm at the start of the taught path, the piece's edges and the recorded path."""
     from psvs_sim.pathfile import load_path
-    from psvs_sim.teach.replay import replay_setup
+    from psvs_sim.teach.replay_plan import replay_setup
 
     taught = load_path(path_file)
     kin, world, *_, q_seed = replay_setup(taught)

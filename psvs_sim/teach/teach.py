@@ -36,7 +36,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from psvs_sim.geometry import invert_pose, make_pose, rotation_angle
+from psvs_sim.geometry import invert_pose, make_pose, pose_errors, rotation_angle
 from psvs_sim.teach.operator import Operator, OperatorParams
 from psvs_sim.pathfile import TaughtPath
 from psvs_sim.teach.shapes import make_shape
@@ -275,8 +275,8 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
             f"the samples cover {times[-1] - times[0]:.1f} of {op.duration:.1f} s; nothing written "
             "(keep the path within the arm's reach and the camera's view)")
     recorded, truth = np.array(recorded), np.array(truth)
-    pos = np.linalg.norm(recorded[:, :3, 3] - truth[:, :3, 3], axis=1) * 1000.0
-    ang = np.degrees([rotation_angle(a[:3, :3].T @ b[:3, :3]) for a, b in zip(recorded, truth)])
+    pos, ang = pose_errors(recorded, truth)
+    pos, ang = pos * 1000.0, np.degrees(ang)
     t = np.array(times)
     summary = {
         "shape": setup.shape,
@@ -318,7 +318,7 @@ def path_figure(taught: TaughtPath, true_dense: np.ndarray | None, title: str):
     ax.plot(rec[::10, 0], rec[::10, 1], rec[::10, 2], "x", color="tab:red", ms=6, label="recorded (every 10th cycle)")
     if true_dense is not None:
         ax.plot(true_dense[:, 0], true_dense[:, 1], true_dense[:, 2], "-", color="tab:blue", lw=1.0, label="true TOB path")
-    from psvs_sim.teach.replay import equal_axes
+    from psvs_sim.teach.replay_report import equal_axes
 
     equal_axes(ax, rec if true_dense is None else np.vstack([rec, true_dense]), "X (mm)", "Y (mm)", "Z (mm)", title)
     return fig

@@ -6,13 +6,12 @@ import functools
 import numpy as np
 
 from psvs_sim.optics import PSVSConfig, project_exact, project_pinhole, reconstruct
-from psvs_sim.optics.config import PSVSConfig as _Config
 from psvs_sim.perception.pipeline import estimate_from_pixels
 
 
 def _own_names() -> set[str]:
-    fields = set(_Config.__dataclass_fields__)
-    cached = {n for n, v in vars(_Config).items() if isinstance(v, functools.cached_property)}
+    fields = set(PSVSConfig.__dataclass_fields__)
+    cached = {n for n, v in vars(PSVSConfig).items() if isinstance(v, functools.cached_property)}
     return fields | cached
 
 

@@ -40,12 +40,12 @@ def _edit(path, fn):
     ],
 )
 def test_bad_path_file(tmp_path, good_file, capsys, monkeypatch, fn, message):
-    import psvs_sim.teach.replay as replay
+    import psvs_sim.teach.replay_report as replay_report
 
     def must_not_run(*a, **k):
         raise AssertionError("the arm moved")
 
-    monkeypatch.setattr(replay, "run_replay", must_not_run)
+    monkeypatch.setattr(replay_report, "run_replay", must_not_run)
     out = tmp_path / "out"
     code = main(["replay", str(_edit(good_file, fn)), "--out", str(out)])
     err = capsys.readouterr().err

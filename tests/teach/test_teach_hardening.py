@@ -10,7 +10,7 @@ import pytest
 from psvs_sim.errors import FileFormatError, UnreachableError
 from psvs_sim.geometry import make_pose
 from psvs_sim.pathfile import MAX_FILE_BYTES, TaughtPath, load_path, save_path
-from psvs_sim.teach.replay import plan_replay, tool_frames
+from psvs_sim.teach.replay_plan import plan_replay, tool_frames
 
 
 def _line(T_goal, n=120, length=0.1, dt=0.07, noise_m=1e-4, seed=0):

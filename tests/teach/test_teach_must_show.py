@@ -4,7 +4,8 @@
 import numpy as np
 import pytest
 
-from psvs_sim.teach.replay import plan_replay, replay_setup, run_replay
+from psvs_sim.teach.replay import run_replay
+from psvs_sim.teach.replay_plan import plan_replay, replay_setup
 from psvs_sim.teach.teach import run_teach, teach_setup
 
 

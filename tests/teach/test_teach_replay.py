@@ -6,7 +6,8 @@ import pytest
 from psvs_sim.errors import UnreachableError
 from psvs_sim.geometry import make_pose
 from psvs_sim.pathfile import TaughtPath
-from psvs_sim.teach.replay import lead_in, plan_replay, run_replay, tool_frames
+from psvs_sim.teach.replay import run_replay
+from psvs_sim.teach.replay_plan import lead_in, plan_replay, tool_frames
 
 
 def _line_path(T_goal, n=60, length=0.04, dt=0.07):

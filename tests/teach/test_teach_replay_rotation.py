@@ -7,7 +7,8 @@ from scipy.spatial.transform import Rotation
 
 from psvs_sim.geometry import make_pose, rotation_angle
 from psvs_sim.pathfile import TaughtPath
-from psvs_sim.teach.replay import plan_replay, run_replay, tool_frames
+from psvs_sim.teach.replay import run_replay
+from psvs_sim.teach.replay_plan import plan_replay, tool_frames
 
 NOISE_DEG = 0.4  # rms rotation angle of the recorded noise (rendered images' orientation noise)
 
