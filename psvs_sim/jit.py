@@ -17,7 +17,8 @@ are therefore written as loops and compiled with :func:`njit`. One set of option
   one, whose options they are compiled with), :func:`cache_dir`: an edit of any of them
   starts a fresh cache, an edit anywhere else (the CLI, the environments) costs no
   recompile, and neither does a touch or a fresh checkout of unchanged files (the cache
-  files carry the same content digest instead of Numba's modification time). A kernel
+  files of these modules' kernels carry the same content digest instead of Numba's
+  modification time). A kernel
   only calls kernels and reads constants of these modules (``tests/test_jit.py`` checks
   the list against the source). Kernels compile lazily, on their first call, so a path
   compiles only the kernels it runs. A cache file that cannot be read (truncated by a
@@ -97,6 +98,7 @@ def _prune_stale(current: Path) -> None:
 
 
 _STAMP = source_stamp()
+_KERNEL_PATHS = {(_PACKAGE / name).resolve() for name in KERNEL_MODULES}
 _CACHE_DIR = cache_dir()
 if not _CACHE_DIR.exists():
     _prune_stale(_CACHE_DIR)
@@ -109,9 +111,11 @@ class RecoveringCache(FunctionCache):
 
     def __init__(self, py_func):
         super().__init__(py_func)
-        # The directory already names the kernels' sources; Numba's stamp (the defining
-        # file's modification time) would only add recompiles after a touch or a checkout.
-        self._cache_file._source_stamp = _STAMP
+        if Path(py_func.__code__.co_filename).resolve() in _KERNEL_PATHS:
+            # The directory already names this file's contents; Numba's stamp (its modification
+            # time) would only add recompiles after a touch or a checkout. A kernel defined
+            # elsewhere (a user's, a test's) keeps Numba's stamp for its own file.
+            self._cache_file._source_stamp = _STAMP
 
     def load_overload(self, sig, target_context):
         try:

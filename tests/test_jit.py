@@ -140,3 +140,15 @@ def test_a_corrupt_cache_file_is_rebuilt_and_said_once(monkeypatch, tmp_path, ca
     fresh = jit.njit(ns["thrice"])
     assert fresh(4.0) == 12.0 and capsys.readouterr().err == ""
     assert fresh.stats.cache_hits and not fresh.stats.cache_misses  # rebuilt: loaded, not compiled
+
+
+def test_package_kernels_carry_the_content_stamp_and_others_numbas_own(tmp_path):
+    from psvs_sim.optics import reconstruction
+
+    assert reconstruction.pair_point._cache._cache_file._source_stamp == jit._STAMP
+    path = tmp_path / "user.py"
+    path.write_text("def half(x):\n    return 0.5 * x\n")
+    ns = {}
+    exec(compile(path.read_text(), str(path), "exec"), ns)
+    kernel = jit.njit(ns["half"])
+    assert kernel._cache._cache_file._source_stamp != jit._STAMP  # Numba's: its own edits recompile it

@@ -68,16 +68,6 @@ def manipulability(J: np.ndarray) -> float:
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 
-def dls_solve(J: np.ndarray, x: np.ndarray, w0: float = 0.3, mu_max: float = 0.1) -> np.ndarray:
-    """Damped least-squares joint velocities for the task velocity ``x`` (see module docstring)."""
-    return _dls(kernel_input(J), kernel_input(x), float(w0), float(mu_max))
-
-
-def limit_avoidance(q: np.ndarray, qd: np.ndarray, lower: np.ndarray, upper: np.ndarray, zone: float) -> np.ndarray:
-    """Scale velocities toward a near limit by (distance / zone), reaching 0 at the limit."""
-    return _limit_zone(kernel_input(q), kernel_input(qd), kernel_input(lower), kernel_input(upper), float(zone))
-
-
 @njit
 def _cholesky(A):
     """Lower Cholesky factor of the symmetric matrix ``A`` and the product of its diagonal

@@ -19,8 +19,6 @@ Non-positive disparity (a point at or behind infinity) has no reconstruction:
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
@@ -137,16 +135,6 @@ def _points_kernel(L, R, disp, f, cx, cy, b, B, l):
     return P
 
 
-@njit
-def _geometry_kernel(L, R, f, cx, cy, b, B, l):
-    """:func:`pair_geometry` of the rows of L, R (N, 2): points, Jacobians, residuals."""
-    n = L.shape[0]
-    P, J, resid = np.empty((n, 3)), np.empty((n, 3, 4)), np.empty(n)
-    for k in range(n):
-        resid[k] = pair_geometry(L[k, 0], L[k, 1], R[k, 0], R[k, 1], f, cx, cy, b, B, l, P[k], J[k])
-    return P, J, resid
-
-
 def _points_of(L, R, disp, terms) -> np.ndarray:
     """(N, 3) :func:`pair_point` of (N, 2) pixel arrays with the disparities ``disp`` (N,)
     and ``terms`` (f, cx, cy, b, B, l)."""
@@ -175,18 +163,6 @@ def reconstruct_pairs(config: PSVSConfig, L: np.ndarray, R: np.ndarray, disparit
     must be positive (a non-positive one gives a point at z <= -b/2 or inf, not an error)."""
     disp = L[:, 0] - R[:, 0] if disparity is None else disparity
     return _points_of(L, R, disp, config.pair_terms)
-
-
-class PairGeometry(NamedTuple):
-    points: np.ndarray  # (N, 3) metres, as reconstruct_pairs
-    jacobian: np.ndarray  # (N, 3, 4): d point / d (u_left, v_left, u_right, v_right), m/px
-    epipolar_px: np.ndarray  # (N,) larger distance of the two pixels from their reprojections
-
-
-def reconstruct_pairs_jacobian(config: PSVSConfig, L: np.ndarray, R: np.ndarray) -> PairGeometry:
-    """:func:`reconstruct_pairs` (unchecked, positive disparities) with the analytic
-    derivatives of eqs. 12-19 and each pair's epipolar residual (:func:`pair_geometry`)."""
-    return PairGeometry(*_geometry_kernel(kernel_input(L), kernel_input(R), *config.pair_terms))
 
 
 def vertical_disparity(config: PSVSConfig, points_cam) -> np.ndarray:

@@ -105,11 +105,6 @@ class Identity:
         return self.order is not None
 
 
-def _labellings(points: np.ndarray) -> np.ndarray:
-    """(3, 3) LED orders of one measured triangle (3, 3) for apex = vertex 0, 1, 2 (:func:`_orders`)."""
-    return _orders(_single(points, "points", (3, 3)))
-
-
 def identify_leds(
     points: np.ndarray,
     point_cov: np.ndarray,
@@ -151,18 +146,6 @@ def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarge
     _, e = _whitening(cov.reshape(-1, 3, 3), 0.0)
     bound, T = _kabsch(p, np.ascontiguousarray(1.0 / e.reshape(-1, 3, 3)[..., -1]), _model(target))
     return (_unbatch(bound, lead), _unbatch(T, lead)) if pose else _unbatch(bound, lead)
-
-
-def _weighted_kabsch(p: np.ndarray, w: np.ndarray, m: np.ndarray):
-    """Minimum over rigid motions of sum_k w_k |p_k - R m_k - t|^2 and its T (..., 4, 4), for
-    points ``p`` (..., 3, 3), weights ``w`` (..., 3) and PLANAR model points ``m`` (3, 3)
-    (:func:`_kabsch`)."""
-    p, lead = _batch(p, "p", (3, 3), finite=True)
-    w = _flat(_float(w, "w", (3,), finite=True), lead, (3,))
-    m = _single(m, "m", (3, 3)).copy()
-    m.setflags(write=False)  # the type _model gives every kernel
-    bound, T = _kabsch(p, w, m)
-    return _unbatch(bound, lead), _unbatch(T, lead)
 
 
 def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, iterations: int = ITERATIONS,

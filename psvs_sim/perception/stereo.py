@@ -1,5 +1,7 @@
-"""Pair geometry for perception: 3-D points of candidate left/right pixel pairs, their
-epipolar (reprojection) residuals and covariances, all through the optics package.
+"""Pair geometry for perception, all through the optics package: the checks of a
+configuration, triangulation and reprojection, the disparity range of a working depth
+range, and the covariance of a pair's point (:func:`pair_covariance`, in the candidate-pair
+kernel of :mod:`psvs_sim.perception.correspondence`).
 
 The PSVS's two virtual cameras share the real camera's rotation, so the epipolar lines
 are the image rows, up to case 1's small vertical disparity (eq. 16). Rather than
@@ -17,10 +19,10 @@ import weakref
 import numpy as np
 
 from psvs_sim.errors import ConfigError
-from psvs_sim.jit import kernel_input, njit
+from psvs_sim.jit import njit
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_pinhole
-from psvs_sim.optics.reconstruction import pair_geometry, reconstruct
+from psvs_sim.optics.reconstruction import reconstruct
 from psvs_sim.perception.two_view import CalibratedPSVS
 
 
@@ -122,31 +124,3 @@ def pair_covariance(J, var_left, var_right, cov):
         for c in range(3):
             cov[a, c] = (J[a, 0] * var_left * J[c, 0] + J[a, 1] * var_left * J[c, 1]
                          + J[a, 2] * var_right * J[c, 2] + J[a, 3] * var_right * J[c, 3])
-
-
-@njit
-def _pair_points_kernel(L, R, sig_left, sig_right, f, cx, cy, b, B, l):
-    n = L.shape[0]
-    P, resid, cov, J = np.empty((n, 3)), np.empty(n), np.empty((n, 3, 3)), np.empty((3, 4))
-    for k in range(n):
-        resid[k] = pair_geometry(L[k, 0], L[k, 1], R[k, 0], R[k, 1], f, cx, cy, b, B, l, P[k], J)
-        pair_covariance(J, sig_left[k] * sig_left[k], sig_right[k] * sig_right[k], cov[k])
-    return P, resid, cov
-
-
-def pair_points(config, uv_left: np.ndarray, uv_right: np.ndarray, sigma_left, sigma_right):
-    """3-D points, epipolar residuals (px) and (N, 3, 3) covariances of N candidate pairs.
-
-    The covariance propagates independent isotropic centroid noise (``sigma_*`` per pair,
-    pixels) through the analytic Jacobian of the reconstruction
-    (:func:`psvs_sim.optics.reconstruction.pair_geometry`, which also gives the residual;
-    :func:`pair_covariance`). The pixels must be finite with positive disparities (as
-    :func:`psvs_sim.perception.correspondence.candidate_pairs` guarantees before calling
-    this): they are not checked again here.
-    """
-    uvl = kernel_input(uv_left).reshape(-1, 2)
-    uvr = kernel_input(uv_right).reshape(-1, 2)
-    n = len(uvl)
-    sl = kernel_input(np.broadcast_to(np.asarray(sigma_left, dtype=float), (n,)))
-    sr = kernel_input(np.broadcast_to(np.asarray(sigma_right, dtype=float), (n,)))
-    return _pair_points_kernel(uvl, uvr, sl, sr, *config.pair_terms)

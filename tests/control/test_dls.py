@@ -1,8 +1,20 @@
 import numpy as np
 import pinocchio as pin
 
-from psvs_sim.control.dls import CameraTwistResolver, dls_solve, limit_avoidance, manipulability
+from psvs_sim.control import dls
+from psvs_sim.control.dls import CameraTwistResolver, manipulability
 from psvs_sim.geometry import invert_pose, make_pose, rot_x, rot_z, theta_u
+from psvs_sim.jit import kernel_input
+
+
+def dls_solve(J, x, w0=0.3, mu_max=0.1):
+    """The damped least-squares kernel (the resolver's) on one task velocity."""
+    return dls._dls(kernel_input(J), kernel_input(x), float(w0), float(mu_max))
+
+
+def limit_avoidance(q, qd, lower, upper, zone):
+    """The resolver's limit-zone kernel: velocities toward a near limit scaled by distance / zone."""
+    return dls._limit_zone(kernel_input(q), kernel_input(qd), kernel_input(lower), kernel_input(upper), float(zone))
 
 
 class SampleKinematics:

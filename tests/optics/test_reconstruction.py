@@ -7,8 +7,7 @@ import pytest
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics import PSVSConfig, depth_error, project_exact, project_pinhole, reconstruct, vertical_disparity
 from psvs_sim.optics.model_error import common_view_grid
-from psvs_sim.optics.reconstruction import (magnification_ratio, reconstruct_case1, reconstruct_case2,
-                                           reconstruct_pairs_jacobian)
+from psvs_sim.optics.reconstruction import magnification_ratio, pair_geometry, reconstruct_case1, reconstruct_case2
 
 CONFIGS = [(case, model) for case in (1, 2) for model in ("fit", "eq11")]
 
@@ -140,27 +139,37 @@ def test_depth_error_is_the_first_order_derivative(case):
     assert depth_error(PSVSConfig(), 0.55, 0.1)[()] == pytest.approx(0.6**2 * 0.1 / (1627.6 * PSVSConfig().effective_baseline_m), rel=1e-12)
 
 
+def _pair_geometries(config, L, R):
+    """pair_geometry (the candidate-pair kernel's per-pair core) of each row: points (N, 3),
+    Jacobians (N, 3, 4), epipolar residuals (N,)."""
+    n = len(L)
+    points, jacobian, epipolar_px = np.empty((n, 3)), np.empty((n, 3, 4)), np.empty(n)
+    for k in range(n):
+        epipolar_px[k] = pair_geometry(*L[k], *R[k], *config.pair_terms, points[k], jacobian[k])
+    return points, jacobian, epipolar_px
+
+
 @pytest.mark.parametrize("case, model", CONFIGS)
 def test_pair_jacobian_and_epipolar_residual(case, model):
-    """reconstruct_pairs_jacobian against independent truths: its points are
-    reconstruct's, its Jacobian the central difference of reconstruct (1e-3 px steps), its
-    residual the distance to the pinhole reprojections (noisy pixels, rows moved apart)."""
+    """pair_geometry against independent truths: its points are reconstruct's, its
+    Jacobian the central difference of reconstruct (1e-3 px steps), its residual the
+    distance to the pinhole reprojections (noisy pixels, rows moved apart)."""
     c = PSVSConfig(case=case, centre_model=model)
     pts = working_volume(c, depths=(0.25, 0.55, 1.3))
     uv = project_pinhole(c, pts).uv + np.random.default_rng(3).normal(0, 0.7, (2, len(pts), 2))
     L, R = uv[0], uv[1]
-    g = reconstruct_pairs_jacobian(c, L, R)
-    assert np.array_equal(g.points, reconstruct(c, L, R))
+    points, jacobian, epipolar_px = _pair_geometries(c, L, R)
+    assert np.array_equal(points, reconstruct(c, L, R))
     h = 1e-3
     for k in range(4):
         dL, dR = np.zeros((2, 2)), np.zeros((2, 2))
         (dL if k < 2 else dR)[0, k % 2] = h
         num = (reconstruct(c, L + dL[0], R + dR[0]) - reconstruct(c, L - dL[0], R - dR[0])) / (2 * h)
-        assert np.abs(g.jacobian[:, :, k] - num).max() <= 1e-8 * np.abs(num).max() + 1e-15
-    e = project_pinhole(c, g.points).uv - uv
+        assert np.abs(jacobian[:, :, k] - num).max() <= 1e-8 * np.abs(num).max() + 1e-15
+    e = project_pinhole(c, points).uv - uv
     want = np.sqrt((e * e).sum(axis=-1)).max(axis=0)
     assert want.max() > 0.5  # the noise moved the pixels off their epipolar lines
-    assert np.abs(g.epipolar_px - want).max() < 1e-9
+    assert np.abs(epipolar_px - want).max() < 1e-9
 
 
 def test_bad_shapes_and_many_bad_rows_are_named():

@@ -6,8 +6,24 @@ import numpy as np
 import pytest
 
 from psvs_sim.geometry import make_pose, rpy_to_matrix, transform_points
+from psvs_sim.jit import kernel_input
 from psvs_sim.perception import pose
 from psvs_sim.targets import LedTarget
+
+
+def _labellings(points):
+    """(3, 3) LED orders of one measured triangle for apex = vertex 0, 1, 2 (the kernel ``pose._orders``)."""
+    return pose._orders(kernel_input(points))
+
+
+def _weighted_kabsch(p, w, m):
+    """The kernel ``pose._kabsch`` of one triangle: min over rigid motions of
+    sum_k w_k |p_k - R m_k - t|^2 and its T (4, 4), for planar model points ``m``."""
+    m = kernel_input(m).copy()
+    m.setflags(write=False)  # the type pose._model gives every kernel
+    bound, T = pose._kabsch(kernel_input(p)[None], kernel_input(w)[None], m)
+    return bound[0], T[0]
+
 
 TARGET = LedTarget()
 
@@ -26,7 +42,7 @@ def test_lower_bound_never_exceeds_the_weighted_fit():
         T = make_pose(rpy_to_matrix(*rng.uniform(-0.6, 0.6, 3)), rng.uniform(-0.1, 0.1, 3) + [0, 0, 0.6])
         P = transform_points(T, TARGET.led_positions()) + rng.normal(0, 2e-3, (3, 3))
         C = _random_covariances(rng, 3)
-        orders = pose._labellings(P)
+        orders = _labellings(P)
         bound = pose.chi2_lower_bound(P[orders], C[orders], TARGET)
         _, chi2 = pose.fit_pose_weighted(P[orders], C[orders], TARGET, iterations=100, tol=1e-9)
         assert np.all(bound <= chi2 * (1 + 1e-9) + 1e-9)
@@ -52,7 +68,7 @@ def test_shortcut_decides_as_the_full_fit(sigma_m):
         cov = _random_covariances(rng, 3) * (sigma_m / 1e-3) ** 2
         perm = rng.permutation(3)
         ident = pose.identify_leds(P[perm], cov[perm], TARGET, 2.5e-4)
-        orders = pose._labellings(P[perm])
+        orders = _labellings(P[perm])
         C = cov[perm][orders] + 2.5e-4**2 / 2 * np.eye(3)
         _, chi2 = pose.fit_pose_weighted(P[perm][orders], C, TARGET)
         r = np.sort(chi2)
@@ -85,7 +101,7 @@ def test_planar_kabsch_equals_the_svd_solution_and_survives_collinear_triangles(
         if k % 4:  # off the line by 1e-4, 1e-9 or 0 m
             p[2] = p[0] + (p[1] - p[0]) * rng.uniform(-2, 2) + rng.normal(0, (0.0, 1e-4, 1e-9, 0.0)[k % 4], 3)
         w = rng.uniform(1e4, 1e7, 3)
-        bound, T = pose._weighted_kabsch(p, w, m)
+        bound, T = _weighted_kabsch(p, w, m)
         ref, R, t = _svd_kabsch(p, w, m)
         assert np.isfinite(bound) and bound == pytest.approx(ref, rel=1e-9, abs=1e-9 * w.sum() * 1e-4)
         Rn = T[:3, :3]

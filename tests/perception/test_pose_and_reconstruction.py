@@ -7,6 +7,7 @@ import pytest
 
 from psvs_sim.geometry import make_pose, rot_x, rot_z, rpy_to_matrix, transform_points
 from psvs_sim.optics import PSVSConfig, depth_error, project_pinhole, reconstruct
+from psvs_sim.optics.reconstruction import pair_geometry
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.pipeline import estimate_from_pixels
 from psvs_sim.targets import LedTarget
@@ -55,7 +56,11 @@ def test_depth_uncertainty_follows_seed_002_first_order(z):
     per_led = float(depth_error(cfg, z, np.sqrt(2) * sigma))
     zp = z + cfg.baseline_m / 2
     assert per_led == pytest.approx(zp**2 * np.sqrt(2) * sigma / (cfg.f_px * cfg.effective_baseline_m))
-    _, _, cov = stereo.pair_points(cfg, uv[0], uv[1], sigma, sigma)
+    cov = np.empty((3, 3, 3))
+    for k in range(3):  # each pair's Jacobian (pair_geometry) through stereo.pair_covariance, as the candidate kernel does
+        J = np.empty((3, 4))
+        pair_geometry(*uv[0, k], *uv[1, k], *cfg.pair_terms, np.empty(3), J)
+        stereo.pair_covariance(J, sigma**2, sigma**2, cov[k])
     assert np.sqrt(cov[:, 2, 2]) == pytest.approx(np.full(3, per_led), rel=0.01)
     assert 0.75 * per_led / np.sqrt(3) < res.pose_sigma[2] <= per_led / np.sqrt(3)
 

@@ -272,8 +272,6 @@ def test_each_kernel_is_compiled_once():
     pose.gate_chi2(np.stack([P, Pr]), C, TARGET, 1)
     pose.side_lengths(Pr)
     pose.fit_covariance(make_pose(t=[0, 0, 0.5]), C, TARGET)
-    pose._weighted_kabsch(P, [1, 2, 3], TARGET.led_positions())
-    pose._labellings(Pr)
     kernels = {k: v for k, v in vars(pose).items() if isinstance(v, numba.core.registry.CPUDispatcher)}
     for name in ("_orders", "_sides", "_gate", "_whitening", "_kabsch", "_fit", "_covariances", "_identify"):
         assert len(kernels[name].signatures) == 1, (name, kernels[name].signatures)
