@@ -20,7 +20,7 @@ import time
 
 def _rates(tasks, workers: int) -> tuple[float, float]:
     from psvs_sim.evaluation.engines import run_tasks
-    from psvs_sim.evaluation.episode import close_envs
+    from psvs_sim.evaluation.episode_envs import close_envs
 
     close_envs()
     finished = []

@@ -20,49 +20,20 @@ of the arguments alone: it is whatever the connected process commands.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 
 import numpy as np
 
 from psvs_sim.errors import ControllerError, PsvsSimError
 from psvs_sim.evaluation.env_facts import servo_env_facts
+from psvs_sim.evaluation.episode_envs import episode_env
 from psvs_sim.evaluation.metrics import convergence_time, overshoot, path_length, time_without_tracking
 from psvs_sim.evaluation.ports import NoControllerError, play
 from psvs_sim.geometry import invert_pose
 
-ENV_ID = "psvs_sim/Servo-v1"
 #: end_reason of an episode; the controller failures are ControllerError reasons.
 END_REASONS = ("success", "lost", "timeout", "controller_import_failed", "controller_build_failed",
                "controller_raised", "controller_bad_shape", "controller_nonfinite", "controller_disconnected",
                "controller_timeout", "reset_failed")
-#: Envs kept per process (one per scenario and observation mode, most recently used first).
-ENV_CACHE_SIZE = 4
-_envs: OrderedDict = OrderedDict()
-
-
-def episode_env(scenario, obs_mode: str, action_mode: str, max_episode_steps: int):
-    """The Servo-v1 env of an episode, from this process's kept ones if it has it."""
-    import gymnasium as gym
-
-    import psvs_sim  # noqa: F401  (registers the envs)
-
-    key = (repr(scenario.to_dict()), obs_mode, action_mode, max_episode_steps)
-    env = _envs.pop(key, None)
-    if env is None:
-        env = gym.make(ENV_ID, scenario=scenario, obs_mode=obs_mode, action_mode=action_mode,
-                       max_episode_steps=max_episode_steps)
-        # the loop's per-physics-step peaks of |qd| / v_lim and |qdd| / a_lim (off in the env for speed)
-        env.unwrapped.session.loop.track_peaks = True
-        while len(_envs) >= ENV_CACHE_SIZE:
-            _envs.popitem(last=False)[1].close()
-    _envs[key] = env
-    return env
-
-
-def close_envs() -> None:
-    """Close this process's kept envs."""
-    while _envs:
-        _envs.popitem()[1].close()
 
 
 def run_episode(spec, scenario, seed: int, max_episode_steps: int, about: dict | None = None) -> dict:

@@ -33,6 +33,7 @@ import sys
 from contextlib import contextmanager
 
 from psvs_sim.errors import ControllerError, InvalidInputError, PsvsSimError
+from psvs_sim.evaluation.episode_envs import episode_env
 
 #: How long a remote controller may take to answer a step or to ask for its next episode.
 STEP_TIMEOUT_S = 60.0
@@ -63,8 +64,6 @@ class _Remote:
     def connect(self, started: bool = False) -> None:
         """Wait for the controller's ``hello`` (on the env of its first episode to play);
         ``started``: the run has begun writing its episodes."""
-        from psvs_sim.evaluation.episode import episode_env
-
         t = self.first_task
         env = episode_env(t.scenario, t.spec.obs_mode, t.spec.action_mode, t.max_episode_steps)
         try:

@@ -28,17 +28,24 @@ before anything is written; the run then needs the local engine and one worker.
 from __future__ import annotations
 
 import os
+import platform
 import shlex
 import sys
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError
 from psvs_sim.evaluation import table
+from psvs_sim.evaluation.controllers import ControllerImportError, parse_controller_spec, unavailable_spec
 from psvs_sim.evaluation.engines import Task, check_engine, run_tasks
+from psvs_sim.evaluation.episode_envs import close_envs
 from psvs_sim.evaluation.ports import RemoteControllers, check_remote_engine
-from psvs_sim.evaluation.summary import breakpoints, jsonable, summarize
+from psvs_sim.evaluation.report import write_report
 from psvs_sim.evaluation.suite import load_suite, save_suite
+from psvs_sim.evaluation.summary import breakpoints, jsonable, summarize
+from psvs_sim.fileio import read_json_document, require, write_json_document
 from psvs_sim.progress import Progress
+from psvs_sim.sim.session import build_session
 
 RUN_SCHEMA, SUMMARY_SCHEMA, SCHEMA_VERSION = "psvs_sim.evaluation_run", "psvs_sim.evaluation_summary", 1
 SUMMARY_UNITS = {"convergence_time": "s", "final_position_error": "mm", "final_orientation_error": "deg",
@@ -48,9 +55,6 @@ VERSIONED = ("psvs-sim", "mujoco", "gymnasium", "numpy", "scipy", "numba", "pin"
 
 def versions(extra: tuple[str, ...] = ()) -> dict:
     """The Python and library versions a run's numbers depend on."""
-    import platform
-    from importlib.metadata import PackageNotFoundError, version
-
     out = {"python": platform.python_version()}
     for dist in VERSIONED + extra:
         try:
@@ -63,8 +67,6 @@ def versions(extra: tuple[str, ...] = ()) -> dict:
 def check_worlds(suite) -> None:
     """Build every distinct world of the suite once: an unreachable goal or a target out of
     view is a suite error naming the variation, before any episode."""
-    from psvs_sim.sim.session import build_session
-
     seen = set()
     for v in suite.variations:
         key = repr(v.scenario.to_dict())
@@ -85,8 +87,6 @@ def _plan_record(suite, specs, episodes: int) -> dict:
 
 def _specs(controllers: list[str]) -> list:
     """The parsed specs; a controller that cannot be imported becomes an unavailable spec."""
-    from psvs_sim.evaluation.controllers import ControllerImportError, parse_controller_spec, unavailable_spec
-
     specs = []
     for text in controllers:
         try:
@@ -104,8 +104,6 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
     ``{"paths": [...], "cells": [...], "breakpoints": {...}, "episodes": n}``. ``workers``
     None: the CPU count, or 1 with a remote controller; ``remote``: the options of the
     remote controllers' ports (default :class:`RemoteControllers`'s)."""
-    from psvs_sim.fileio import read_json_document, require, write_json_document
-
     if not controllers:
         raise InvalidInputError("give at least one --controller")
     specs = _specs(controllers)
@@ -168,8 +166,6 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
         if bar is not None:
             bar.update()
 
-    from psvs_sim.evaluation.episode import close_envs
-
     try:
         # the remote controllers connect before anything is written: a Ctrl-C while waiting leaves no run
         with remote.listening(tasks) as ports:
@@ -203,7 +199,6 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
     paths.append(write_json_document(final / "summary.json", SUMMARY_SCHEMA, SCHEMA_VERSION, SUMMARY_UNITS, jsonable({
         "suite": suite.name, "controllers": names, "episodes_per_variation": n, "cells": cells,
         "breakpoints": breaks})))
-    from psvs_sim.evaluation.report import write_report
 
     repeat = read_json_document(run_path, RUN_SCHEMA, (SCHEMA_VERSION,))["command"]
     paths += write_report(final, suite, names, rows, cells, breaks, n, repeat)

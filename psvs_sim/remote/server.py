@@ -27,11 +27,11 @@ import selectors
 import socket
 import sys
 import time
-from collections import OrderedDict
 
 import gymnasium as gym
 import numpy as np
 
+from psvs_sim.envs.cache import EnvCache
 from psvs_sim.errors import InvalidInputError, PsvsSimError
 from psvs_sim.remote import messages as M
 from psvs_sim.remote import protocol as P
@@ -92,7 +92,7 @@ class Server:
         port = int_in_range(port, "port", 0, 65535)
         self.scenario = load_scenario(DEFAULT_SCENARIO if scenario is None else scenario)
         self._log = log if log is not None else sys.stderr
-        self._envs: OrderedDict = OrderedDict()
+        self._envs = EnvCache(ENV_CACHE_SIZE)
         self.env_for("twist", {})
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
         try:
@@ -106,14 +106,8 @@ class Server:
     # ------------------------------------------------------------------ envs
     def env_for(self, action_mode: str, overrides: dict):
         """The Servo-v1 env of an action mode and scenario overrides (built once, kept)."""
-        key = (action_mode, json.dumps(overrides, sort_keys=True))
-        env = self._envs.pop(key, None)
-        if env is None:
-            env = gym.make(ENV_ID, scenario=self.scenario, obs_mode="pose", action_mode=action_mode, **overrides)
-            while len(self._envs) >= ENV_CACHE_SIZE:
-                self._envs.popitem(last=False)[1].close()
-        self._envs[key] = env
-        return env
+        return self._envs.get((action_mode, json.dumps(overrides, sort_keys=True)), lambda: gym.make(
+            ENV_ID, scenario=self.scenario, obs_mode="pose", action_mode=action_mode, **overrides))
 
     @property
     def serving(self) -> bool:
@@ -152,8 +146,7 @@ class Server:
                 self._link.conn.close()
             sel.close()
             self._listener.close()
-            while self._envs:
-                self._envs.popitem()[1].close()
+            self._envs.close()
 
     def _accept(self, sel) -> None:
         try:
