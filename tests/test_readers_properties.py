@@ -104,8 +104,8 @@ def _valid_psvs_calibration() -> Path:
 
 
 def _valid_rig_calibration() -> Path:
-    from psvs_sim.calibration.files import save_rig_calibration
-    from psvs_sim.stereo.rig import StereoRigConfig
+    from psvs_sim.experiments.stereo.calibrate import save_rig_calibration
+    from psvs_sim.experiments.stereo.rig import StereoRigConfig
 
     return save_rig_calibration(WORK / "valid_rig_cal.json", StereoRigConfig.ideal(), {"views": 12})
 
@@ -144,7 +144,7 @@ def _valid_suite() -> Path:
 
 
 def _valid_tables() -> Path:
-    from psvs_sim.calibration.lut import BandTable, save_tables
+    from psvs_sim.experiments.lut.table import BandTable, save_tables
 
     K, M = 3, 4
     uv = np.arange(K * M, dtype=float).reshape(K, M)
@@ -182,8 +182,8 @@ def _psvs_cal(p):
 
 
 def _rig_cal(p):
-    from psvs_sim.calibration.files import load_rig_calibration
-    from psvs_sim.stereo.rig import StereoRigConfig
+    from psvs_sim.experiments.stereo.calibrate import load_rig_calibration
+    from psvs_sim.experiments.stereo.rig import StereoRigConfig
 
     assert isinstance(load_rig_calibration(p), StereoRigConfig)
 
@@ -215,7 +215,7 @@ def _suite(p):
 
 
 def _tables(p):
-    from psvs_sim.calibration.lut import load_tables
+    from psvs_sim.experiments.lut.table import load_tables
 
     tables, sensor = load_tables(p)
     assert isinstance(sensor, str) and all(t.z_m.ndim == 1 for t in tables.values())
@@ -237,7 +237,7 @@ JSON_READERS = {  # name: (reader, valid file)
     "taught path (pathfile.load_path)": (_load_path, _valid_path_file),
     "PSVS config (optics.config.PSVSConfig.load)": (_psvs_load, _valid_psvs_config),
     "PSVS calibration (calibration.files.load_psvs_calibration)": (_psvs_cal, _valid_psvs_calibration),
-    "rig calibration (calibration.files.load_rig_calibration)": (_rig_cal, _valid_rig_calibration),
+    "rig calibration (experiments.stereo.calibrate.load_rig_calibration)": (_rig_cal, _valid_rig_calibration),
     "render document (sensor.render_file.read_render)": (_render, _valid_render),
     "joint limits (robot.model.read_limits_file)": (_limits, _valid_limits),
     "scenario (scenario.Scenario.load)": (_scenario, _valid_scenario),

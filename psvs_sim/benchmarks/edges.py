@@ -10,10 +10,10 @@ import numpy as np
 
 
 def run(quick: bool) -> dict:
-    from psvs_sim.edges.params import CorrespondenceParams
-    from psvs_sim.edges.pipeline import run_edges
-    from psvs_sim.edges.preprocess import RECIPES, preprocess
-    from psvs_sim.edges.scenes import make_scene, render_scene
+    from psvs_sim.experiments.edges.params import CorrespondenceParams
+    from psvs_sim.experiments.edges.pipeline import run_edges
+    from psvs_sim.experiments.edges.preprocess import RECIPES, preprocess
+    from psvs_sim.experiments.edges.scenes import make_scene, render_scene
 
     scene = make_scene("pliers")
     image = render_scene(scene).image

@@ -11,7 +11,7 @@ import numpy as np
 
 
 def _table(n: int):
-    from psvs_sim.calibration.lut import BandTable
+    from psvs_sim.experiments.lut.table import BandTable
 
     z = np.arange(0.6, 1.21, 0.1)
     g = np.arange(n) - n // 2

@@ -18,7 +18,7 @@ the paper's equations still serve.
   equations, otherwise the general model.
 
 Views come from rendered images (:func:`calibrate_built_psvs`, the arm or a mocap flange
-moving the PSVS in front of a chessboard, as :mod:`psvs_sim.stereo.calibrate`) or from
+moving the PSVS in front of a chessboard, as :mod:`psvs_sim.calibration.bench`) or from
 corner pixels (:func:`projected_views`: the exact projection of the board's corners plus
 the corner detector's noise, for fast tests and sweeps).
 """
@@ -29,13 +29,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from psvs_sim.calibration.bench import CalibrationBench
 from psvs_sim.calibration.hand_eye import HandEyeResult, calibrate_hand_eye
 from psvs_sim.calibration.targets import Chessboard
 from psvs_sim.calibration.zhang import Aim, StereoCalibration, ViewSet, calibrate_stereo, collect_views, view_plan
 from psvs_sim.geometry import make_pose, rpy_to_matrix, theta_u, transform_points
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_exact
+from psvs_sim.optics.reconstruction import reconstruct
+from psvs_sim.perception.stereo import triangulate
 from psvs_sim.perception.two_view import CalibratedPSVS
+from psvs_sim.sensor import lens_remap
+from psvs_sim.sensor.psvs_rig import add_psvs, camera_name, view_pinhole
 
 #: The two models agree (the paper's equations serve) when their reconstructions of the
 #: working volume differ by less than this fraction of the depth: 0.3 %, three times the
@@ -45,7 +50,7 @@ IDEAL_AGREEMENT = 3e-3
 #: The working volume of the agreement test: depths (m) and the image fraction covered.
 AGREEMENT_DEPTHS_M = (0.5, 0.7, 0.9, 1.1, 1.3)
 #: Corner noise of the rendered, multisampled chessboard views (px, measured in
-#: :mod:`psvs_sim.stereo.calibrate`: 0.05 px).
+#: :mod:`psvs_sim.calibration.bench`: 0.05 px).
 CORNER_NOISE_PX = 0.05
 #: The board for a built PSVS: 10 x 7 inner corners of 15 mm (155 x 110 mm with its
 #: margin), larger than the drawing's calibration board, so that close views reach the
@@ -105,9 +110,6 @@ def plate_offsets_m(general: CalibratedPSVS) -> np.ndarray:
 def agreement(general: CalibratedPSVS, paper: PSVSConfig) -> float:
     """Largest 3-D difference, as a fraction of the depth, between the two models'
     reconstructions of a 7 x 5 grid of points at ``AGREEMENT_DEPTHS_M`` seen by both."""
-    from psvs_sim.optics.reconstruction import reconstruct
-    from psvs_sim.perception.stereo import triangulate
-
     worst = 0.0
     for z in AGREEMENT_DEPTHS_M:
         xs, ys = np.meshgrid(np.linspace(-0.25, 0.25, 7) * z, np.linspace(-0.2, 0.2, 5) * z)
@@ -141,10 +143,6 @@ def calibrate_built_psvs(truth: PSVSConfig, n_views: int = BUILT_VIEWS, seed: in
     by the drawing's mounting (close views of each virtual camera, farther ones of both);
     the flange poses and the left view's board poses give the hand-eye transform, which
     becomes both models' ``T_flange_cam``."""
-    from psvs_sim.sensor import lens_remap
-    from psvs_sim.sensor.psvs_rig import add_psvs, camera_name, view_pinhole
-    from psvs_sim.stereo.calibrate import CalibrationBench
-
     def add_sensor(body):
         add_psvs(body, truth)
         return camera_name("psvs", "left"), camera_name("psvs", "right")
@@ -216,8 +214,6 @@ def recovery(truth: PSVSConfig, cal: BuiltCalibration) -> list[dict]:
     principal points, the relative rotation of the views (from the mirror and splitter
     tilts), the relative translation (baseline, mirror positions and the plate's offsets).
     Rows: quantity, unit, true, estimated, error."""
-    from psvs_sim.sensor.psvs_rig import view_pinhole
-
     g = cal.general
     K_r, T_r = view_pinhole(truth, "right")
     T_l = truth.virtual_camera_poses()["left"]

@@ -1,28 +1,27 @@
-"""Calibration files: the calibrated sensor configuration plus how it was obtained.
+"""The PSVS calibration file: the model perception should use plus how it was obtained.
 
-Two JSON documents (``psvs_sim.fileio``: atomic, schema name + version + units, validated):
-
-* ``psvs_sim.rig_calibration`` v1 -- a calibrated :class:`StereoRigConfig` (``rig``, lengths
-  in mm, K in px; its rig frame is the left camera frame) and the ``report``;
-* ``psvs_sim.psvs_calibration`` v2 -- ``model``: ``"paper"`` (the calibration says the PSVS
-  is ideal: perception uses the paper's equations with the calibrated ``PSVSConfig`` in
-  ``config``, SI units as in ``PSVSConfig.to_dict``) or ``"general"`` (``general``: the
-  two-view model, ``CalibratedPSVS.to_dict``, with the paper's model of the same
-  calibration in ``config`` for comparison), and the ``report``. A v1 file is ``"paper"``.
+``psvs_sim.psvs_calibration`` v2 (``psvs_sim.fileio``: atomic, schema name + version +
+units, validated) -- ``model``: ``"paper"`` (the calibration says the PSVS is ideal:
+perception uses the paper's equations with the calibrated ``PSVSConfig`` in ``config``, SI
+units as in ``PSVSConfig.to_dict``) or ``"general"`` (``general``: the two-view model,
+``CalibratedPSVS.to_dict``, with the paper's model of the same calibration in ``config``
+for comparison), and the ``report``. A v1 file is ``"paper"``.
 
 ``report`` holds the number of views, reprojection RMS (px), the hand-eye method and its
-board scatter; :func:`load_rig_calibration` / :func:`load_psvs_calibration` return a config
-the reconstruction code uses exactly like the true one; ``load_psvs_calibration(path,
-expect=config)`` refuses a calibration of another PSVS (image size, baseline).
+board scatter (:func:`psvs_sim.calibration.bench.calibration_report`);
+:func:`load_psvs_calibration` returns a model the reconstruction code uses exactly like the
+true one; ``load_psvs_calibration(path, expect=config)`` refuses a calibration of another
+PSVS (image size, baseline). The two-camera rig's file is
+:mod:`psvs_sim.experiments.stereo.calibrate`'s.
 """
 
 from __future__ import annotations
 
 from psvs_sim.errors import FileFormatError, PsvsSimError
 from psvs_sim.fileio import read_json_document, require, write_json_document
-from psvs_sim.stereo.rig import StereoRigConfig
+from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.perception.two_view import CalibratedPSVS
 
-RIG_SCHEMA = "psvs_sim.rig_calibration"
 PSVS_SCHEMA = "psvs_sim.psvs_calibration"
 VERSION = 1
 PSVS_VERSION = 2
@@ -30,40 +29,13 @@ MODELS = ("paper", "general")
 #: A calibration belongs to a PSVS whose drawn baseline is within this fraction of its own.
 BASELINE_MATCH = 0.05
 
-_REPORT_UNITS = {"rms_*_px": "px", "board_scatter_mm": "mm", "board_scatter_deg": "deg", "relative_rotation_deg": "deg"}
-RIG_UNITS = {"K_*_px": "px", "T_*_R_t_mm": "row-major 3x3 rotation then translation in mm", **_REPORT_UNITS}
-PSVS_UNITS = {"config": "SI (m, rad, px for pixel quantities), as PSVSConfig.to_dict", **_REPORT_UNITS}
-
-
-def calibration_report(run) -> dict:
-    """The facts of a calibration run (a ``psvs_sim.stereo.calibrate.CalibrationRun``)."""
-    from psvs_sim.stereo.calibrate import relative_rotation_deg
-
-    s, he = run.stereo, run.hand_eye
-    return {
-        "n_views_planned": run.n_views_planned,
-        "n_views_left": s.n_views_left, "n_views_right": s.n_views_right, "n_views_stereo": s.n_views,
-        "n_views_hand_eye": he.n_poses, "n_views_rejected": s.n_rejected, "shared_intrinsics": s.shared_intrinsics,
-        "rms_left_px": s.rms_left_px, "rms_right_px": s.rms_right_px, "rms_stereo_px": s.rms_stereo_px,
-        "relative_rotation_deg": relative_rotation_deg(run),
-        "hand_eye_method": he.method, "board_scatter_mm": he.board_scatter_mm, "board_scatter_deg": he.board_scatter_deg,
-    }
-
-
-def save_rig_calibration(path, config: StereoRigConfig, report: dict):
-    return write_json_document(path, RIG_SCHEMA, VERSION, RIG_UNITS, {"rig": config.to_dict(), "report": report})
-
-
-def load_rig_calibration(path) -> StereoRigConfig:
-    doc = read_json_document(path, RIG_SCHEMA, (VERSION,))
-    return StereoRigConfig.from_dict(require(doc, "rig", str(path)), f"{path}: rig")
+REPORT_UNITS = {"rms_*_px": "px", "board_scatter_mm": "mm", "board_scatter_deg": "deg", "relative_rotation_deg": "deg"}
+PSVS_UNITS = {"config": "SI (m, rad, px for pixel quantities), as PSVSConfig.to_dict", **REPORT_UNITS}
 
 
 def save_psvs_calibration(path, model, report: dict, paper=None):
     """Write the model perception should use: a ``PSVSConfig`` (the paper's equations) or a
     ``CalibratedPSVS`` (the general model; ``paper`` its paper's model, for comparison)."""
-    from psvs_sim.perception.two_view import CalibratedPSVS
-
     if isinstance(model, CalibratedPSVS):
         payload = {"model": "general", "general": model.to_dict(), "config": None if paper is None else paper.to_dict()}
     else:
@@ -75,9 +47,6 @@ def load_psvs_calibration(path, expect=None):
     """The model in a PSVS calibration file: a ``PSVSConfig`` or a ``CalibratedPSVS``.
     ``expect``: the PSVS (``PSVSConfig``) the calibration must belong to -- same image
     size, drawn baseline within ``BASELINE_MATCH`` -- else a FileFormatError naming the field."""
-    from psvs_sim.optics.config import PSVSConfig
-    from psvs_sim.perception.two_view import CalibratedPSVS
-
     doc = read_json_document(path, PSVS_SCHEMA, (VERSION, PSVS_VERSION))
     kind = doc.get("model", "paper") if doc["schema_version"] == PSVS_VERSION else "paper"
     if kind not in MODELS:

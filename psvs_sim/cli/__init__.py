@@ -1,6 +1,8 @@
 """The ``psvs-sim`` command. Each subcommand lives in its own module ``psvs_sim.cli.<name>``
-with ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when
-their subcommand runs, so ``psvs-sim info`` never pays for the renderer."""
+with ``add_arguments(parser)`` and ``run(args) -> int``. :func:`build_parser` imports every
+command module, so a command module imports its heavy dependencies (MuJoCo, OpenCV, Numba,
+Pinocchio, Matplotlib, the experiments) inside ``run``: ``psvs-sim --help`` and
+``psvs-sim info`` never pay for the renderer."""
 
 from __future__ import annotations
 

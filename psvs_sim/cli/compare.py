@@ -1,6 +1,6 @@
 """``psvs-sim compare --out DIR``: the PSVS versus a two-camera rig (the paper's Fig. 18), both
 calibrated from their own simulated images, plus seed 002's focal-length fit and
-shutter-offset experiment. See :mod:`psvs_sim.stereo.experiments` for the files written."""
+shutter-offset experiment. See :mod:`psvs_sim.experiments.stereo.compare` for the files written."""
 
 from __future__ import annotations
 
@@ -24,13 +24,13 @@ def run(args) -> int:
 
     from psvs_sim.calibration.zhang import MIN_VIEWS
     from psvs_sim.errors import InvalidInputError
-    from psvs_sim.stereo import experiments, fig18
+    from psvs_sim.experiments.stereo import compare, fig18
 
     if args.views < MIN_VIEWS:
         raise InvalidInputError(f"--views must be at least {MIN_VIEWS} (Zhang's method), got {args.views}")
     distances = fig18.DISTANCES_M[::3] if args.quick else fig18.DISTANCES_M
     out = args.outputs.folder("--out", args.out)
-    result = experiments.run(out, args.views, args.seed, distances, progress=not args.quiet, psvs=args.psvs)
+    result = compare.run(out, args.views, args.seed, distances, progress=not args.quiet, psvs=args.psvs)
     short = {"summary": {k: {q: round(v, 4) for q, v in s.items() if q.endswith("_pct")} for k, s in result["summary"].items()},
              "ratios": {k: round(v, 3) for k, v in result["ratios"].items()},
              "focal_fit": result["focal_fit"]}

@@ -62,10 +62,10 @@ def run(args) -> int:
     import sys
     import time
 
-    from psvs_sim.edges.params import CorrespondenceParams
-    from psvs_sim.edges.pipeline import run_edges
-    from psvs_sim.edges.preprocess import RECIPES
-    from psvs_sim.edges.report import GroundTruth, write_outputs
+    from psvs_sim.experiments.edges.params import CorrespondenceParams
+    from psvs_sim.experiments.edges.pipeline import run_edges
+    from psvs_sim.experiments.edges.preprocess import RECIPES
+    from psvs_sim.experiments.edges.report import GroundTruth, write_outputs
     from psvs_sim.optics.config import PSVSConfig
 
     out = args.outputs.folder("--out", args.out)
@@ -83,7 +83,7 @@ def run(args) -> int:
         image, truth = _read_image(args.image), None
         info.update(source="image", image=str(args.image), config=args.config)
     else:
-        from psvs_sim.edges.scenes import make_scene, render_scene
+        from psvs_sim.experiments.edges.scenes import make_scene, render_scene
         from psvs_sim.sensor.effects import SensorEffects
 
         scene = make_scene(args.scene, PSVSConfig(case=args.case))

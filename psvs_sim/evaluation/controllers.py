@@ -55,6 +55,7 @@ from psvs_sim.control.policy import IBVSPolicy, PBVSPolicy
 from psvs_sim.errors import ControllerError, InvalidInputError
 from psvs_sim.evaluation.env_facts import servo_env_facts
 from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.remote import parse_address
 from psvs_sim.sim.servo import DEFAULT_GAIN
 
 OBS_MODES = ("pose", "features", "image", "state")
@@ -356,8 +357,6 @@ def _parse_sb3(text: str, rest: str) -> ControllerSpec:
 
 
 def _parse_tcp(text: str, rest: str) -> ControllerSpec:
-    from psvs_sim.remote import parse_address
-
     if not rest.startswith("//"):
         raise InvalidInputError(f"controller {text!r}: a remote controller is tcp://HOST:PORT")
     try:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from psvs_sim.evaluation.suite import AXES
 from psvs_sim.evaluation.summary import BREAK_SUCCESS_RATE
 from psvs_sim.fileio import atomic_write_figure, atomic_write_text
 
@@ -122,8 +123,6 @@ def plot_convergence_cdf(path, controllers: list[str], rows: list[dict]) -> Path
 def write_report(out: Path, suite, controllers: list[str], rows: list[dict], cells: list[dict], breaks: dict,
                  episodes: int, command: str) -> list[Path]:
     """The plots and ``report.md`` in ``out``; returns their paths."""
-    from psvs_sim.evaluation.suite import AXES
-
     paths = [plot_success(out / f"success_{axis}.png", axis, AXES[axis].description, controllers, cells)
              for axis in suite.axes]
     paths.append(plot_convergence_cdf(out / "convergence_cdf.png", controllers, rows))

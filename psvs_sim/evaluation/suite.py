@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Callable
 
 from psvs_sim.errors import ConfigError, FileFormatError, PsvsSimError
-from psvs_sim.scenario import Scenario, load_scenario
-from psvs_sim.scenario import fields as F
+from psvs_sim.fileio import read_json_document, require, write_json_document
+from psvs_sim.scenario import Scenario, fields as F, load_scenario
 
 SCHEMA = "psvs_sim.suite"
 SCHEMA_VERSION = 1
@@ -190,8 +190,6 @@ def bundled_suites() -> list[str]:
 def load_suite(ref) -> Suite:
     """A suite from a bundled name (:func:`bundled_suites`) or a suite file; any problem is an
     error naming the file and the field."""
-    from psvs_sim.fileio import read_json_document, require
-
     name = str(ref)
     if name in bundled_suites():
         with resources.as_file(resources.files("psvs_sim.evaluation") / "suites" / f"{name}.json") as path:
@@ -211,8 +209,6 @@ def save_suite(path, record: dict, base: Scenario) -> Path:
     """Write ``record`` as a self-contained suite file: the base scenario is written beside it
     (``<stem>_base_scenario.json``) and the suite names that file, so the run repeats exactly
     even if the bundled scenario changes."""
-    from psvs_sim.fileio import write_json_document
-
     path = Path(path)
     base_name = f"{path.stem}_base_scenario.json"
     base.save(path.parent / base_name)

@@ -13,10 +13,13 @@ from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from psvs_sim.errors import FileFormatError, InvalidInputError, ModelError
 from psvs_sim.fileio import read_json_document, require
+from psvs_sim.geometry import make_pose, matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from psvs_sim.validation import pose_matrix
 
 ROBOTS = ("puma560", "puma761")
 DEFAULT_ROBOT = "puma761"  # the paper's arm
@@ -109,11 +112,6 @@ def load_spec(robot: str = DEFAULT_ROBOT, scene: bool = False, T_flange_tool=Non
     """The model as a ``mujoco.MjSpec`` (to add cameras, targets, ...), optionally with the
     ``tool`` site moved to ``T_flange_tool`` (4x4, metres, in the flange frame); pass the same
     transform to ``Kinematics(robot, T_flange_tool=...)`` so both engines agree."""
-    import mujoco
-
-    from psvs_sim.geometry import make_pose, matrix_to_quat_wxyz, quat_wxyz_to_matrix
-    from psvs_sim.validation import pose_matrix
-
     spec = mujoco.MjSpec.from_file(str(model_path(robot, scene)))
     if T_flange_tool is not None:
         T = pose_matrix(T_flange_tool, "T_flange_tool")

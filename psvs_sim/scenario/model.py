@@ -32,10 +32,14 @@ from pathlib import Path
 
 import numpy as np
 
+from psvs_sim.calibration.files import load_psvs_calibration
 from psvs_sim.errors import ConfigError, FileFormatError, PsvsSimError
+from psvs_sim.fileio import read_json_document, require, write_json_document
 from psvs_sim.geometry import state_to_pose
-from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.optics.config import PSVSConfig, TOLERANCES
+from psvs_sim.perception.two_view import CalibratedPSVS
 from psvs_sim.scenario import fields as F
+from psvs_sim.scenario.placement import aimed_hand_eye
 from psvs_sim.scenario.timing import Timing
 from psvs_sim.targets import LedTarget
 
@@ -314,15 +318,11 @@ class Scenario:
 
     def save(self, path) -> Path:
         """Write the scenario (schema psvs_sim.scenario, the current version), atomically."""
-        from psvs_sim.fileio import write_json_document
-
         return write_json_document(path, SCHEMA, SCHEMA_VERSION, UNITS, {"scenario": self.to_dict()})
 
     @classmethod
     def load(cls, path) -> "Scenario":
         """Read a scenario file; any problem is a ``FileFormatError`` naming the file and the field."""
-        from psvs_sim.fileio import read_json_document, require
-
         doc = read_json_document(path, SCHEMA, READABLE_VERSIONS)
         record = require(doc, "scenario", str(path))
         if doc["schema_version"] == 1 and isinstance(record, dict):
@@ -353,8 +353,6 @@ class Scenario:
 
     def true_config(self) -> PSVSConfig:
         """The PSVS as built and mounted: the world renders with it."""
-        from psvs_sim.scenario.placement import aimed_hand_eye
-
         if self.hand_eye["kind"] == "config":
             return self.psvs
         T = aimed_hand_eye(self.psvs.T_flange_cam, state_to_pose(self.hand_eye["aim_state_mm_deg"]),
@@ -386,9 +384,6 @@ class Scenario:
         """The calibration file's model. Its hand-eye transform was calibrated with the PSVS
         mounted as the record says; an aimed mounting turns the camera on the flange, and the
         calibrated camera frame turns with it."""
-        from psvs_sim.calibration.files import load_psvs_calibration
-        from psvs_sim.perception.two_view import CalibratedPSVS
-
         model = load_psvs_calibration(self.belief.psvs_calibration, expect=self.psvs)
         T = true.T_flange_cam @ np.linalg.inv(self.psvs.T_flange_cam) @ model.T_flange_cam
         if isinstance(model, CalibratedPSVS):
@@ -434,8 +429,6 @@ def _psvs(value, where: str, base_dir: Path | None) -> PSVSConfig:
 
 def _from_v1(record: dict) -> dict:
     """A v1 scenario record as v2: its PSVS record as drawn, its belief without a calibration file."""
-    from psvs_sim.optics.config import TOLERANCES
-
     out = dict(record)
     if isinstance(out.get("psvs"), dict):
         out["psvs"] = {**_jsonable(TOLERANCES), **out["psvs"]}

@@ -134,3 +134,13 @@ class SensorEffects:
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def apply_effects(image: np.ndarray, effects, rng: np.random.Generator) -> np.ndarray:
+    """A rendered RGB view as the monochrome camera's 8-bit image with ``effects``
+    (a :class:`SensorEffects`: ambient, blur, gain, shot and read noise),
+    the same model the PSVS's complex image gets."""
+    gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
+    if effects is None or effects.is_noiseless:
+        return gray
+    return np.clip(np.rint(effects.apply(gray.astype(np.float32), rng)), 0, 255).astype(np.uint8)

@@ -28,7 +28,7 @@ from psvs_sim.sensor.effects import SensorEffects
 from psvs_sim.sensor.ground_truth import led_pixels
 from psvs_sim.sensor.plate_pinhole import project
 from psvs_sim.sensor.psvs_rig import view_pinhole
-from psvs_sim.targets import IronPlate
+from psvs_sim.targets import IronPlate, LedTarget
 
 #: The working volume of the paper's accuracy tests (Table I): 400-1300 mm.
 WORKING_DEPTH_MM = (400.0, 1300.0)
@@ -69,8 +69,6 @@ def random_tob_poses(config, n: int, seed: int = 0, target=None, margin_px: floa
     Depth uniform in 400-1300 mm, lateral offsets up to 12 % of the depth, tilts up to 20
     degrees about x and y and 30 degrees about z.
     """
-    from psvs_sim.targets import LedTarget
-
     target = target or LedTarget()
     rng = np.random.default_rng(seed)
     poses = []

@@ -3,6 +3,8 @@ splitter plate ray-traced with Snell's law), shared by ``render.json`` and the t
 
 from __future__ import annotations
 
+import numpy as np
+
 from psvs_sim.geometry import transform_points
 from psvs_sim.optics.projection import project_exact
 from psvs_sim.targets import LedTarget
@@ -30,8 +32,6 @@ def drawn_leds(frame, config, T_cam_tob, target: LedTarget = LedTarget(), min_co
     truth follow the drawing: an LED too small or too far to be drawn, or hidden behind
     another object, is not visible however well its centre projects.
     """
-    import numpy as np
-
     proj = led_pixels(config, T_cam_tob, target)
     T = pose_matrix(T_cam_tob, "T_cam_tob (pose of the LED target in the camera frame)")
     leds = transform_points(T, target.led_positions())

@@ -20,6 +20,10 @@ from psvs_sim.validation import finite_array, pose_matrix
 #: depends on focal and principal point in pixels alone.
 _NOMINAL_PITCH_M = 1e-5
 
+#: Geom groups hidden in the images of the calibration bench and the two-camera rig:
+#: robot/housing visuals (2) and collision geoms (3).
+HIDDEN_GROUPS = (2, 3)
+
 
 def add_camera(body: mujoco.MjsBody, name: str, T_body_cam, K, width: int, height: int) -> mujoco.MjsCamera:
     """Add to ``body`` a MuJoCo camera whose image is the OpenCV pinhole projection ``K``.
@@ -57,3 +61,21 @@ def camera_pose_world(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> 
     T[:3, :3] = data.cam_xmat[cid].reshape(3, 3) @ R_MJCAM_CVCAM
     T[:3, 3] = data.cam_xpos[cid]
     return T
+
+
+def scene_option() -> mujoco.MjvOption:
+    """Scene options that hide ``HIDDEN_GROUPS``."""
+    opt = mujoco.MjvOption()
+    for g in HIDDEN_GROUPS:
+        opt.geomgroup[g] = 0
+    return opt
+
+
+def set_mocap_pose(model: mujoco.MjModel, data: mujoco.MjData, body: str, T_world_body: np.ndarray) -> None:
+    """Place the mocap body ``body`` at the world pose ``T_world_body`` (call ``mj_forward`` after)."""
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    if bid < 0 or model.body_mocapid[bid] < 0:
+        raise ModelError(f"the model has no mocap body named {body!r}")
+    mid = model.body_mocapid[bid]
+    data.mocap_pos[mid] = T_world_body[:3, 3]
+    data.mocap_quat[mid] = matrix_to_quat_wxyz(T_world_body[:3, :3])

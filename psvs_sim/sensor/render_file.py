@@ -25,6 +25,7 @@ import numpy as np
 from psvs_sim.errors import FileFormatError
 from psvs_sim.fileio import atomic_write_png, read_json_document, require, write_json_document
 from psvs_sim.geometry import pose_to_state, state_to_pose
+from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.sensor.plate_pinhole import right_view_pinhole
 
 SCHEMA = "psvs_sim.render"
@@ -62,8 +63,6 @@ def write_render(out_dir, frame, config, T_cam_tob, led_target, effects, seed) -
 def read_render(path) -> dict:
     """Read and validate ``render.json``; returns the document plus ``config`` (a
     PSVSConfig), ``T_cam_tob`` (4x4, m) and ``leds_uv`` ((2, 3, 2) array, NaN for null)."""
-    from psvs_sim.optics.config import PSVSConfig
-
     doc = read_json_document(path, SCHEMA, (SCHEMA_VERSION,))
     where = str(path)
     pose = require(doc, "tob_pose_cam", where)

@@ -11,6 +11,7 @@ Frame dropout and latency jitter belong to the camera stream and live in the loo
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from psvs_sim.geometry import invert_pose, make_pose, rotation_from_theta_u
@@ -104,8 +105,6 @@ class MovingTarget:
         loop.world.set_tob_pose(self.motion.pose(loop.time))
 
     def after_cycle(self, loop) -> None:
-        import mujoco
-
         loop.world.set_tob_pose(self.motion.pose(loop.time))
         mujoco.mj_kinematics(loop.world.model, loop.world.data)
 

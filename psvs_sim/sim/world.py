@@ -13,7 +13,11 @@ import mujoco
 import numpy as np
 
 from psvs_sim.errors import ModelError
-from psvs_sim.geometry import matrix_to_quat_wxyz, quat_wxyz_to_matrix, make_pose
+from psvs_sim.geometry import make_pose, matrix_to_quat_wxyz, quat_wxyz_to_matrix
+from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.robot import model_path
+from psvs_sim.sensor.psvs_rig import add_psvs
+from psvs_sim.sensor.target_models import add_led_target
 from psvs_sim.targets import LedTarget
 
 MOUNT_BODY = "psvs_mount"
@@ -79,11 +83,6 @@ def build_world(robot: str = "puma761", config=None, target: LedTarget | None = 
     ``extras(spec)``, when given, adds task objects (e.g. the teach piece) to the
     ``mujoco.MjSpec`` before it is compiled.
     """
-    from psvs_sim.optics.config import PSVSConfig
-    from psvs_sim.robot import model_path
-    from psvs_sim.sensor.psvs_rig import add_psvs
-    from psvs_sim.sensor.target_models import add_led_target
-
     config = PSVSConfig() if config is None else config
     target = LedTarget() if target is None else target
     spec = mujoco.MjSpec.from_file(str(model_path(robot, scene=True)))

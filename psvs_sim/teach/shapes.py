@@ -24,12 +24,15 @@ and ends at the servo goal.
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
 from typing import Callable
 
+import mujoco
 import numpy as np
 
-from psvs_sim.errors import ConfigError, InvalidInputError
-from psvs_sim.geometry import make_pose, rot_z, transform_points
+from psvs_sim.errors import ConfigError, FileFormatError, InvalidInputError
+from psvs_sim.geometry import make_pose, matrix_to_quat_wxyz, rot_z, transform_points
 from psvs_sim.validation import finite_array, finite_vector, positive
 
 
@@ -181,10 +184,6 @@ class TrapeziumPiece:
 
         The robot base frame is MuJoCo's world frame (the psvs_sim convention). Returns the body.
         """
-        import mujoco
-
-        from psvs_sim.geometry import matrix_to_quat_wxyz
-
         top = self.corners()
         bottom = top - [0.0, 0.0, self.thickness]
         mesh = spec.add_mesh()
@@ -248,11 +247,6 @@ class UserShape:
 
 def load_points_csv(path, smooth: bool = False, closed: bool = False) -> UserShape:
     """A :class:`UserShape` from a CSV file with a header naming ``x_mm, y_mm, z_mm`` (offsets from the start)."""
-    import csv
-    from pathlib import Path
-
-    from psvs_sim.errors import FileFormatError
-
     path = Path(path)
     if not path.is_file():
         raise FileFormatError(f"{path}: no such file")

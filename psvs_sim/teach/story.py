@@ -15,7 +15,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from psvs_sim.fileio import atomic_write_png
+from psvs_sim.geometry import make_pose, transform_points
+from psvs_sim.pathfile import load_path
+from psvs_sim.teach.replay_plan import replay_setup
+from psvs_sim.teach.replay_report import replay_file
 from psvs_sim.teach.shapes import TrapeziumPiece
+from psvs_sim.teach.teach import teach_to_file
 
 
 def _draw_polyline(scene, points, rgba, width_m: float) -> None:
@@ -35,8 +41,6 @@ def overview_image(world, piece: TrapeziumPiece | None, T_base_piece, path_point
     with mujoco.Renderer(world.model, height, width, max_geom=20000) as r:
         r.update_scene(world.data, camera="overview")
         if piece is not None:
-            from psvs_sim.geometry import transform_points
-
             c = transform_points(T_base_piece, piece.corners())
             _draw_polyline(r.scene, np.vstack([c, c[:1]]) - [0.0, 0.0, 0.002], (0.8, 0.8, 0.85, 1.0), 0.002)
         _draw_polyline(r.scene, np.asarray(path_points_m)[::3], (0.9, 0.1, 0.1, 1.0), 0.004)
@@ -47,10 +51,6 @@ def overview_image(world, piece: TrapeziumPiece | None, T_base_piece, path_point
 
 def run_stages(out, seed: int = 0, progress: bool = True) -> tuple[dict, str]:
     """Teach the trapezium, replay it, write the files; returns (summaries, Markdown section)."""
-    from psvs_sim.fileio import atomic_write_png
-    from psvs_sim.teach.replay_report import replay_file
-    from psvs_sim.teach.teach import teach_to_file
-
     out = Path(out)
     log = (lambda m: print(f"demo: {m}", file=sys.stderr)) if progress else (lambda m: None)
     log("teaching by showing: the operator drives the TOB along the trapezium piece")
@@ -106,9 +106,6 @@ Files: [`{rel['teach_path']}`]({rel['teach_path']}) (taught path), [`{rel['csv']
 
 def _replay_overview(path_file) -> np.ndarray:
     """Overview render: the arm at the start of the taught path, the piece's edges and the recorded path."""
-    from psvs_sim.pathfile import load_path
-    from psvs_sim.teach.replay_plan import replay_setup
-
     taught = load_path(path_file)
     kin, world, *_, q_seed = replay_setup(taught)
     world.set_tob_pose(taught.poses()[0])
@@ -116,7 +113,6 @@ def _replay_overview(path_file) -> np.ndarray:
     T_piece = taught.provenance.get("T_base_piece")
     piece = TrapeziumPiece() if T_piece is not None else None
     pin = taught.provenance.get("operator", {}).get("pin_length_m", 0.0)
-    from psvs_sim.geometry import make_pose
 
     tips = (taught.poses() @ make_pose(t=[0.0, 0.0, pin]))[:, :3, 3]
     first = taught.poses()[0][:3, 3]

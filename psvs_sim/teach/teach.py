@@ -36,10 +36,19 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from psvs_sim.control.pbvs import pbvs_twist_unchecked
+from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError, UnreachableError
+from psvs_sim.fileio import atomic_write_figure
 from psvs_sim.geometry import invert_pose, make_pose, pose_errors, rotation_angle
+from psvs_sim.pathfile import TaughtPath, save_path
+from psvs_sim.robot import model_path
+from psvs_sim.scenario import load_scenario
+from psvs_sim.sim.sensing import true_T_cam_tob
+from psvs_sim.sim.servo import T_CAM_TOB_DESIRED, servo_setup
 from psvs_sim.teach.operator import Operator, OperatorParams
-from psvs_sim.pathfile import TaughtPath
-from psvs_sim.teach.shapes import make_shape
+from psvs_sim.teach.replay_report import equal_axes
+from psvs_sim.teach.shapes import SHAPES, TrapeziumPiece, UserShape, make_shape
+from psvs_sim.validation import int_in_range
 
 RECORD_CYCLE_S = 0.070
 #: A teach run that lost the TOB in more of its cycles than this, or for longer at a stretch,
@@ -108,7 +117,6 @@ class FeedForwardPBVS:
         if res.status != "found":
             self.v_tob[:] = 0.0
             return self.base.act(loop)
-        from psvs_sim.control.pbvs import pbvs_twist_unchecked
 
         base = self.base
         R_wc = base.resolver.kin.forward(loop.world.q, "flange")[:3, :3] @ self.T_flange_cam[:3, :3]
@@ -147,8 +155,6 @@ def make_operator(model, T_goal_tob, shape: str, params: OperatorParams | None, 
     When the scene has a table below, the pin's length is what reaches from the TOB at the
     goal (along its tilted +z) down to the top of the piece lying on it.
     """
-    from psvs_sim.teach.shapes import TrapeziumPiece
-
     params = params or OperatorParams()
     z_axis = T_goal_tob[:3, 2]
     table = _table_top_z(model)
@@ -166,13 +172,6 @@ def teach_setup(shape: str = "trapezium", seed: int = 0, noise: bool = True, mod
     """The teach scene of ``shape`` (a name of :data:`~psvs_sim.teach.shapes.SHAPES` or a
     :class:`~psvs_sim.teach.shapes.UserShape`) in ``scenario`` (default ``paradigm2``, with the
     sensor ``mode``/``noise`` and the ``record_cycle_s`` given; see the module docstring)."""
-    from psvs_sim.errors import ConfigError
-    from psvs_sim.robot import model_path
-    from psvs_sim.scenario import load_scenario
-    from psvs_sim.sim.servo import servo_setup
-    from psvs_sim.teach.shapes import SHAPES, UserShape
-    from psvs_sim.validation import int_in_range
-
     seed = int_in_range(seed, "seed", 0, 2**63 - 1)
     if not isinstance(shape, UserShape) and shape not in SHAPES:
         raise ConfigError(f"shape must be one of {list(SHAPES)} or a UserShape, got {shape!r}")
@@ -220,9 +219,6 @@ class TeachRun:
 
 def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
     """Drive the TOB along the path while the servo follows; record every cycle (see module docstring)."""
-    from psvs_sim.sim.servo import T_CAM_TOB_DESIRED
-    from psvs_sim.sim.sensing import true_T_cam_tob
-
     loop, world, kin = setup.servo.loop, setup.servo.world, setup.servo.kin
     op, ctl = setup.operator, setup.controller
     T_fc = setup.servo.belief_config.T_flange_cam
@@ -260,14 +256,11 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
             print(f"teach: t = {loop.time:6.2f} / {op.duration:.2f} s, {len(times)} samples, "
                   f"servo error {track_pos[-1]:6.2f} mm, status {res.status}", file=sys.stderr)
     wall = time.perf_counter() - wall0
-    from psvs_sim.errors import PsvsSimError
 
     if len(times) < 2:
         raise PsvsSimError(f"the TOB was lost in {lost} of {n_cycles} cycles: fewer than 2 samples recorded")
     cycle = loop.timing.control_dt
     if lost > MAX_LOST_FRACTION * n_cycles or longest * cycle > MAX_LOST_STRETCH_S:
-        from psvs_sim.errors import UnreachableError
-
         raise UnreachableError(
             f"the arm could not follow the path: the TOB was lost in {lost} of {n_cycles} cycles "
             f"({100 * lost / n_cycles:.1f} %, at most {100 * MAX_LOST_FRACTION:g} % allowed), the longest stretch "
@@ -318,7 +311,6 @@ def path_figure(taught: TaughtPath, true_dense: np.ndarray | None, title: str):
     ax.plot(rec[::10, 0], rec[::10, 1], rec[::10, 2], "x", color="tab:red", ms=6, label="recorded (every 10th cycle)")
     if true_dense is not None:
         ax.plot(true_dense[:, 0], true_dense[:, 1], true_dense[:, 2], "-", color="tab:blue", lw=1.0, label="true TOB path")
-    from psvs_sim.teach.replay_report import equal_axes
 
     equal_axes(ax, rec if true_dense is None else np.vstack([rec, true_dense]), "X (mm)", "Y (mm)", "Z (mm)", title)
     return fig
@@ -343,13 +335,8 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
 
     Returns (summary, written paths). Nothing is written unless the run finished.
     """
-    from psvs_sim.fileio import atomic_write_figure
-    from psvs_sim.pathfile import save_path
-
     out = Path(out)
     if figure_path(out) == out:
-        from psvs_sim.errors import InvalidInputError
-
         raise InvalidInputError(f"the path file {out} and its figure would be the same file; give the path file a .json name")
     setup = teach_setup(shape, seed=seed, noise=noise, mode=mode, feedforward=feedforward, scenario=scenario)
     shape, spec = setup.shape, setup.servo.scenario.sensor

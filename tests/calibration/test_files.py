@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from psvs_sim.calibration.files import (load_psvs_calibration, load_rig_calibration, save_psvs_calibration,
-                                        save_rig_calibration)
+from psvs_sim.calibration.files import load_psvs_calibration, save_psvs_calibration
 from psvs_sim.errors import FileFormatError
-from psvs_sim.stereo.rig import StereoRigConfig
+from psvs_sim.experiments.stereo.calibrate import load_rig_calibration, save_rig_calibration
+from psvs_sim.experiments.stereo.rig import StereoRigConfig
 
 
 def test_rig_calibration_round_trips(tmp_path):

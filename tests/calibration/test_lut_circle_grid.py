@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from psvs_sim.calibration.circle_grid import detect_circles, find_split, grids_from_image, index_grid, select_band
+from psvs_sim.experiments.lut.circle_grid import detect_circles, find_split, grids_from_image, index_grid, select_band
 from psvs_sim.errors import InvalidInputError
 
 W, H = 420, 300

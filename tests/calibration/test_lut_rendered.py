@@ -5,12 +5,12 @@ import json
 
 import pytest
 
-from psvs_sim.calibration.lut import load_tables
+from psvs_sim.experiments.lut.table import load_tables
 from psvs_sim.cli import main
 
 
 def test_psvs_lut_absorbs_the_plate_and_matches_the_equations(tmp_path):
-    from psvs_sim.calibration.lut_psvs import run
+    from psvs_sim.experiments.lut.psvs import run
 
     doc = run(tmp_path, depths_mm=(600, 800, 1000, 1200), test_depths_mm=(700, 1100))
     e = doc["depth_errors_between_planes"]
@@ -34,8 +34,8 @@ def test_cli_bad_input(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_prism_lut_per_band_and_averaged(tmp_path):
-    from psvs_sim.calibration.lut_targets import CircleGridBoard
-    from psvs_sim.prism.lut_experiment import run
+    from psvs_sim.experiments.prism.board import CircleGridBoard
+    from psvs_sim.experiments.lut.prism import run
 
     board = CircleGridBoard(cols=25, rows=37, spacing_m=0.02, diameter_m=0.015, mark_diameter_m=0.007)
     doc = run(tmp_path, 480, 360, depths_mm=(600, 800, 1000, 1200), test_depths_mm=(700, 1100), board=board, with_edges=False)

@@ -5,7 +5,7 @@ band averaging and the table file."""
 import numpy as np
 import pytest
 
-from psvs_sim.calibration.lut import (DEPTH_OUT_OF_RANGE, OK, OUTSIDE_REGION, BandTable, Lookup, average_bands,
+from psvs_sim.experiments.lut.table import (DEPTH_OUT_OF_RANGE, OK, OUTSIDE_REGION, BandTable, Lookup, average_bands,
                                       load_tables, save_tables)
 from psvs_sim.errors import FileFormatError, InvalidInputError
 
@@ -120,8 +120,8 @@ def test_table_file_round_trip_and_corrupt_files(tmp_path):
 
 
 def test_build_table_refuses_a_depth_without_matches():
-    from psvs_sim.calibration.circle_grid import HalfGrids
-    from psvs_sim.calibration.lut import build_table
+    from psvs_sim.experiments.lut.circle_grid import HalfGrids
+    from psvs_sim.experiments.lut.table import build_table
 
     full = HalfGrids({(0, 0): (1.0, 2.0)}, {(0, 0): (5.0, 2.0)}, 100.0)
     empty = HalfGrids({(0, 0): (1.0, 2.0)}, {(1, 0): (5.0, 2.0)}, 100.0)

@@ -8,9 +8,10 @@ from psvs_sim.calibration.targets import Chessboard, detect_chessboard
 from psvs_sim.calibration.zhang import ViewSet, calibrate_camera, calibrate_stereo
 from psvs_sim.errors import ConfigError, InvalidInputError
 from psvs_sim.geometry import invert_pose, make_pose, rotation_angle, rpy_to_matrix, transform_points
-from psvs_sim.stereo.calibrate import DEFAULT_BOARD, CalibrationBench, calibrate_psvs, calibrate_rig, relative_rotation_deg
-from psvs_sim.sensor.stereo_rig import add_stereo_rig
-from psvs_sim.stereo.rig import StereoRigConfig
+from psvs_sim.calibration.bench import DEFAULT_BOARD, CalibrationBench, calibrate_psvs, relative_rotation_deg
+from psvs_sim.experiments.stereo.calibrate import calibrate_rig
+from psvs_sim.experiments.stereo.camera import add_stereo_rig
+from psvs_sim.experiments.stereo.rig import StereoRigConfig
 from psvs_sim.sensor.effects import SensorEffects
 
 # Default: a mocap flange, 120 views (about 6 s per sensor on a quiet machine). Slow: the

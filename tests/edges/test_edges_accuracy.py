@@ -4,7 +4,7 @@ outline distance against hand-computed values."""
 import numpy as np
 import pytest
 
-from psvs_sim.edges.accuracy import outline_distance, quantisation_sigma
+from psvs_sim.experiments.edges.accuracy import outline_distance, quantisation_sigma
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.optics.projection import project_pinhole
 from psvs_sim.optics.reconstruction import reconstruct

@@ -5,7 +5,7 @@ import csv
 import pytest
 
 from psvs_sim.cli import main
-from psvs_sim.edges.report import SCHEMA, SCHEMA_VERSION
+from psvs_sim.experiments.edges.report import SCHEMA, SCHEMA_VERSION
 from psvs_sim.fileio import read_json_document
 
 

@@ -4,10 +4,10 @@ import cv2
 import numpy as np
 import pytest
 
-from psvs_sim.edges.labels import label_edges
-from psvs_sim.edges.params import disparity_range_for, epipolar_band_for
-from psvs_sim.edges.preprocess import thin
-from psvs_sim.edges.segments import split_at_corners, split_at_junctions
+from psvs_sim.experiments.edges.labels import label_edges
+from psvs_sim.experiments.edges.params import disparity_range_for, epipolar_band_for
+from psvs_sim.experiments.edges.preprocess import thin
+from psvs_sim.experiments.edges.segments import split_at_corners, split_at_junctions
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics.config import PSVSConfig
 
@@ -56,6 +56,6 @@ def test_the_algorithm_never_imports_mujoco():
     import subprocess
     import sys
 
-    code = ("import sys, psvs_sim.edges.report, psvs_sim.edges.pipeline, psvs_sim.edges.segments; "
+    code = ("import sys, psvs_sim.experiments.edges.report, psvs_sim.experiments.edges.pipeline, psvs_sim.experiments.edges.segments; "
             "sys.exit(1 if 'mujoco' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0

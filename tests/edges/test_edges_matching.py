@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from edge_synth import B_M, CENTRES, F_PX, complex_image, pliers_outline, project, reconstruct
 
-from psvs_sim.edges.labels import label_edges
-from psvs_sim.edges.matching import edge_at, match_automatic, match_selected
-from psvs_sim.edges.params import CorrespondenceParams
-from psvs_sim.edges.preprocess import ROBERTS_OFFSET_PX, PreprocessParams, preprocess
-from psvs_sim.edges.stage1 import MATCHED, NO_CANDIDATE, VIEWS_INTERSECT
+from psvs_sim.experiments.edges.labels import label_edges
+from psvs_sim.experiments.edges.matching import edge_at, match_automatic, match_selected
+from psvs_sim.experiments.edges.params import CorrespondenceParams
+from psvs_sim.experiments.edges.preprocess import ROBERTS_OFFSET_PX, PreprocessParams, preprocess
+from psvs_sim.experiments.edges.stage1 import MATCHED, NO_CANDIDATE, VIEWS_INTERSECT
 from psvs_sim.errors import InvalidInputError
 
 Z = 0.55
@@ -105,8 +105,8 @@ def test_parameters_outside_the_papers_ranges_are_refused(kwargs, match):
 
 
 def test_correspondence_image_colours_both_edges_alike_and_draws_the_pair_lines():
-    from psvs_sim.edges.figures import correspondence_image, selection_image
-    from psvs_sim.edges.pipeline import EdgeRun
+    from psvs_sim.experiments.edges.figures import correspondence_image, selection_image
+    from psvs_sim.experiments.edges.pipeline import EdgeRun
 
     edge_image = preprocess(complex_image([pliers_outline(Z)]))
     edges = label_edges(edge_image.binary)
@@ -139,7 +139,7 @@ def test_a_long_horizontal_edge_of_one_view_is_not_taken_for_intersecting_views(
 
 
 def test_a_tilted_object_is_found_from_few_seeds_as_in_fig_6():
-    from psvs_sim.edges.accuracy import outline_distance
+    from psvs_sim.experiments.edges.accuracy import outline_distance
     from psvs_sim.geometry import rot_y, rot_z
 
     R = rot_y(np.radians(55.0)) @ rot_z(np.radians(10.0))  # depth varies by 80 mm across the plate

@@ -4,8 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from psvs_sim.edges.labels import label_edges
-from psvs_sim.edges.preprocess import PreprocessParams, bridge_diagonals, preprocess, roberts
+from psvs_sim.experiments.edges.labels import label_edges
+from psvs_sim.experiments.edges.preprocess import PreprocessParams, bridge_diagonals, preprocess, roberts
 from psvs_sim.errors import InvalidInputError
 
 

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from matplotlib.path import Path
 
-from psvs_sim.edges.accuracy import outline_distance, quantisation_bound
-from psvs_sim.edges.params import CorrespondenceParams
-from psvs_sim.edges.pipeline import run_edges
-from psvs_sim.edges.preprocess import RECIPES
-from psvs_sim.edges.scenes import make_scene, pliers_polygon, render_scene, triangulate
-from psvs_sim.edges.stage1 import MATCHED, VIEWS_INTERSECT
+from psvs_sim.experiments.edges.accuracy import outline_distance, quantisation_bound
+from psvs_sim.experiments.edges.params import CorrespondenceParams
+from psvs_sim.experiments.edges.pipeline import run_edges
+from psvs_sim.experiments.edges.preprocess import RECIPES
+from psvs_sim.experiments.edges.scenes import make_scene, pliers_polygon, render_scene, triangulate
+from psvs_sim.experiments.edges.stage1 import MATCHED, VIEWS_INTERSECT
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics.projection import project_pinhole
 

@@ -6,10 +6,10 @@ import pytest
 from prism_scalar import exit_ray, theta_tir
 
 from psvs_sim.errors import ConfigError, InvalidInputError
-from psvs_sim.prism.geometry import (binocular_interval, critical_angle, exit_angle, half_intervals,
+from psvs_sim.experiments.prism.geometry import (binocular_interval, critical_angle, exit_angle, half_intervals,
                                      parallel_exit_angle, tir_band_internal, tir_half_angle_air)
-from psvs_sim.prism.glass import sellmeier_index
-from psvs_sim.prism.trace import LEFT, MISSED, OK, RIGHT, TIR, PrismConfig, trace
+from psvs_sim.experiments.prism.glass import sellmeier_index
+from psvs_sim.experiments.prism.trace import LEFT, MISSED, OK, RIGHT, TIR, PrismConfig, trace
 
 
 def fan(thetas):
@@ -140,8 +140,8 @@ def test_config_errors():
 
 
 def test_sensor_config_and_illumination_errors():
-    from psvs_sim.prism.spectra import Illumination
-    from psvs_sim.prism.views import PrismSensorConfig, virtual_views
+    from psvs_sim.experiments.prism.spectra import Illumination
+    from psvs_sim.experiments.prism.views import PrismSensorConfig, virtual_views
 
     with pytest.raises(ConfigError, match="sensor size"):
         PrismSensorConfig(width=8)

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from prism_scalar import image_angle
 
-from psvs_sim.prism.edge_width import edge_width_px
-from psvs_sim.prism.scenes import PrismScene
-from psvs_sim.prism.spectra import CHANNEL, Illumination, channel_weights
-from psvs_sim.prism.trace import LEFT, RIGHT
-from psvs_sim.prism.views import PrismSensorConfig
+from psvs_sim.experiments.prism.edge_width import edge_width_px
+from psvs_sim.experiments.prism.scenes import PrismScene
+from psvs_sim.experiments.prism.spectra import CHANNEL, Illumination, channel_weights
+from psvs_sim.experiments.prism.trace import LEFT, RIGHT
+from psvs_sim.experiments.prism.views import PrismSensorConfig
 
 CFG = PrismSensorConfig(320, 240)
 

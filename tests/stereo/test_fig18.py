@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.stereo import fig18
-from psvs_sim.stereo.rig import StereoRigConfig
+from psvs_sim.experiments.stereo import fig18
+from psvs_sim.experiments.stereo.rig import StereoRigConfig
 
 
 def test_disc_widths_are_blur_robust():

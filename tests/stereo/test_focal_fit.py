@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.stereo.focal_fit import SEED002_LENSES_PX, fit_focal_px, plot_fig6_fig7, seed002_fits
+from psvs_sim.experiments.stereo.focal_fit import SEED002_LENSES_PX, fit_focal_px, plot_fig6_fig7, seed002_fits
 
 
 def test_fit_is_exact_on_exact_pairs():

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from psvs_sim.errors import ConfigError, InvalidInputError
-from psvs_sim.stereo.reconstruct import Rectification, reconstruct
-from psvs_sim.stereo.rig import StereoRigConfig, depth_error, parallel_reconstruct
+from psvs_sim.experiments.stereo.reconstruct import Rectification, reconstruct
+from psvs_sim.experiments.stereo.rig import StereoRigConfig, depth_error, parallel_reconstruct
 
 
 def _points(rng, n=20):

@@ -2,8 +2,8 @@
 
 import pytest
 
-from psvs_sim.stereo.rig import StereoRigConfig
-from psvs_sim.stereo.unsync import predicted_depth_error_m, shutter_offset_experiment
+from psvs_sim.experiments.stereo.rig import StereoRigConfig
+from psvs_sim.experiments.stereo.unsync import predicted_depth_error_m, shutter_offset_experiment
 
 
 def test_depth_error_on_the_moving_arm_grows_with_offset_and_speed_and_matches_the_prediction():
