@@ -8,6 +8,7 @@ is), ``schema_version`` and ``units``; :func:`read_json_document` checks all thr
 
 from __future__ import annotations
 
+import csv
 import io
 import json
 import os
@@ -15,6 +16,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterable
 
+import cv2
 import numpy as np
 
 from psvs_sim.errors import FileFormatError
@@ -146,8 +148,6 @@ def read_npz(path, schema: str, versions: Iterable[int]) -> tuple[dict, dict[str
 
 def atomic_write_png(path, image: np.ndarray) -> Path:
     """Write a uint8 grayscale (H, W) or RGB (H, W, 3) image as PNG, atomically."""
-    import cv2
-
     image = np.asarray(image)
     if image.dtype != np.uint8 or image.ndim not in (2, 3):
         raise TypeError(f"PNG images must be uint8 (H, W) or (H, W, 3), got {image.dtype} {image.shape}")
@@ -167,8 +167,6 @@ def atomic_write_figure(path, fig) -> Path:
 
 def atomic_write_csv(path, header: list[str], rows: Iterable[Iterable[Any]]) -> Path:
     """Write a CSV whose header names carry their units, e.g. ``x_mm``."""
-    import csv
-
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)

@@ -8,13 +8,13 @@ import time
 
 import numpy as np
 
+from psvs_sim.experiments.edges.params import CorrespondenceParams
+from psvs_sim.experiments.edges.pipeline import run_edges
+from psvs_sim.experiments.edges.preprocess import RECIPES, preprocess
+from psvs_sim.experiments.edges.scenes import make_scene, render_scene
+
 
 def run(quick: bool) -> dict:
-    from psvs_sim.experiments.edges.params import CorrespondenceParams
-    from psvs_sim.experiments.edges.pipeline import run_edges
-    from psvs_sim.experiments.edges.preprocess import RECIPES, preprocess
-    from psvs_sim.experiments.edges.scenes import make_scene, render_scene
-
     scene = make_scene("pliers")
     image = render_scene(scene).image
     corr = CorrespondenceParams(selected_points=5, pairs=500)

@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import time
 
+from psvs_sim.evaluation.controllers import parse_controller_spec
+from psvs_sim.evaluation.engines import Task, run_tasks
+from psvs_sim.evaluation.episode_envs import close_envs
+from psvs_sim.evaluation.suite import load_suite
+
 
 def _rates(tasks, workers: int) -> tuple[float, float]:
-    from psvs_sim.evaluation.engines import run_tasks
-    from psvs_sim.evaluation.episode_envs import close_envs
-
     close_envs()
     finished = []
     t0 = time.perf_counter()
@@ -33,15 +35,10 @@ def _rates(tasks, workers: int) -> tuple[float, float]:
 
 
 def run(quick: bool) -> dict:
-    from psvs_sim.evaluation.controllers import parse_controller_spec
-    from psvs_sim.evaluation.engines import Task
-    from psvs_sim.evaluation.suite import load_suite
-
     suite = load_suite("quick")
     specs = [parse_controller_spec(c) for c in (("pbvs",) if quick else ("pbvs", "ibvs"))]
     tasks = [Task(ci, v.index, seed, spec, v.scenario, suite.max_episode_steps) for ci, spec in enumerate(specs)
              for v in suite.variations for seed in suite.seeds(1 if quick else 2)]
-    from psvs_sim.evaluation.engines import run_tasks
 
     run_tasks(tasks[:1], lambda _result: None)  # the kernels compiled or loaded here: no worker's cost
     one, one_steady = _rates(tasks, 1)

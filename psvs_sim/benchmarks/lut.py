@@ -9,10 +9,10 @@ import time
 
 import numpy as np
 
+from psvs_sim.experiments.lut.table import BandTable
+
 
 def _table(n: int):
-    from psvs_sim.experiments.lut.table import BandTable
-
     z = np.arange(0.6, 1.21, 0.1)
     g = np.arange(n) - n // 2
     i, j = (a.ravel() for a in np.meshgrid(g, g))

@@ -9,6 +9,9 @@ import time
 
 import numpy as np
 
+from psvs_sim.optics import PSVSConfig, project_exact, project_pinhole, reconstruct
+from psvs_sim.targets import LedTarget
+
 
 def _median_us(fn, batches: int, per_batch: int, clock=time.thread_time) -> float:
     """Median over batches of the mean time of one call (microseconds). The default clock
@@ -25,9 +28,6 @@ def _median_us(fn, batches: int, per_batch: int, clock=time.thread_time) -> floa
 
 
 def run(quick: bool) -> dict:
-    from psvs_sim.optics import PSVSConfig, project_exact, project_pinhole, reconstruct
-    from psvs_sim.targets import LedTarget
-
     config = PSVSConfig()
     leds = LedTarget().led_positions() + np.array([0.0, 0.0, 0.55])  # TOB frame parallel to the camera's
     uv = project_exact(config, leds).uv

@@ -8,7 +8,17 @@ from __future__ import annotations
 
 import time
 
+import cv2
 import numpy as np
+
+from psvs_sim.geometry import make_pose, rot_x, rot_z, transform_points
+from psvs_sim.optics import PSVSConfig, project_pinhole
+from psvs_sim.perception.detection import detect_blobs
+from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
+from psvs_sim.sensor.bench_scene import BenchScene
+from psvs_sim.sensor.complex_camera import ComplexCamera
+from psvs_sim.sensor.effects import SensorEffects
+from psvs_sim.targets import LedTarget
 
 
 def _median_ms(fn, n: int, clock=time.perf_counter) -> float:
@@ -22,10 +32,6 @@ def _median_ms(fn, n: int, clock=time.perf_counter) -> float:
 
 
 def _complex_image(config, T_cam_tob) -> np.ndarray:
-    from psvs_sim.sensor.bench_scene import BenchScene
-    from psvs_sim.sensor.complex_camera import ComplexCamera
-    from psvs_sim.sensor.effects import SensorEffects
-
     scene = BenchScene(config)
     scene.place("tob", T_cam_tob)
     with ComplexCamera(scene.model, config, effects=SensorEffects(), rng=0) as cam:
@@ -33,14 +39,6 @@ def _complex_image(config, T_cam_tob) -> np.ndarray:
 
 
 def run(quick: bool) -> dict:
-    import cv2
-
-    from psvs_sim.geometry import make_pose, rot_x, rot_z, transform_points
-    from psvs_sim.optics import PSVSConfig, project_pinhole
-    from psvs_sim.perception.detection import detect_blobs
-    from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
-    from psvs_sim.targets import LedTarget
-
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # "on one core"
     try:

@@ -16,7 +16,10 @@ import subprocess
 import sys
 import time
 
+import gymnasium as gym
 import numpy as np
+
+from psvs_sim.remote import Client  # importing psvs_sim registers the envs
 
 SERVE = "import sys; from psvs_sim.cli import main; sys.exit(main(sys.argv[1:]))"
 
@@ -33,11 +36,6 @@ def _stop(proc) -> None:
 
 
 def _lockstep(cycles: int) -> dict:
-    import gymnasium as gym
-
-    import psvs_sim  # noqa: F401
-    from psvs_sim.remote import Client
-
     action = np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
     proc, port = _server("lockstep")
     try:
@@ -68,8 +66,6 @@ def _lockstep(cycles: int) -> dict:
 
 
 def _realtime(answer_s: float, cycles: int) -> dict:
-    from psvs_sim.remote import Client
-
     proc, port = _server("realtime")
     try:
         warm = Client(("127.0.0.1", port), timeout_s=300)  # the server's first cycles may compile kernels

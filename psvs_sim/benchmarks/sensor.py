@@ -23,7 +23,16 @@ from __future__ import annotations
 
 import time
 
+import cv2
+import mujoco
 import numpy as np
+
+from psvs_sim.geometry import state_to_pose
+from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.sensor.bench_scene import BenchScene
+from psvs_sim.sensor.complex_camera import ComplexCamera, HIDDEN_GROUPS
+from psvs_sim.sensor.effects import SensorEffects
+from psvs_sim.sim.servo import paradigm1_setup
 
 
 def _median_ms(samples) -> float:
@@ -31,14 +40,6 @@ def _median_ms(samples) -> float:
 
 
 def run(quick: bool) -> dict:
-    import mujoco
-
-    from psvs_sim.geometry import state_to_pose
-    from psvs_sim.optics.config import PSVSConfig
-    from psvs_sim.sensor.bench_scene import BenchScene
-    from psvs_sim.sensor.complex_camera import HIDDEN_GROUPS, ComplexCamera
-    from psvs_sim.sensor.effects import SensorEffects
-
     config = PSVSConfig()
     scene = BenchScene(config)
     scene.place("tob", state_to_pose([20, -10, 550, 5, -5, 10]))
@@ -82,10 +83,6 @@ def run(quick: bool) -> dict:
 
 
 def _servo_camera(reps: int) -> dict:
-    import cv2
-
-    from psvs_sim.sim.servo import paradigm1_setup
-
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # "on one core"
     setup = paradigm1_setup("image", noise=True)

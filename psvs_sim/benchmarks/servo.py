@@ -25,7 +25,13 @@ from __future__ import annotations
 
 import time
 
+import cv2
+import gymnasium as gym
+import mujoco
 import numpy as np
+
+import psvs_sim
+from psvs_sim.sim.servo import paradigm1_setup, run_servo
 
 
 def _steps_per_s(env, policy, steps: int, repeats: int) -> tuple[float, float]:
@@ -51,8 +57,6 @@ def _steps_per_s(env, policy, steps: int, repeats: int) -> tuple[float, float]:
 def _physics_steps_per_s(env, steps: int, repeats: int) -> float:
     """Median rate (per wall second) of a step's ``mj_step`` calls alone, on a copy of the env's
     state with the actuators holding their last command."""
-    import mujoco
-
     base = env.unwrapped
     model, substeps = base.session.world.model, base.session.loop.timing.substeps
     data = mujoco.MjData(model)
@@ -101,12 +105,6 @@ def _sensor_share(env, policy, steps: int, repeats: int) -> tuple[float, float]:
 
 
 def run(quick: bool) -> dict:
-    import cv2
-    import gymnasium as gym
-
-    import psvs_sim
-    from psvs_sim.sim.servo import paradigm1_setup, run_servo
-
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # "on one core"
     try:

@@ -20,10 +20,12 @@ import time
 
 import numpy as np
 
+from psvs_sim.teach.replay import run_replay
+from psvs_sim.teach.replay_plan import plan_replay, replay_setup
+from psvs_sim.teach.teach import run_teach, teach_setup
+
 
 def _teach(shape: str, seed: int = 0, feedforward: bool = True):
-    from psvs_sim.teach.teach import run_teach, teach_setup
-
     setup = teach_setup(shape, seed=seed, feedforward=feedforward)
     try:
         return run_teach(setup, progress=False)
@@ -32,17 +34,12 @@ def _teach(shape: str, seed: int = 0, feedforward: bool = True):
 
 
 def _replay(taught):
-    from psvs_sim.teach.replay import run_replay
-    from psvs_sim.teach.replay_plan import plan_replay, replay_setup
-
     kin, world, T_ft, T_tt, q_seed = replay_setup(taught)
     plan = plan_replay(taught, kin, T_ft, T_tt, q_seed)
     return plan, kin, world, run_replay(plan, world, kin).summary
 
 
 def run(quick: bool) -> dict:
-    from psvs_sim.teach.replay import run_replay
-
     out: dict = {}
     shapes = ("trapezium",) if quick else ("trapezium", "circle", "curve")
     for shape in shapes:

@@ -1,8 +1,8 @@
 """The ``psvs-sim`` command. Each subcommand lives in its own module ``psvs_sim.cli.<name>``
-with ``add_arguments(parser)`` and ``run(args) -> int``. :func:`build_parser` imports every
-command module, so a command module imports its heavy dependencies (MuJoCo, OpenCV, Numba,
-Pinocchio, Matplotlib, the experiments) inside ``run``: ``psvs-sim --help`` and
-``psvs-sim info`` never pay for the renderer."""
+with ``add_arguments(parser)`` and ``run(args) -> int``, its imports at its top. A command
+line imports the module of its command only (:func:`parse_args`; the list of commands and
+their one-line help are in :data:`SUBCOMMANDS`), so ``psvs-sim --help`` and ``psvs-sim info``
+never pay for the renderer, the kernels or the experiments."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import importlib
 import re
 import sys
 
+from psvs_sim.cli.outputs import Outputs, Terminated, raise_on_sigterm
 from psvs_sim.errors import PsvsSimError
 
 # subcommand -> (module, one-line help)
@@ -34,7 +35,9 @@ SUBCOMMANDS = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands=None) -> argparse.ArgumentParser:
+    """The parser of every subcommand; ``commands``: the names whose options it reads (their
+    modules are imported), default all of them."""
     parser = argparse.ArgumentParser(
         prog="psvs-sim",
         description="psvs_sim: robot-in-the-loop simulator of the pseudostereo-vision system (PSVS).",
@@ -43,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_module=module)
-        _load(module).add_arguments(p)
+        if commands is None or name in commands:
+            _load(module).add_arguments(p)
     return parser
 
 
@@ -68,13 +72,15 @@ def join_negative_values(argv: list[str]) -> list[str]:
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    """The parsed command line (argparse exits 2 with its usage line on bad syntax)."""
-    return build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    """The parsed command line (argparse exits 2 with its usage line on bad syntax); only the
+    named command's module is imported (the top-level parser has no options but ``-h``, so the
+    command is the first word that is not an option)."""
+    argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    command = next((token for token in argv if not token.startswith("-")), None)
+    return build_parser(commands=(command,)).parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
-    from psvs_sim.cli.outputs import Outputs, Terminated, raise_on_sigterm
-
     args = parse_args(argv)
     raise_on_sigterm()
     args.outputs = Outputs(args.command)

@@ -31,6 +31,15 @@ import argparse
 import sys
 from pathlib import Path
 
+from psvs_sim.calibration.built_psvs import BUILT_VIEWS
+from psvs_sim.calibration.zhang import MIN_VIEWS
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.experiments import accuracy
+from psvs_sim.optics import PSVSConfig
+from psvs_sim.optics.config import TOLERANCES
+from psvs_sim.scenario import load_scenario
+from psvs_sim.sensor.effects import SensorEffects
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (accuracy.csv, accuracy.json, accuracy.png)")
@@ -54,15 +63,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     # Deferred: `psvs-sim --help` builds every command's parser, and these pull in MuJoCo,
     # OpenCV, Numba and Pinocchio.
-    from psvs_sim.calibration.built_psvs import BUILT_VIEWS
-    from psvs_sim.calibration.zhang import MIN_VIEWS
-    from psvs_sim.errors import InvalidInputError
-    from psvs_sim.experiments import accuracy
-    from psvs_sim.optics import PSVSConfig
-    from psvs_sim.optics.config import TOLERANCES
-    from psvs_sim.scenario import load_scenario
-    from psvs_sim.sensor.effects import SensorEffects
-
     scenario = None
     if args.scenario is not None:
         if args.config:

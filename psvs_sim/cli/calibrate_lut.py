@@ -3,6 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+
+from psvs_sim.experiments.lut.prism import run as run_prism
+from psvs_sim.experiments.lut.psvs import run as run_psvs
+from psvs_sim.experiments.prism.board import CircleGridBoard
+from psvs_sim.experiments.prism.spectra import Illumination
+from psvs_sim.experiments.prism.trace import PrismConfig
+from psvs_sim.validation import int_in_range
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,37 +34,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import json
-    import sys
-
-    from psvs_sim.validation import int_in_range
-
     seed = int_in_range(args.seed, "--seed", 0, 2**31 - 1)
     out = args.outputs.folder("--out", args.out)
     if args.sensor == "psvs":
-        from psvs_sim.experiments.lut.psvs import run as run_psvs
-
         doc = run_psvs(out, seed=seed)
         print(f"calibrate-lut: wrote {args.out}/tables.npz, lut.json, fig4_1.png", file=sys.stderr)
         print(json.dumps({"depth_errors_between_planes": doc["depth_errors_between_planes"], "flagged": doc["flagged"]}, indent=2))
         return 0
-    from psvs_sim.experiments.lut.prism import run as run_prism
-    from psvs_sim.experiments.prism.trace import PrismConfig
 
     w = int_in_range(args.width, "--width", 64, 4096)
     h = int_in_range(args.height, "--height", 48, 4096)
     prism = PrismConfig(offset_m=tuple(v / 1e3 for v in args.prism_offset_mm), tilt_deg=tuple(args.prism_tilt_deg))
     board = None
     if any(v is not None for v in (args.spacing_mm, args.diameter_mm, args.mark_mm)):
-        from psvs_sim.experiments.prism.board import CircleGridBoard
-
         s = 20.0 if args.spacing_mm is None else args.spacing_mm
         # the same board area as the default (25 x 37 circles of 20 mm), odd counts
         cols, rows = 2 * int(round(240 / s)) + 1, 2 * int(round(360 / s)) + 1
         board = CircleGridBoard(cols=cols, rows=rows, spacing_m=s / 1e3,
                                 diameter_m=(12.0 if args.diameter_mm is None else args.diameter_mm) / 1e3,
                                 mark_diameter_m=(5.0 if args.mark_mm is None else args.mark_mm) / 1e3)
-    from psvs_sim.experiments.prism.spectra import Illumination
 
     peaks = dict(zip(("red", "green", "blue"), args.led_nm))
     for band, nm in peaks.items():

@@ -5,6 +5,13 @@ shutter-offset experiment. See :mod:`psvs_sim.experiments.stereo.compare` for th
 from __future__ import annotations
 
 import argparse
+import json
+
+import numpy as np
+
+from psvs_sim.calibration.zhang import MIN_VIEWS
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.experiments.stereo import compare, fig18
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,14 +25,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import json
-
-    import numpy as np
-
-    from psvs_sim.calibration.zhang import MIN_VIEWS
-    from psvs_sim.errors import InvalidInputError
-    from psvs_sim.experiments.stereo import compare, fig18
-
     if args.views < MIN_VIEWS:
         raise InvalidInputError(f"--views must be at least {MIN_VIEWS} (Zhang's method), got {args.views}")
     distances = fig18.DISTANCES_M[::3] if args.quick else fig18.DISTANCES_M

@@ -14,6 +14,23 @@ teaching by showing on the trapezium piece (``--out/teach/``) and its real-time 
 
 from __future__ import annotations
 
+import sys
+
+import mujoco
+import numpy as np
+
+from psvs_sim.cli.servo import run_paradigm1
+from psvs_sim.errors import UnreachableError
+from psvs_sim.fileio import atomic_write_png, atomic_write_text, write_json_document
+from psvs_sim.geometry import make_pose, pose_to_state, rotation_angle, state_to_pose
+from psvs_sim.robot import DEFAULT_ROBOT, Kinematics, load_spec, solve_ik
+from psvs_sim.robot.motion import JointTrajectory, execute
+from psvs_sim.robot.workspace import singularity_margins
+from psvs_sim.sensor.mujoco_camera import make_lean
+from psvs_sim.sim.servo import PAPER_INITIAL_STATE
+from psvs_sim.teach.story import run_stages
+from psvs_sim.validation import int_in_range
+
 SUMMARY_SCHEMA = "psvs_sim.demo_summary"
 STATE_UNITS = "x, y, z mm; thx, thy, thz deg; flange in the base frame, R = Rz(thz) Ry(thy) Rx(thx)"
 
@@ -27,21 +44,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    import sys
-
-    import mujoco
-    import numpy as np
-
-    from psvs_sim.errors import UnreachableError
-    from psvs_sim.fileio import atomic_write_png, write_json_document
-    from psvs_sim.geometry import make_pose, pose_to_state, rotation_angle, state_to_pose
-    from psvs_sim.robot import DEFAULT_ROBOT, Kinematics, load_spec, solve_ik
-    from psvs_sim.robot.motion import JointTrajectory, execute
-    from psvs_sim.robot.workspace import singularity_margins
-    from psvs_sim.sensor.mujoco_camera import make_lean
-    from psvs_sim.sim.servo import PAPER_INITIAL_STATE
-    from psvs_sim.validation import int_in_range
-
     # The paper's arm: the PUMA 560's joint 5 cannot bend far enough for its initial state.
     robot = DEFAULT_ROBOT
     width = int_in_range(args.width, "--width", 16, 4096)
@@ -74,11 +76,9 @@ def run(args) -> int:
         image = renderer.render()
     png = atomic_write_png(out / "overview.png", image)
     margins = singularity_margins(kin, data.qpos)
-    from psvs_sim.cli.servo import run_paradigm1
 
     log("paradigm 1: PBVS servo from the paper's initial to its final state")
     servo = run_paradigm1(out / "servo", scenario=args.scenario)
-    from psvs_sim.teach.story import run_stages
 
     story, teach_md = run_stages(out)
     summary = write_json_document(
@@ -112,7 +112,6 @@ def run(args) -> int:
                                                        "peak_acceleration_ratio", "realtime_factor")},
         })
     report = _report(servo, teach_md)
-    from psvs_sim.fileio import atomic_write_text
 
     atomic_write_text(out / "report.md", report)
     log(f"reached the initial state to {np.linalg.norm(T_flange[:3, 3] - target[:3, 3]) * 1e3:.4f} mm; "

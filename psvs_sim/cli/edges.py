@@ -5,6 +5,21 @@ one with its configuration -- and write the images, the pairs CSV and the JSON s
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import cv2
+
+from psvs_sim.errors import FileFormatError
+from psvs_sim.experiments.edges.params import CorrespondenceParams
+from psvs_sim.experiments.edges.pipeline import run_edges
+from psvs_sim.experiments.edges.preprocess import RECIPES
+from psvs_sim.experiments.edges.report import GroundTruth, write_outputs
+from psvs_sim.experiments.edges.scenes import make_scene, render_scene
+from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.sensor.effects import SensorEffects
 
 
 def _pixel(text: str):
@@ -43,12 +58,6 @@ def add_arguments(p) -> None:
 
 
 def _read_image(path):
-    import cv2
-
-    from psvs_sim.errors import FileFormatError
-
-    from pathlib import Path
-
     if not Path(path).is_file():
         raise FileFormatError(f"{path}: no such file")
     img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
@@ -58,16 +67,6 @@ def _read_image(path):
 
 
 def run(args) -> int:
-    import dataclasses
-    import sys
-    import time
-
-    from psvs_sim.experiments.edges.params import CorrespondenceParams
-    from psvs_sim.experiments.edges.pipeline import run_edges
-    from psvs_sim.experiments.edges.preprocess import RECIPES
-    from psvs_sim.experiments.edges.report import GroundTruth, write_outputs
-    from psvs_sim.optics.config import PSVSConfig
-
     out = args.outputs.folder("--out", args.out)
     corr = CorrespondenceParams(selected_points=args.points, pairs=args.pairs, row_deviation_px=args.deviation,
                                 pixel_excess_pct=args.excess)
@@ -83,9 +82,6 @@ def run(args) -> int:
         image, truth = _read_image(args.image), None
         info.update(source="image", image=str(args.image), config=args.config)
     else:
-        from psvs_sim.experiments.edges.scenes import make_scene, render_scene
-        from psvs_sim.sensor.effects import SensorEffects
-
         scene = make_scene(args.scene, PSVSConfig(case=args.case))
         config = scene.config
         print(f"edges: rendering the {args.scene} scene", file=sys.stderr)

@@ -7,8 +7,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
 
-from psvs_sim.evaluation.ports import STEP_TIMEOUT_S
+from psvs_sim.cli.outputs import Terminated
+from psvs_sim.evaluation.ports import RemoteControllers, STEP_TIMEOUT_S
+from psvs_sim.evaluation.run import evaluate
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,8 +48,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from psvs_sim.evaluation.ports import RemoteControllers
-
     remote = RemoteControllers(token=args.token, step_timeout_s=args.step_timeout_s,
                                connect_timeout_s=args.connect_timeout_s)
     return score(args, args.controller, remote, episodes=args.episodes, workers=args.workers,
@@ -59,10 +60,6 @@ def score(args, controllers: list[str], remote, **options) -> int:
     ``args.command``, with its outputs and its Ctrl-C handling; ``remote``: the options of
     the tcp:// controllers' ports; ``options``: more arguments of ``evaluate``."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from pathlib import Path
-
-    from psvs_sim.cli.outputs import Terminated
-    from psvs_sim.evaluation.run import evaluate
 
     # episodes.csv and the run's record go straight into --out (a Ctrl-C keeps what is done);
     # the end products are staged and land together when the command finishes

@@ -2,6 +2,16 @@
 
 from __future__ import annotations
 
+import platform
+from importlib.metadata import PackageNotFoundError, version
+
+import numpy as np
+
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.fileio import to_json
+from psvs_sim.robot import DEFAULT_ROBOT, Kinematics, ROBOTS, model_path
+from psvs_sim.robot.workspace import reach_m
+
 
 def add_arguments(p) -> None:
     p.add_argument("--robot", default=None, help="puma761 (default, the paper's arm) or puma560")
@@ -9,14 +19,6 @@ def add_arguments(p) -> None:
 
 
 def collect(robot: str) -> dict:
-    import platform
-    from importlib.metadata import PackageNotFoundError, version
-
-    import numpy as np
-
-    from psvs_sim.robot import Kinematics, model_path
-    from psvs_sim.robot.workspace import reach_m
-
     kin = Kinematics(robot)
     lim = kin.limits
     versions = {"python": platform.python_version()}
@@ -41,10 +43,6 @@ def collect(robot: str) -> dict:
 
 
 def run(args) -> int:
-    from psvs_sim.fileio import to_json
-    from psvs_sim.robot import DEFAULT_ROBOT, ROBOTS
-    from psvs_sim.errors import InvalidInputError
-
     robot = args.robot or DEFAULT_ROBOT
     if robot not in ROBOTS:
         raise InvalidInputError(f"--robot must be one of {list(ROBOTS)}, got {robot!r}")

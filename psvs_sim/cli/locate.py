@@ -11,6 +11,17 @@ Exit status 0 when the target is found, 1 otherwise, 2 on a user error.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+from pathlib import Path
+
+import cv2
+
+from psvs_sim.errors import FileFormatError
+from psvs_sim.fileio import to_json
+from psvs_sim.optics import PSVSConfig
+from psvs_sim.perception.detection import DetectorSettings
+from psvs_sim.perception.pipeline import LedTracker
+from psvs_sim.targets import LedTarget
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -24,12 +35,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def read_image(path):
     """The image at ``path`` as a NumPy array in RGB(A) order, or a FileFormatError."""
-    from pathlib import Path
-
-    import cv2
-
-    from psvs_sim.errors import FileFormatError
-
     p = Path(path)
     if not p.is_file():
         raise FileFormatError(f"{p}: no such image file")
@@ -44,14 +49,6 @@ def read_image(path):
 
 
 def run(args) -> int:
-    import dataclasses
-
-    from psvs_sim.fileio import to_json
-    from psvs_sim.optics import PSVSConfig
-    from psvs_sim.perception.detection import DetectorSettings
-    from psvs_sim.perception.pipeline import LedTracker
-    from psvs_sim.targets import LedTarget
-
     config = PSVSConfig.load(args.config) if args.config else PSVSConfig()
     target = LedTarget()
     changes = {}

@@ -5,6 +5,19 @@ with the two views and the ground truth (``render.json``, see
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
+import sys
+
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.geometry import make_pose, state_to_pose
+from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.sensor.bench_scene import BenchScene
+from psvs_sim.sensor.complex_camera import ComplexCamera
+from psvs_sim.sensor.effects import SensorEffects
+from psvs_sim.sensor.ground_truth import drawn_leds
+from psvs_sim.sensor.render_file import write_render
+from psvs_sim.validation import int_in_range
 
 DEFAULT_DISTANCE_MM = 550.0  # the paper's servo goal d_des
 
@@ -27,9 +40,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def parse_pose(text: str):
     """``X,Y,Z,THX,THY,THZ`` (mm, deg) as a 4x4 pose in metres."""
-    from psvs_sim.errors import InvalidInputError
-    from psvs_sim.geometry import state_to_pose
-
     parts = [s.strip() for s in str(text).split(",")]
     if len(parts) != 6:
         raise InvalidInputError(f"--tob-pose must be 6 comma-separated numbers X,Y,Z,THX,THY,THZ (mm, deg), got {text!r}")
@@ -42,9 +52,6 @@ def parse_pose(text: str):
 
 def tob_pose(args, config):
     """The TOB pose in the camera frame from --tob-pose or --distance, checked in front of the PSVS."""
-    from psvs_sim.errors import InvalidInputError
-    from psvs_sim.geometry import make_pose
-
     if args.tob_pose is not None:
         T = parse_pose(args.tob_pose)
     else:
@@ -61,21 +68,6 @@ def tob_pose(args, config):
 
 
 def run(args) -> int:
-    import dataclasses
-    import math
-    import sys
-
-    from psvs_sim.errors import InvalidInputError
-    from psvs_sim.sensor.ground_truth import drawn_leds
-
-    from psvs_sim.optics.config import PSVSConfig
-    from psvs_sim.sensor.bench_scene import BenchScene
-    from psvs_sim.sensor.complex_camera import ComplexCamera
-    from psvs_sim.sensor.effects import SensorEffects
-    from psvs_sim.sensor.render_file import write_render
-
-    from psvs_sim.validation import int_in_range
-
     out = args.outputs.folder("--out", args.out, ("complex.png", "left.png", "right.png", "render.json"))
     save_config = args.outputs.file("--save-config", args.save_config) if args.save_config else None
     seed = int_in_range(args.seed, "--seed", 0, 2**63 - 1)

@@ -3,6 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
+
+from psvs_sim.fileio import to_json
+from psvs_sim.scenario import load_scenario
+from psvs_sim.teach.replay_report import replay_file
+from psvs_sim.validation import in_range, positive
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,13 +24,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import sys
-
-    from psvs_sim.fileio import to_json
-    from psvs_sim.scenario import load_scenario
-    from psvs_sim.teach.replay_report import replay_file
-    from psvs_sim.validation import in_range, positive
-
     speed = in_range(args.speed, "--speed", 0.1, 10.0)
     tool_length_m = positive(args.tool_length_mm, "--tool-length-mm") / 1000.0
     out = args.outputs.folder("--out", args.out)

@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
+
+from psvs_sim.fileio import to_json
+from psvs_sim.scenario import bundled_names, load_scenario
+from psvs_sim.scenario.model import SCHEMA, SCHEMA_VERSION, UNITS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -14,12 +19,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import sys
-
-    from psvs_sim.fileio import to_json
-    from psvs_sim.scenario import bundled_names, load_scenario
-    from psvs_sim.scenario.model import SCHEMA, SCHEMA_VERSION, UNITS
-
     if args.action == "list":
         for name in bundled_names():
             print(f"{name}: {load_scenario(name).description}")

@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import argparse
 
+from psvs_sim.cli.evaluate import score
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.evaluation.ports import RemoteControllers
+from psvs_sim.remote.server import Server
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,7 +37,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     if args.suite is not None or args.out is not None or args.episodes is not None:
         return _serve_suite(args)
-    from psvs_sim.remote.server import Server
 
     server = Server(args.scenario, host=args.host, port=args.port, mode=args.mode, token=args.token,
                     watchdog_cycles=args.watchdog_cycles)
@@ -48,9 +50,6 @@ def run(args) -> int:
 
 
 def _serve_suite(args) -> int:
-    from psvs_sim.cli.evaluate import score
-    from psvs_sim.evaluation.ports import RemoteControllers
-
     if args.suite is None or args.out is None:
         raise InvalidInputError("--suite and --out go together (and --episodes needs them)")
     if args.scenario is not None:

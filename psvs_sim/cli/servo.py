@@ -3,6 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+
+from psvs_sim.control.pbvs import AdaptiveGain
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.scenario import load_scenario
+from psvs_sim.sim.report import write_outputs
+from psvs_sim.sim.servo import DEFAULT_GAIN, run_servo, servo_setup
+from psvs_sim.validation import positive
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,9 +36,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def parse_gain(text):
     """``"1.5"`` -> 1.5; ``"4,0.4,30"`` -> AdaptiveGain(4, 0.4, 30); None -> None."""
-    from psvs_sim.control.pbvs import AdaptiveGain
-    from psvs_sim.errors import InvalidInputError
-
     if text is None:
         return None
     try:
@@ -37,8 +43,6 @@ def parse_gain(text):
     except ValueError:
         raise InvalidInputError(f"--gain must be a number or l0,linf,slope0, got {text!r}") from None
     if len(parts) == 1:
-        from psvs_sim.validation import positive
-
         return positive(parts[0], "--gain")
     if len(parts) == 3:
         return AdaptiveGain(*parts)
@@ -50,14 +54,6 @@ def run_paradigm1(out, mode=None, noise=None, duration=20.0, gain=None, seed=0, 
     """Run the PBVS servo of ``scenario`` (default paradigm 1) and write its files into ``out``,
     the scenario it ran among them (``scenario.json``: ``--scenario OUT/scenario.json`` repeats
     the run); ``mode``, ``noise`` and ``latency_ms`` override the scenario's. Returns the summary."""
-    import sys
-    from pathlib import Path
-
-    from psvs_sim.scenario import load_scenario
-    from psvs_sim.sim.report import write_outputs
-    from psvs_sim.sim.servo import DEFAULT_GAIN, run_servo, servo_setup
-    from psvs_sim.validation import positive
-
     duration = positive(duration, "--duration")
     sensor = {k: v for k, v in (("mode", mode), ("noise", noise)) if v is not None}
     changes = {"sensor": sensor} if sensor else {}

@@ -3,6 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
+
+from psvs_sim.fileio import to_json
+from psvs_sim.scenario import load_scenario
+from psvs_sim.teach.shapes import load_points_csv
+from psvs_sim.teach.teach import figure_path, teach_to_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,14 +33,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    import sys
-
-    from psvs_sim.fileio import to_json
-    from psvs_sim.scenario import load_scenario
-    from psvs_sim.teach.teach import figure_path, teach_to_file
-
-    from psvs_sim.teach.shapes import load_points_csv
-
     out = args.outputs.file("--out", args.out)
     args.outputs.file("the figure of --out", figure_path(args.out))
     shape = args.shape if args.points is None else load_points_csv(args.points, smooth=args.smooth, closed=args.closed)

@@ -12,6 +12,16 @@ preset's value against depth, and the largest contributions at the farthest dept
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_document
+from psvs_sim.optics import PSVSConfig
+from psvs_sim.perception import tolerance as analysis  # called through the module: tests watch analysis.analyse
 
 SCHEMA = "psvs_sim.tolerance"
 SCHEMA_VERSION = 1
@@ -26,11 +36,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _plot(path, rows, depths_mm):
-    import numpy as np
-    from matplotlib.figure import Figure
-
-    from psvs_sim.fileio import atomic_write_figure
-
     names = list(dict.fromkeys(r["tolerance"] for r in rows if r["tolerance"] != "total"))
     far = max(depths_mm)
     at_far = {r["tolerance"]: r for r in rows if r["depth_mm"] == far}
@@ -61,25 +66,17 @@ def _plot(path, rows, depths_mm):
 
 
 def run(args) -> int:
-    import sys
-    from pathlib import Path
-
-    from psvs_sim.errors import InvalidInputError
-    from psvs_sim.fileio import atomic_write_csv, write_json_document
-    from psvs_sim.optics import PSVSConfig
-    from psvs_sim.perception.tolerance import DEPTHS_M, analyse
-
     preset = PSVSConfig.load(args.config) if args.config else PSVSConfig.realistic()
     if preset.is_ideal:
         raise InvalidInputError(f"{args.config}: every tolerance is zero, there is nothing to analyse (PSVSConfig.realistic() has some)")
-    depths_m = DEPTHS_M if args.depths_mm is None else tuple(d / 1000 for d in args.depths_mm)
+    depths_m = analysis.DEPTHS_M if args.depths_mm is None else tuple(d / 1000 for d in args.depths_mm)
     bad = [d for d in depths_m if not preset.housing_front_m < d <= 5.0]
     if bad:
         raise InvalidInputError(f"--depths-mm must lie beyond the housing ({preset.housing_front_m * 1e3:.0f} mm) and within 5000 mm, "
                                 f"got {[d * 1e3 for d in bad]}")
     out = args.outputs.folder("--out", args.out)
     print(f"tolerance: {len(depths_m)} depths, about 20 s a depth", file=sys.stderr)
-    rows = analyse(preset, depths_m)
+    rows = analysis.analyse(preset, depths_m)
     header = list(rows[0])
     atomic_write_csv(out / "tolerance.csv", header, [["" if r[k] is None else r[k] for k in header] for r in rows])
     write_json_document(out / "tolerance.json", SCHEMA, SCHEMA_VERSION,

@@ -86,10 +86,11 @@ from psvs_sim.control.dls import CameraTwistResolver
 from psvs_sim.envs.base import BaseEnv, OverviewRenderer, check_options, scenario_of
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import matrix_to_quat_wxyz, pose_error
+from psvs_sim.pathfile import TaughtPath, load_path
 from psvs_sim.scenario import Timing, load_scenario
 from psvs_sim.sim.actions import apply_action
 from psvs_sim.sim.loop import ServoLoop
-from psvs_sim.pathfile import TaughtPath, load_path
+from psvs_sim.sim.world import build_world
 from psvs_sim.teach.replay_plan import plan_replay, replay_setup
 from psvs_sim.teach.teach import RECORD_CYCLE_S, make_operator
 from psvs_sim.validation import int_in_range, positive
@@ -103,8 +104,6 @@ def _pose7(T: np.ndarray) -> np.ndarray:
 
 def default_path(shape: str = "trapezium", seed: int = 0) -> TaughtPath:
     """The simulated operator's noise-free TOB path on ``shape``, sampled every 70 ms (no teaching run)."""
-    from psvs_sim.sim.world import build_world
-
     scn = load_scenario("paradigm2")
     world = build_world(scn.robot, scn.true_config(), scn.target)
     op = make_operator(world.model, scn.T_world_tob(), shape, None, seed)[0]

@@ -16,11 +16,13 @@ they hold.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 from dataclasses import dataclass
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.evaluation.episode import run_episode
 
 ENGINES = ("local", "ray")
 RAY_INSTALL = 'pip install -e ".[scale]"'
@@ -41,8 +43,6 @@ class Task:
 
 def execute(task: Task) -> tuple[int, int, int, dict]:
     """Run one task's episode: (controller index, variation index, seed, measured fields)."""
-    from psvs_sim.evaluation.episode import run_episode
-
     return task.controller, task.variation, task.seed, run_episode(task.spec, task.scenario, task.seed,
                                                                    task.max_episode_steps, dict(task.about))
 
@@ -57,7 +57,7 @@ def check_engine(engine: str, workers: int, ray_address: str | None) -> None:
         raise InvalidInputError("--ray-address needs --engine ray")
     if engine == "ray":
         try:
-            import ray  # noqa: F401
+            import ray  # noqa: F401  (an optional extra: only --engine ray needs it, so here and not at the top)
         except ImportError:
             raise InvalidInputError(f"--engine ray needs Ray, an optional extra: {RAY_INSTALL}") from None
 
@@ -73,7 +73,6 @@ def run_local(tasks: list[Task], workers: int, on_result) -> None:
         for task in tasks:
             on_result(execute(task))
         return
-    import multiprocessing
 
     # the workers start with Ctrl-C ignored (a spawned process keeps an ignored signal ignored),
     # so that not even one still importing prints a traceback
@@ -94,7 +93,7 @@ def run_local(tasks: list[Task], workers: int, on_result) -> None:
 
 
 def run_ray(tasks: list[Task], workers: int, on_result, address: str | None = None) -> None:
-    import ray
+    import ray  # an optional extra (pip install ray), imported only by the engine that needs it
 
     started = not ray.is_initialized()
     if started:

@@ -34,6 +34,7 @@ from contextlib import contextmanager
 
 from psvs_sim.errors import ControllerError, InvalidInputError, PsvsSimError
 from psvs_sim.evaluation.episode_envs import episode_env
+from psvs_sim.remote import ControllerPort
 
 #: How long a remote controller may take to answer a step or to ask for its next episode.
 STEP_TIMEOUT_S = 60.0
@@ -108,8 +109,6 @@ class RemoteControllers:
     def listening(self, tasks):
         """Open a port for each remote controller of ``tasks`` (the run's episodes still to
         play, in their order) and wait for their controllers; close them all at the end."""
-        from psvs_sim.remote import ControllerPort
-
         if _open:
             raise InvalidInputError("a run with remote controllers is already going on in this process")
         counts: dict[str, list] = {}

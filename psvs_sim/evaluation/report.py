@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from psvs_sim.evaluation.suite import AXES
 from psvs_sim.evaluation.summary import BREAK_SUCCESS_RATE
@@ -77,8 +78,6 @@ def _style(i: int) -> dict:
 
 
 def _figure():
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(6.4, 4.0))
     return fig, fig.add_subplot(1, 1, 1)
 

@@ -61,6 +61,7 @@ from typing import NamedTuple
 import numpy as np
 
 from psvs_sim.errors import ConfigError, FileFormatError, PsvsSimError
+from psvs_sim.fileio import read_json_document, require, write_json_document
 from psvs_sim.optics import kernel_terms, lens, mirrors, refraction, tolerances
 
 SCHEMA = "psvs_sim.psvs_config"
@@ -645,16 +646,12 @@ class PSVSConfig:
 
     def save(self, path):
         """Write the configuration as a JSON document (schema psvs_sim.psvs_config, version 2)."""
-        from psvs_sim.fileio import write_json_document
-
         return write_json_document(path, SCHEMA, SCHEMA_VERSION, UNITS, {"config": self.to_dict(), "derived": self.derived()})
 
     @classmethod
     def load(cls, path) -> "PSVSConfig":
         """Read a file written by :meth:`save`; a corrupt, foreign, other-version or
         physically invalid file is a FileFormatError naming the path and the problem."""
-        from psvs_sim.fileio import read_json_document, require
-
         doc = read_json_document(path, SCHEMA, READABLE_VERSIONS)
         for key, unit in UNITS.items():  # the values are read in these units: a file saying otherwise contradicts itself
             if doc["units"].get(key) != unit:

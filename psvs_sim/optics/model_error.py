@@ -10,12 +10,15 @@ construction cases and both centre models (JSON, millimetres) and optionally plo
 
 from __future__ import annotations
 
+import argparse
 import sys
 
 import numpy as np
+from matplotlib.figure import Figure
 
+from psvs_sim.fileio import atomic_write_figure, to_json
 from psvs_sim.optics.config import PSVSConfig
-from psvs_sim.optics.projection import project_exact
+from psvs_sim.optics.projection import project_exact, project_pinhole
 from psvs_sim.optics.reconstruction import reconstruct
 
 DEFAULT_DEPTHS_M = tuple(np.round(np.arange(0.4, 1.3001, 0.1), 3))
@@ -38,8 +41,6 @@ def pinhole_model_error(config: PSVSConfig, depths_m=DEFAULT_DEPTHS_M, n: int = 
     """Per depth: the largest 3-D error, the largest and RMS depth error (m) of exact
     projection followed by :func:`reconstruct`, and the largest pixel difference between
     the exact and the pinhole projection of the right view, over :func:`common_view_grid`."""
-    from psvs_sim.optics.projection import project_pinhole
-
     rows = []
     for z in depths_m:
         pts = common_view_grid(config, float(z), n)
@@ -69,10 +70,6 @@ def _table_mm(config: PSVSConfig) -> list[dict]:
 
 def plot(tables: dict, path) -> None:
     """PNG of the largest 3-D error against depth, one line per case and centre model."""
-    from matplotlib.figure import Figure
-
-    from psvs_sim.fileio import atomic_write_figure
-
     fig = Figure(figsize=(6.4, 4.0))
     ax = fig.add_subplot()
     for name, rows in tables.items():
@@ -86,10 +83,6 @@ def plot(tables: dict, path) -> None:
 
 
 def main(argv=None) -> int:
-    import argparse
-
-    from psvs_sim.fileio import to_json
-
     parser = argparse.ArgumentParser(prog="python -m psvs_sim.optics.model_error", description=__doc__.split("\n")[0])
     parser.add_argument("--plot", metavar="PNG", help="also write the error-vs-depth plot here")
     args = parser.parse_args(argv)

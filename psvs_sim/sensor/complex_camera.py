@@ -198,7 +198,7 @@ class ComplexCamera:
         # In a forked child the parent's GL objects are not ours to free: just drop them.
         # (Rendering then needs a fresh GL, which Mesa gives only if the parent never rendered.)
         self._gl = self._ctx = None
-        from mujoco.gl_context import GLContext
+        from mujoco.gl_context import GLContext  # loads the GL backend (EGL, OSMesa): only rendering pays for it
 
         W2, H = 2 * self.width, self.height
         gl = GLContext(W2, H)

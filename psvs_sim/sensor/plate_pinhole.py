@@ -15,6 +15,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from psvs_sim.optics.projection import project_exact
 
@@ -36,7 +37,6 @@ def right_view_pinhole(config) -> tuple[np.ndarray, np.ndarray]:
     K0, c0 = config.K, config.centres_m["right"]
     if config.plate_thickness_m == 0.0:
         return np.array(K0), np.array(c0)
-    from scipy.optimize import least_squares
 
     u, v, z = np.meshgrid(np.linspace(0, config.width_px - 1, 17), np.linspace(0, config.height_px - 1, 13), FIT_DEPTHS_M)
     u, v, z = u.ravel(), v.ravel(), z.ravel()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from psvs_sim.geometry import invert_pose, make_pose, rotation_from_theta_u
 from psvs_sim.pathfile import load_path
@@ -59,8 +60,6 @@ class PathMotion:
     placement (positions linear and orientations slerped between samples; held at the end)."""
 
     def __init__(self, T0, taught, speed: float):
-        from scipy.spatial.transform import Rotation, Slerp
-
         poses = taught.poses()
         shift = np.asarray(T0, dtype=float) @ invert_pose(poses[0])
         poses = shift @ poses

@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, atomic_write_png, write_json_document
+from psvs_sim.sim.servo import LOG_COLUMNS
 
 SUMMARY_SCHEMA = "psvs_sim.servo_summary"
 SUMMARY_VERSION = 1
@@ -25,16 +27,12 @@ SUMMARY_UNITS = {
 
 
 def _figure(nrows: int):
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(7.0, 2.3 * nrows))
     return fig, [fig.add_subplot(nrows, 1, i + 1) for i in range(nrows)]
 
 
 def write_outputs(run, out: Path) -> dict[str, Path]:
     """Write every file of ``run`` (a :class:`psvs_sim.sim.servo.ServoRun`) into ``out``."""
-    from psvs_sim.sim.servo import LOG_COLUMNS
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {}

@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from psvs_sim.errors import ConfigError
 from psvs_sim.geometry import invert_pose, make_pose
@@ -135,7 +136,6 @@ class Operator:
     def pin_poses(self, t) -> np.ndarray:
         """(N, 4, 4) true pin-tip poses in the robot base frame at times ``t`` (s)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        from scipy.spatial.transform import Rotation
 
         out = np.tile(np.eye(4), (len(t), 1, 1))
         out[:, :3, :3] = self.R_nominal @ Rotation.from_rotvec(self._wobble(t)).as_matrix()

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_document
 from psvs_sim.geometry import pose_to_state
@@ -25,8 +26,6 @@ TRACK_COLUMNS = (["t_s"] + [f"{k}_mm" for k in "xyz"] + [f"th{k}_deg" for k in "
 
 def fig17(taught_tool: np.ndarray, tracked: np.ndarray, title: str):
     """Fig. 17: the recorded path as crosses (one every ten cycles), the tracked path as a line (mm, 3-D)."""
-    from matplotlib.figure import Figure  # here: matplotlib takes a while to import, and only the figure needs it
-
     fig = Figure(figsize=(7.5, 6.0))
     ax = fig.add_subplot(projection="3d")
     rec = taught_tool[:, :3, 3] * 1000.0

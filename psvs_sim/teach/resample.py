@@ -28,6 +28,8 @@ Two modes:
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import CubicSpline, make_smoothing_spline
+from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from psvs_sim.validation import finite_array, positive
 
@@ -45,8 +47,6 @@ def least_smoothing_spline(x, y, max_acceleration: float | None, max_jerk: float
     :data:`MIN_SMOOTHING_SAMPLES` points (too few to tell noise from motion) get the
     interpolating cubic spline, bounds unchecked: the caller checks what it needs.
     """
-    from scipy.interpolate import CubicSpline, make_smoothing_spline
-
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if len(x) < MIN_SMOOTHING_SAMPLES:
@@ -93,9 +93,6 @@ def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smoot
     ``at_samples``: also return the resampled path at the recorded samples' own times
     (N, 4, 4), what a check of the smoothing against the samples needs.
     """
-    from scipy.interpolate import CubicSpline, make_smoothing_spline
-    from scipy.spatial.transform import Rotation, RotationSpline, Slerp
-
     t = finite_array(t_s, "t_s", (None,))
     P = finite_array(poses, "poses", (len(t), 4, 4))
     cycle = positive(cycle_s, "replay cycle_s")

@@ -30,6 +30,7 @@ from typing import Callable
 
 import mujoco
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from psvs_sim.errors import ConfigError, FileFormatError, InvalidInputError
 from psvs_sim.geometry import make_pose, matrix_to_quat_wxyz, rot_z, transform_points
@@ -102,8 +103,6 @@ def smooth_curve(points, closed: bool = False) -> GuidePath:
 
     Chord-length parameterised; ``closed`` makes it periodic.
     """
-    from scipy.interpolate import CubicSpline
-
     pts, knots = _chord_knots(points, closed, "smooth curve", 3 if closed else 4)
     spline = CubicSpline(knots, pts, bc_type="periodic" if closed else "not-a-knot")
     return GuidePath(lambda u: spline(np.asarray(u, dtype=float)), closed=closed)

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from matplotlib.figure import Figure
 
 from psvs_sim.control.pbvs import pbvs_twist_unchecked
 from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError, UnreachableError
@@ -303,8 +304,6 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
 
 def path_figure(taught: TaughtPath, true_dense: np.ndarray | None, title: str):
     """3-D figure in mm: recorded path as crosses (one every ten cycles), the true TOB path as a line."""
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(7.5, 6.0))
     ax = fig.add_subplot(projection="3d")
     rec = taught.states[:, :3]

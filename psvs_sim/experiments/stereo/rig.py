@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace as _dc_replace
 
 import numpy as np
 
-from psvs_sim.errors import ConfigError, InvalidInputError
+from psvs_sim.errors import ConfigError, FileFormatError, InvalidInputError
 from psvs_sim.fileio import require
 from psvs_sim.geometry import invert_pose, make_pose, rpy_to_matrix, transform_points
 from psvs_sim.validation import finite_array, int_in_range, pose_matrix, positive
@@ -160,8 +160,6 @@ class StereoRigConfig:
                        pose("T_rig_left_R_t_mm"), pose("T_rig_right_R_t_mm"),
                        require(d, "width_px", where), require(d, "height_px", where), pose("T_flange_rig_R_t_mm"))
         except (InvalidInputError, TypeError, ValueError, OverflowError) as exc:  # OverflowError: a JSON integer beyond any float
-            from psvs_sim.errors import FileFormatError
-
             raise FileFormatError(f"{where}: {exc}") from None
 
 
