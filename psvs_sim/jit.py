@@ -54,6 +54,7 @@ _STALE_AFTER_S = 24 * 3600.0
 #: machine code depends on.
 KERNEL_MODULES = (
     "jit.py",
+    "linalg.py",
     "optics/lens.py",
     "optics/projection.py",
     "optics/reconstruction.py",

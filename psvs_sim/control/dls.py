@@ -41,6 +41,7 @@ import numpy as np
 
 from psvs_sim.geometry import invert_pose, skew
 from psvs_sim.jit import kernel_input, njit
+from psvs_sim.linalg import cholesky, cholesky_solve
 from psvs_sim.validation import finite_vector
 
 
@@ -69,47 +70,6 @@ def manipulability(J: np.ndarray) -> float:
 
 
 @njit
-def _cholesky(A):
-    """Lower Cholesky factor of the symmetric matrix ``A`` and the product of its diagonal
-    (``sqrt(det A)``); that product is 0 when ``A`` is not positive definite."""
-    n = A.shape[0]
-    L = np.zeros((n, n))
-    det_root = 1.0
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return L, 0.0
-        L[j, j] = np.sqrt(s)
-        det_root *= L[j, j]
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    return L, det_root
-
-
-@njit
-def _cholesky_solve(L, x):
-    """``y`` with ``L L^T y = x``."""
-    n = L.shape[0]
-    z = np.empty(n)
-    for i in range(n):
-        s = x[i]
-        for k in range(i):
-            s -= L[i, k] * z[k]
-        z[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = z[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * z[k]
-        z[i] = s / L[i, i]
-    return z
-
-
-@njit
 def _dls(J, x, w0, mu_max):
     m, n = J.shape
     A = np.empty((m, m))
@@ -119,15 +79,15 @@ def _dls(J, x, w0, mu_max):
             for k in range(n):
                 s += J[i, k] * J[j, k]
             A[i, j] = A[j, i] = s
-    L, w = _cholesky(A)  # w = sqrt(det(J J^T)), 0 when singular
+    L, w = cholesky(A)  # w = sqrt(det(J J^T)), 0 when singular
     if w < w0:
         damping = mu_max * mu_max * (1.0 - w / w0) ** 2
         for i in range(m):
             A[i, i] += damping
-        L, ok = _cholesky(A)
+        L, ok = cholesky(A)
         if ok == 0.0:
             return np.full(n, np.nan)  # mu_max = 0 and J singular: no solution
-    y = _cholesky_solve(L, x)
+    y = cholesky_solve(L, x)
     qd = np.zeros(n)
     for k in range(n):
         for i in range(m):

@@ -330,7 +330,7 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     gate = float(settings.fit_gate_chi2)
     n, trip, *decision = _hypotheses(
         kernel_input(ii, np.int64), kernel_input(jj, np.int64), kernel_input(P), kernel_input(cov),
-        kernel_input(pop, np.int64), pose._model(target), pose._side_models(target), float(settings.model_sigma_m),
+        kernel_input(pop, np.int64), pose.model_points(target), pose.side_models(target), float(settings.model_sigma_m),
         gate, float(settings.apex_margin_chi2), pose.ITERATIONS, pose.TOL)
     if n == 0:
         return 0, None, None
@@ -340,21 +340,21 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
 @njit
 def _hypotheses(ii, jj, P, cov, pop, model, side_models, model_sigma_m, gate, margin, iterations, tol):
     """:func:`_consistent_triples` in one kernel: the distinct-blob triples, their gate
-    (:func:`psvs_sim.perception.pose._gate`), the ranking, and the identification
-    (:func:`psvs_sim.perception.pose._identify`) of every ranked triple, counting those that
+    (:func:`psvs_sim.perception.pose.gate_kernel`), the ranking, and the identification
+    (:func:`psvs_sim.perception.pose.identify_kernel`) of every ranked triple, counting those that
     pass (identified, or fitted within ``gate``). Returns (count, the first's triple (3,),
     then its identification's seven outputs); a non-finite identification ends the search
     and is returned as the first, so that its error is raised."""
     trip, P3, cov3 = _distinct_triples(ii, jj, P, cov)
-    chi2_gate = pose._gate(P3, cov3, side_models, model_sigma_m)
+    chi2_gate = pose.gate_kernel(P3, cov3, side_models, model_sigma_m)
     count, status0, best0, second0 = 0, 0, 0, 0
     trip0, order0 = np.zeros(3, np.int64), np.zeros(3, np.int64)
     chi2_0, T0, cov0 = np.zeros(3), np.zeros((4, 4)), np.zeros((6, 6))
     for t in _ranked_triples(trip, chi2_gate, pop, gate):
-        status, order, chi2, T, C, best, second = pose._identify(P3[t], cov3[t], model, model_sigma_m, gate, margin,
+        status, order, chi2, T, C, best, second = pose.identify_kernel(P3[t], cov3[t], model, model_sigma_m, gate, margin,
                                                                  iterations, tol)
-        if status == pose._NOT_FINITE or status == pose._OK or chi2.min() <= gate:
-            if count == 0 or status == pose._NOT_FINITE:
+        if status == pose.NOT_FINITE or status == pose.IDENTIFIED or chi2.min() <= gate:
+            if count == 0 or status == pose.NOT_FINITE:
                 # element by element: an array assigned to a slice compiles Numba's formatted
                 # shape-mismatch error, some seconds of every first start
                 for a in range(3):
@@ -366,7 +366,7 @@ def _hypotheses(ii, jj, P, cov, pop, model, side_models, model_sigma_m, gate, ma
                     for c in range(6):
                         cov0[a, c] = C[a, c]
                 status0, best0, second0 = status, best, second
-            if status == pose._NOT_FINITE:
+            if status == pose.NOT_FINITE:
                 return 1, trip0, status0, order0, chi2_0, T0, cov0, best0, second0
             count += 1
     return count, trip0, status0, order0, chi2_0, T0, cov0, best0, second0

@@ -25,9 +25,10 @@ the camera frame; the 6x6 pose covariance orders (tx, ty, tz [m], rx, ry, rz [ra
 is the first-order (J^T C^-1 J)^-1 of the weighted fit.
 
 Numerics: a frame's pose is a few hundred flops on 3x3 blocks, so the cores are Numba
-kernels (:mod:`psvs_sim.jit`) written as loops, one per computation; the public functions
-check their input, flatten batches to (N, ...) C-contiguous float64 (one compiled
-specialisation each) and call them. ``identify_leds`` is one kernel call.
+kernels (:mod:`psvs_sim.jit`) written as loops, one per computation, over the shared small
+linear algebra of :mod:`psvs_sim.linalg` (eigen-decomposition, solve, Rodrigues, Kabsch);
+the public functions check their input, flatten batches to (N, ...) C-contiguous float64
+(one compiled specialisation each) and call them. ``identify_leds`` is one kernel call.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ import numpy as np
 
 from psvs_sim.errors import InvalidInputError, ModelError
 from psvs_sim.jit import kernel_input, njit
+from psvs_sim.linalg import all_finite, argmin, copy_into, eigh3, exp_so3_into, inverse_into, kabsch_planar_into, solve_into, sorts_before
 from psvs_sim.targets import LedTarget
 
 #: chi^2 (3 dof) above which the measured triangle is not the target (p ~ 1e-4).
@@ -61,7 +63,7 @@ def side_lengths(points: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=16)
-def _model(target: LedTarget) -> np.ndarray:
+def model_points(target: LedTarget) -> np.ndarray:
     """The target's (3, 3) model LEDs, read-only (a frozen target: computed once); planar
     (z = 0 in the TOB frame), as the closed-form :func:`_kabsch` needs. Every kernel gets
     this array (read-only, C-contiguous float64), so each compiles once."""
@@ -75,13 +77,13 @@ def _model(target: LedTarget) -> np.ndarray:
 def gate_chi2(points: np.ndarray, point_cov: np.ndarray, target: LedTarget, model_sigma_m: float) -> np.ndarray:
     """(...,) a cheap, deliberately loose side-length chi^2 (the best apex choice) to
     discard pairings that are far from the target's triangle before the exact test
-    (:func:`_gate`)."""
+    (:func:`gate_kernel`)."""
     p, cov, lead = _batches(points, point_cov)
-    return _unbatch(_gate(p, cov, _side_models(target), float(model_sigma_m)), lead)
+    return _unbatch(gate_kernel(p, cov, side_models(target), float(model_sigma_m)), lead)
 
 
 @functools.lru_cache(maxsize=16)
-def _side_models(target: LedTarget) -> np.ndarray:
+def side_models(target: LedTarget) -> np.ndarray:
     """(3, 3) the target's side lengths for apex = vertex a (row a: the base opposite a)."""
     leg = np.hypot(target.height_m, target.base_m / 2)
     models = np.where(np.eye(3) > 0, target.base_m, leg)
@@ -114,22 +116,22 @@ def identify_leds(
     margin: float = APEX_MARGIN_CHI2,
 ) -> Identity:
     """Label three measured LED positions (any order) as apex, +y base, -y base (see module
-    doc); ``points`` (3, 3), ``point_cov`` (3, 3, 3). The decision is :func:`_identify`'s."""
+    doc); ``points`` (3, 3), ``point_cov`` (3, 3, 3). The decision is :func:`identify_kernel`'s."""
     p = _single(points, "points", (3, 3))
     cov = _single(point_cov, "point_cov", (3, 3, 3))
-    return identity(_identify(p, cov, _model(target), float(model_sigma_m), float(gate), float(margin), ITERATIONS, TOL),
+    return identity(identify_kernel(p, cov, model_points(target), float(model_sigma_m), float(gate), float(margin), ITERATIONS, TOL),
                     gate)
 
 
 def identity(decision, gate: float) -> Identity:
-    """The :class:`Identity` of :func:`_identify`'s ``decision`` tuple (the kernel's outputs;
+    """The :class:`Identity` of :func:`identify_kernel`'s ``decision`` tuple (the kernel's outputs;
     also for kernels of other modules that call it), identified under the chi^2 ``gate``."""
     status, order, chi2, T, covariance, best, second = decision
-    if status == _OK:
+    if status == IDENTIFIED:
         return Identity(tuple(order.tolist()), chi2, T, covariance)
-    if status == _NO_MATCH:
+    if status == NO_MATCH:
         return Identity(None, chi2, reason=f"the triangle does not match the target (chi2 {chi2[best]:.1f} > {gate})")
-    if status == _AMBIGUOUS:
+    if status == AMBIGUOUS:
         return Identity(None, chi2, reason=f"apex ambiguous: chi2 {chi2[best]:.1f} vs {chi2[second]:.1f} for another apex")
     raise InvalidInputError("identify_leds: points and point_cov must be finite")
 
@@ -144,7 +146,7 @@ def chi2_lower_bound(points: np.ndarray, point_cov: np.ndarray, target: LedTarge
     """
     p, cov, lead = _batches(points, point_cov, finite=True)
     _, e = _whitening(cov.reshape(-1, 3, 3), 0.0)
-    bound, T = _kabsch(p, np.ascontiguousarray(1.0 / e.reshape(-1, 3, 3)[..., -1]), _model(target))
+    bound, T = _kabsch(p, np.ascontiguousarray(1.0 / e.reshape(-1, 3, 3)[..., -1]), model_points(target))
     return (_unbatch(bound, lead), _unbatch(T, lead)) if pose else _unbatch(bound, lead)
 
 
@@ -163,7 +165,7 @@ def fit_pose_weighted(points: np.ndarray, point_cov: np.ndarray, target: LedTarg
     """
     extra = () if T0 is None else (_float(T0, "T0", (4, 4), finite=True),)
     p, cov, lead = _batches(points, point_cov, *extra, finite=True)
-    m = _model(target)
+    m = model_points(target)
     F, _ = _whitening(cov.reshape(-1, 3, 3), 0.0)
     if T0 is None:
         T0 = _kabsch(p, np.ones((len(p), 3)), m)[1]
@@ -184,7 +186,7 @@ def fit_covariance(T_cam_tob: np.ndarray, point_cov: np.ndarray, target: LedTarg
     F, _ = _whitening(_flat(cov, lead, (3, 3, 3)).reshape(-1, 3, 3), 0.0)
     T = _flat(T, lead, (4, 4))
     cov6 = np.empty((len(T), 6, 6))
-    _covariances(T, F.reshape(-1, 3, 3, 3), _model(target), cov6)
+    _covariances(T, F.reshape(-1, 3, 3, 3), model_points(target), cov6)
     return _unbatch(cov6, lead)
 
 
@@ -192,7 +194,7 @@ def fit_pose(points: np.ndarray, target: LedTarget) -> np.ndarray:
     """``T_cam_tob`` (4x4) fitting the model LEDs to measured ones in LED order (the
     unweighted Kabsch/Horn fit); (..., 3, 3) batches allowed."""
     p, lead = _batch(points, "points", (3, 3), finite=True)
-    return _unbatch(_kabsch(p, np.ones((len(p), 3)), _model(target))[1], lead)
+    return _unbatch(_kabsch(p, np.ones((len(p), 3)), model_points(target))[1], lead)
 
 
 def _float(x, name: str, tail: tuple[int, ...], finite: bool = False) -> np.ndarray:
@@ -249,7 +251,7 @@ def _single(x, name, shape):
 # array (the model LEDs read-only) or a plain scalar. Non-finite values propagate as NaN
 # (comparisons written so that NaN takes the branch NumPy's code took); nothing raises.
 
-_OK, _NO_MATCH, _AMBIGUOUS, _NOT_FINITE = 0, 1, 2, 3
+IDENTIFIED, NO_MATCH, AMBIGUOUS, NOT_FINITE = 0, 1, 2, 3
 
 #: LED orders (rows: apex = vertex 0, 1, 2) by the sign of (P1 - P0) x (P2 - P0) . c, see
 #: :func:`_orders`: index 0 for a negative sign, 1 for zero, 2 for positive.
@@ -294,7 +296,7 @@ def _sides(p):
 
 
 @njit
-def _gate(p, cov, side_models, model_sigma_m):
+def gate_kernel(p, cov, side_models, model_sigma_m):
     """(N,) the gate chi^2 of :func:`gate_chi2`: min over the apex choice r of
     sum_a (s_a - model_ra)^2 / var_a for the side lengths s of (N, 3, 3) triangles.
 
@@ -327,71 +329,6 @@ def _gate(p, cov, side_models, model_sigma_m):
 
 
 @njit
-def _eigh3(C, e, V):
-    """Eigen-decomposition of a symmetric 3x3 ``C`` (its lower triangle, as numpy.linalg.eigh
-    reads): eigenvalues ``e`` ascending and orthonormal eigenvectors in the columns of ``V``.
-
-    Cyclic Jacobi rotations (Golub & Van Loan, sym.schur2): each zeroes one off-diagonal
-    element of A <- J^T A J; convergence is quadratic (a 3x3 covariance needs 3-5 sweeps),
-    and Jacobi is at least as accurate as the QR algorithm, also for the small eigenvalues
-    of an elongated (depth-dominated) covariance. An element too small to change either
-    diagonal entry is dropped as zero; a fixed sweep limit bounds a NaN input.
-    """
-    a00, a11, a22 = C[0, 0], C[1, 1], C[2, 2]
-    a01, a02, a12 = C[1, 0], C[2, 0], C[2, 1]
-    A = np.empty((3, 3))
-    A[0, 0], A[1, 1], A[2, 2] = a00, a11, a22
-    A[0, 1] = A[1, 0] = a01
-    A[0, 2] = A[2, 0] = a02
-    A[1, 2] = A[2, 1] = a12
-    for i in range(3):
-        for j in range(3):
-            V[i, j] = 1.0 if i == j else 0.0
-    for _ in range(30):
-        if A[0, 1] == 0.0 and A[0, 2] == 0.0 and A[1, 2] == 0.0:
-            break
-        for k in range(3):
-            p, q, r = (0, 1, 2) if k == 0 else ((0, 2, 1) if k == 1 else (1, 2, 0))
-            apq, app, aqq = A[p, q], A[p, p], A[q, q]
-            g = 100.0 * abs(apq)
-            if abs(app) + g == abs(app) and abs(aqq) + g == abs(aqq):
-                A[p, q] = A[q, p] = 0.0  # below rounding of both diagonal entries
-                continue
-            theta = (aqq - app) / (2.0 * apq)
-            if abs(theta) > 1e150:  # theta^2 would overflow: t ~ 1 / (2 theta)
-                t = 0.5 / theta
-            else:
-                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
-                if theta < 0.0:
-                    t = -t
-            c = 1.0 / math.sqrt(t * t + 1.0)
-            s = t * c
-            A[p, p] = app - t * apq
-            A[q, q] = aqq + t * apq
-            A[p, q] = A[q, p] = 0.0
-            arp, arq = A[r, p], A[r, q]
-            A[r, p] = A[p, r] = c * arp - s * arq
-            A[r, q] = A[q, r] = s * arp + c * arq
-            for i in range(3):
-                vip, viq = V[i, p], V[i, q]
-                V[i, p] = c * vip - s * viq
-                V[i, q] = s * vip + c * viq
-    # ascending order (a NaN input leaves NaN everywhere whatever the order)
-    i0, i1, i2 = 0, 1, 2
-    if A[i1, i1] < A[i0, i0]:
-        i0, i1 = i1, i0
-    if A[i2, i2] < A[i1, i1]:
-        i1, i2 = i2, i1
-        if A[i1, i1] < A[i0, i0]:
-            i0, i1 = i1, i0
-    d0, d1, d2 = A[i0, i0], A[i1, i1], A[i2, i2]
-    for i in range(3):
-        v0, v1, v2 = V[i, i0], V[i, i1], V[i, i2]
-        V[i, 0], V[i, 1], V[i, 2] = v0, v1, v2
-    e[0], e[1], e[2] = d0, d1, d2
-
-
-@njit
 def _whiten_rows(e, V, added_variance, F):
     """F = diag(e + k)^-1/2 V^T (``k`` = ``added_variance``) from C = V diag(e) V^T: F^T F =
     (C + k I)^-1, so F r has unit covariance; C + k I has C's eigenvectors, so one
@@ -411,7 +348,7 @@ def _whitening(cov, added_variance):
     e = np.empty((cov.shape[0], 3))
     V = np.empty((3, 3))
     for n in range(cov.shape[0]):
-        _eigh3(cov[n], e[n], V)
+        eigh3(cov[n], e[n], V)
         _whiten_rows(e[n], V, added_variance, F[n])
         for i in range(3):
             e[n, i] += added_variance
@@ -419,129 +356,12 @@ def _whitening(cov, added_variance):
 
 
 @njit
-def _kabsch_into(p, w, m, T):
-    """Minimum over rigid motions of sum_k w_k |p_k - R m_k - t|^2 (returned) and its T
-    (written into ``T`` (4, 4)), for points ``p`` (3, 3), weights ``w`` (3,) and PLANAR model
-    points ``m`` (3, 3) (z = 0, as :class:`LedTarget`'s), in closed form.
-
-    With centred points p'_k, m'_k (weighted centroids; t maps one onto the other) the
-    model's z = 0 leaves only R's first two columns A (3x2, orthonormal) in play: A
-    maximises tr(A^T B), B = sum_k w_k p'_k m'_k^T (3x2), so A is B's polar factor
-    B (B^T B)^-1/2 and the maximum is B's nuclear norm sqrt(tr S + 2 sqrt(det S)),
-    S = B^T B (the 2x2 square root (S + sqrt(det S) I) / that norm); R = [A, a_1 x a_2]
-    is a rotation whatever B, so no reflection case. A (near-)collinear measured triangle
-    has a singular S: its bound is still exact and finite, and its rotation comes from
-    B's SVD (:func:`_polar_singular`; any polar factor is optimal there).
-    """
-    ws = w[0] + w[1] + w[2]
-    wn0, wn1, wn2 = w[0] / ws, w[1] / ws, w[2] / ws
-    pb = np.empty(3)  # weighted centroids
-    for i in range(3):
-        pb[i] = wn0 * p[0, i] + wn1 * p[1, i] + wn2 * p[2, i]
-    mb0 = wn0 * m[0, 0] + wn1 * m[1, 0] + wn2 * m[2, 0]
-    mb1 = wn0 * m[0, 1] + wn1 * m[1, 1] + wn2 * m[2, 1]
-    B = np.zeros((3, 2))
-    sp, sm = 0.0, 0.0  # sum_k w_k |p'_k|^2, sum_k w_k |m'_k|^2
-    for k in range(3):
-        mc0, mc1 = m[k, 0] - mb0, m[k, 1] - mb1
-        sm += mc0 * mc0 * w[k] + mc1 * mc1 * w[k]
-        for i in range(3):
-            pc = p[k, i] - pb[i]
-            pw = pc * w[k]
-            sp += pw * pc
-            B[i, 0] += pw * mc0
-            B[i, 1] += pw * mc1
-    x0, y0, z0, x1, y1, z1 = B[0, 0], B[1, 0], B[2, 0], B[0, 1], B[1, 1], B[2, 1]  # b_0, b_1
-    S00, S01, S11 = x0 * x0 + y0 * y0 + z0 * z0, x0 * x1 + y0 * y1 + z0 * z1, x1 * x1 + y1 * y1 + z1 * z1
-    c0, c1, c2 = y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1  # b_0 x b_1
-    sq = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)  # sqrt(det S) = sigma_1 sigma_2 = |b_0 x b_1|: no cancellation
-    tr = S00 + S11
-    nuc = math.sqrt(tr + 2.0 * sq)  # sigma_1 + sigma_2
-    bound = sp + sm - 2.0 * nuc
-    if bound < 0.0:
-        bound = 0.0
-    for i in range(4):
-        for j in range(4):
-            T[i, j] = 0.0
-    if sq > 1e-6 * tr:
-        # A = B (S + sq I)^-1 nuc = B adj(S + sq I) / (sq nuc), adj(S + sq I) = (tr + sq) I - S;
-        # det of that 2x2 factor is 1 / sq, so a_0 x a_1 = (b_0 x b_1) / sq
-        d, sqd = max(sq * nuc, 1e-300), max(sq, 1e-300)
-        for i in range(3):
-            T[i, 0] = (B[i, 0] * (tr + sq - S00) - B[i, 1] * S01) / d
-            T[i, 1] = (B[i, 1] * (tr + sq - S11) - B[i, 0] * S01) / d
-        T[0, 2], T[1, 2], T[2, 2] = c0 / sqd, c1 / sqd, c2 / sqd
-    else:  # sigma_2 / sigma_1 below ~1e-6 (or NaN)
-        _polar_singular(B, S00, S01, S11, T)
-    for i in range(3):  # model centroid onto the measured one
-        T[i, 3] = pb[i] - (T[i, 0] * mb0 + T[i, 1] * mb1)
-    T[3, 3] = 1.0
-    return bound
-
-
-@njit
-def _polar_singular(B, S00, S01, S11, T):
-    """T[:3, :3] <- [A, a_0 x a_1] for a polar factor A = U V^T of B = U diag(sigma) V^T
-    (3x2) when sigma_2 << sigma_1, from the SVD in closed form: V = [v_1, v_2] are the
-    eigenvectors of S = B^T B (angle phi = atan2(2 S_01, S_00 - S_11) / 2, well conditioned
-    with the gap sigma_1^2 - sigma_2^2), u_1 = B v_1 / sigma_1, u_2 = B v_2 orthogonalised
-    against u_1 and normalised (the direction of sigma_2 u_2 to the same relative accuracy
-    as LAPACK's), or any unit vector normal to u_1 when B v_2 vanishes (then every choice
-    is optimal). B = 0 gives the identity, as the SVD."""
-    if not _finite(B):
-        for i in range(3):
-            for j in range(3):
-                T[i, j] = np.nan
-        return
-    phi = 0.5 * math.atan2(2.0 * S01, S00 - S11)
-    c, s = math.cos(phi), math.sin(phi)
-    u1, u2 = np.empty(3), np.empty(3)
-    for i in range(3):
-        u1[i] = B[i, 0] * c + B[i, 1] * s
-        u2[i] = B[i, 1] * c - B[i, 0] * s
-    n1 = math.sqrt(u1[0] * u1[0] + u1[1] * u1[1] + u1[2] * u1[2])
-    if n1 > 0.0:
-        for i in range(3):
-            u1[i] /= n1
-    else:
-        u1[0], u1[1], u1[2] = 1.0, 0.0, 0.0
-    n2 = _orthogonalise(u2, u1)
-    if not n2 > 0.0:  # B v_2 = 0: the axis least along u_1, made normal to it
-        j = 0
-        for i in range(1, 3):
-            if abs(u1[i]) < abs(u1[j]):
-                j = i
-        u2[0], u2[1], u2[2] = 0.0, 0.0, 0.0
-        u2[j] = 1.0
-        n2 = _orthogonalise(u2, u1)
-    for i in range(3):
-        u2[i] /= n2
-    for i in range(3):  # A = u_1 v_1^T + u_2 v_2^T
-        T[i, 0] = u1[i] * c - u2[i] * s
-        T[i, 1] = u1[i] * s + u2[i] * c
-    T[0, 2] = T[1, 0] * T[2, 1] - T[2, 0] * T[1, 1]
-    T[1, 2] = T[2, 0] * T[0, 1] - T[0, 0] * T[2, 1]
-    T[2, 2] = T[0, 0] * T[1, 1] - T[1, 0] * T[0, 1]
-
-
-@njit
-def _orthogonalise(x, u):
-    """x <- x minus its component along the unit vector u (twice: classical Gram-Schmidt
-    keeps orthogonality to rounding only when repeated); returns |x|."""
-    for _ in range(2):
-        d = u[0] * x[0] + u[1] * x[1] + u[2] * x[2]
-        for i in range(3):
-            x[i] -= d * u[i]
-    return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-
-
-@njit
 def _kabsch(p, w, m):
-    """(bound (N,), T (N, 4, 4)) of :func:`_kabsch_into` for (N, 3, 3) points, (N, 3) weights."""
+    """(bound (N,), T (N, 4, 4)) of :func:`kabsch_planar_into` for (N, 3, 3) points, (N, 3) weights."""
     bound = np.empty(p.shape[0])
     T = np.empty((p.shape[0], 4, 4))
     for n in range(p.shape[0]):
-        bound[n] = _kabsch_into(p[n], w[n], m, T[n])
+        bound[n] = kabsch_planar_into(p[n], w[n], m, T[n])
     return bound, T
 
 
@@ -587,72 +407,6 @@ def _normal_equations(F, q, rw, H, g):
                 s += J[r, a] * J[r, b]
             H[a, b] = s
             H[b, a] = s
-
-
-@njit
-def _solve_into(A, X):
-    """X <- A^-1 X for A (n, n), X (n, k) by Gaussian elimination with partial pivoting
-    (LAPACK's gesv, as numpy.linalg.solve/inv); A is overwritten. A singular A gives
-    inf/NaN, not an exception."""
-    n = A.shape[0]
-    for j in range(n):
-        piv, best = j, abs(A[j, j])
-        for i in range(j + 1, n):
-            if abs(A[i, j]) > best:
-                piv, best = i, abs(A[i, j])
-        if piv != j:
-            for c in range(n):
-                A[j, c], A[piv, c] = A[piv, c], A[j, c]
-            for c in range(X.shape[1]):
-                X[j, c], X[piv, c] = X[piv, c], X[j, c]
-        for i in range(j + 1, n):
-            f = A[i, j] / A[j, j]
-            for c in range(j + 1, n):
-                A[i, c] -= f * A[j, c]
-            for c in range(X.shape[1]):
-                X[i, c] -= f * X[j, c]
-    for j in range(n - 1, -1, -1):
-        for c in range(X.shape[1]):
-            s = X[j, c]
-            for i in range(j + 1, n):
-                s -= A[j, i] * X[i, c]
-            X[j, c] = s / A[j, j]
-
-
-@njit
-def _inverse_into(H, out):
-    """out <- H^-1 (6, 6) (H is kept)."""
-    A = H.copy()
-    for i in range(6):
-        for j in range(6):
-            out[i, j] = 1.0 if i == j else 0.0
-    _solve_into(A, out)
-
-
-@njit
-def _exp_so3_into(w, E):
-    """Rodrigues' formula: E = exp([w]_x) = I + sin(a)/a W + 2 (sin(a/2) / a)^2 W^2.
-
-    The half-angle form of (1 - cos a) / a^2 has no cancellation, so both coefficients are
-    exact to rounding for any a > 0 however small; a = 0 (W = 0) only needs a finite
-    stand-in for a.
-    """
-    a = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-    if not a > 1e-300:
-        a = max(a, 1e-300)  # (NaN stays NaN, as np.maximum)
-    h = math.sin(0.5 * a) / a
-    c1, c2 = math.sin(a) / a, 2.0 * h * h
-    x, y, z = w[0], w[1], w[2]
-    # W = [w]_x; W^2 = w w^T - |w|^2 I
-    E[0, 0] = 1.0 + c2 * (-y * y - z * z)
-    E[1, 1] = 1.0 + c2 * (-x * x - z * z)
-    E[2, 2] = 1.0 + c2 * (-x * x - y * y)
-    E[0, 1] = -c1 * z + c2 * (x * y)
-    E[1, 0] = c1 * z + c2 * (x * y)
-    E[0, 2] = c1 * y + c2 * (x * z)
-    E[2, 0] = -c1 * y + c2 * (x * z)
-    E[1, 2] = -c1 * x + c2 * (y * z)
-    E[2, 1] = c1 * x + c2 * (y * z)
 
 
 @njit
@@ -702,7 +456,7 @@ def _fit(p, F, m, iterations, tol, T0, cov):
         if covariance and it > 0:
             done = True
             for n in range(N):
-                _inverse_into(H[n], cov[n])
+                inverse_into(H[n], cov[n])
                 s = 0.0
                 for j in range(6):
                     v = 0.0
@@ -720,7 +474,7 @@ def _fit(p, F, m, iterations, tol, T0, cov):
                 for j in range(6):
                     A[i, j] = H[n, i, j] * (1.0 + lam[n]) if i == j else H[n, i, j]
                 x[i, 0] = g[n, i]
-            _solve_into(A, x)
+            solve_into(A, x)
             s = 0.0
             for i in range(6):
                 delta[n, i] = -x[i, 0]
@@ -731,17 +485,17 @@ def _fit(p, F, m, iterations, tol, T0, cov):
             break
         H_at_pose, have_inverse = False, False
         for n in range(N):
-            _exp_so3_into(delta[n, 3:], E)
+            exp_so3_into(delta[n, 3:], E)
             for i in range(3):
                 for j in range(3):
                     Rn[i, j] = E[i, 0] * R[n, 0, j] + E[i, 1] * R[n, 1, j] + E[i, 2] * R[n, 2, j]
                 tn[i] = t[n, i] + delta[n, i]
             chin = _residuals(p[n], F[n], m, Rn, tn, qn, rn)
             if chin < chi2[n]:
-                _copy(Rn, R[n])
-                _copy(tn, t[n])
-                _copy(qn, q[n])
-                _copy(rn, rw[n])
+                copy_into(Rn, R[n])
+                copy_into(tn, t[n])
+                copy_into(qn, q[n])
+                copy_into(rn, rw[n])
                 chi2[n] = chin
                 lam[n] *= 0.1
             else:
@@ -758,7 +512,7 @@ def _fit(p, F, m, iterations, tol, T0, cov):
             _covariances(T, F, m, cov)
         elif not have_inverse:
             for n in range(N):
-                _inverse_into(H[n], cov[n])
+                inverse_into(H[n], cov[n])
     return T, chi2
 
 
@@ -773,51 +527,14 @@ def _covariances(T, F, m, cov):
             for i in range(3):
                 q[k, i] = T[n, i, 0] * m[k, 0] + T[n, i, 1] * m[k, 1] + T[n, i, 2] * m[k, 2]
         _normal_equations(F[n], q, zero, H, g)
-        _inverse_into(H, cov[n])
+        inverse_into(H, cov[n])
 
 
 @njit
-def _copy(src, dst):
-    """dst <- src for C-contiguous arrays of one size (a loop: NumPy-style slice assignment
-    compiles a shape check with its error message each time, seconds of compile time)."""
-    s, d = src.reshape(src.size), dst.reshape(dst.size)
-    for i in range(s.size):
-        d[i] = s[i]
-
-
-@njit
-def _finite(a):
-    """No NaN or inf in the C-contiguous array ``a``."""
-    x = a.reshape(a.size)
-    for i in range(x.size):
-        if not math.isfinite(x[i]):
-            return False
-    return True
-
-
-@njit
-def _before(a, b):
-    """a sorts before b in np.sort (NaN last)."""
-    return a < b or (b != b and a == a)
-
-
-@njit
-def _first_min(x):
-    """Index of the smallest entry, the first NaN if any (np.argmin)."""
-    best = 0
-    for i in range(1, x.shape[0]):
-        if x[best] != x[best]:
-            break
-        if x[i] < x[best] or x[i] != x[i]:
-            best = i
-    return best
-
-
-@njit
-def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
+def identify_kernel(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
     """The decision of :func:`identify_leds` for measured points ``p`` (3, 3) with
     covariances ``cov`` (3, 3, 3): (status, order (3,), chi^2 (3,), T (4, 4), covariance
-    (6, 6), best, second apex choice); T and covariance only mean something for _OK.
+    (6, 6), best, second apex choice); T and covariance only mean something for IDENTIFIED.
 
     Each labelling's test chi^2 is its weighted-fit minimum under the pixel noise plus the
     model's error (each point's covariance + model_sigma^2 / 2 I); the pose and its
@@ -835,14 +552,14 @@ def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
     """
     # one return at the end (each return of this tuple of arrays is code of its own)
     orders = _orders(p)
-    status, best, second, chi2 = _NOT_FINITE, 0, 0, np.full(3, np.nan)
+    status, best, second, chi2 = NOT_FINITE, 0, 0, np.full(3, np.nan)
     T_fits, cov_fits, fit = np.empty((1, 4, 4)), np.empty((1, 6, 6)), 0  # the pose: element fit
-    if _finite(p) and _finite(cov):
+    if all_finite(p) and all_finite(cov):
         added = model_sigma_m * model_sigma_m / 2
         W = np.empty((2, 3, 3, 3))  # [test, pose] whitening per measured point
         w, e, V = np.empty(3), np.empty(3), np.empty((3, 3))
         for k in range(3):
-            _eigh3(cov[k], e, V)
+            eigh3(cov[k], e, V)
             _whiten_rows(e, V, added, W[0, k])
             _whiten_rows(e, V, 0.0, W[1, k])
             w[k] = 1.0 / (e[2] + added)  # a measured point's weight, whatever its label
@@ -852,7 +569,7 @@ def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
             for k in range(3):
                 wo[a, k] = w[orders[a, k]]
         bound, T_bound = _kabsch(P, wo, m)
-        first = _first_min(bound)
+        first = argmin(bound)
         both = np.arange(2)  # the test's whitening, the pose's
         P2, F2 = _labelled(p, W, orders, np.full(2, first), both)
         cov2 = np.empty((2, 6, 6))
@@ -865,26 +582,26 @@ def _identify(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
         if ok:
             chi2 = bound.copy()
             chi2[first] = test
-            status, best, second, T_fits, cov_fits, fit = _OK, first, first, T2, cov2, 1
+            status, best, second, T_fits, cov_fits, fit = IDENTIFIED, first, first, T2, cov2, 1
         else:
             T3, chi2 = _fit(P, F3, m, iterations, tol, _kabsch(P, np.ones((3, 3)), m)[1], np.empty((0, 6, 6)))
             # best and runner-up as np.argsort ranks them (insertion sort: stable, NaN last)
             best, second, third = 0, 1, 2
-            if _before(chi2[second], chi2[best]):
+            if sorts_before(chi2[second], chi2[best]):
                 best, second = second, best
-            if _before(chi2[third], chi2[second]):
+            if sorts_before(chi2[third], chi2[second]):
                 second, third = third, second
-                if _before(chi2[second], chi2[best]):
+                if sorts_before(chi2[second], chi2[best]):
                     best, second = second, best
             if chi2[best] > gate:
-                status = _NO_MATCH
+                status = NO_MATCH
             elif chi2[second] - chi2[best] < margin:
-                status = _AMBIGUOUS
+                status = AMBIGUOUS
             else:
                 P1, F1 = _labelled(p, W, orders, np.full(1, best), both[1:])
                 cov_fits = np.empty((1, 6, 6))
                 T_fits, _ = _fit(P1, F1, m, iterations, tol, _rows(T3, np.full(1, best)), cov_fits)
-                status = _OK
+                status = IDENTIFIED
     return status, orders[best], chi2, T_fits[fit], cov_fits[fit], best, second
 
 

@@ -20,7 +20,7 @@ def _weighted_kabsch(p, w, m):
     """The kernel ``pose._kabsch`` of one triangle: min over rigid motions of
     sum_k w_k |p_k - R m_k - t|^2 and its T (4, 4), for planar model points ``m``."""
     m = kernel_input(m).copy()
-    m.setflags(write=False)  # the type pose._model gives every kernel
+    m.setflags(write=False)  # the type pose.model_points gives every kernel
     bound, T = pose._kabsch(kernel_input(p)[None], kernel_input(w)[None], m)
     return bound[0], T[0]
 

@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import make_pose, rpy_to_matrix, transform_points
+from psvs_sim import linalg
 from psvs_sim.perception import pose
 from psvs_sim.targets import LedTarget
 
@@ -35,7 +36,7 @@ def _scene(rng, sigma=2e-3):
 
 def _eigh(C):
     e, V = np.empty(3), np.empty((3, 3))
-    pose._eigh3(np.ascontiguousarray(C), e, V)
+    linalg.eigh3(np.ascontiguousarray(C), e, V)
     return e, V
 
 
@@ -81,13 +82,13 @@ def test_gaussian_elimination_matches_numpy_solve_and_inverse():
         H = Q @ np.diag(10.0 ** rng.uniform(-5, 5, 6)) @ Q.T
         b = rng.normal(size=(6, 1))
         x = b.copy()
-        pose._solve_into(H.copy(), x)
+        linalg.solve_into(H.copy(), x)
         ref = np.linalg.solve(H, b)
         cond = np.linalg.cond(H)
         assert np.abs(x - ref).max() <= 1e-14 * cond * np.abs(ref).max()
         assert np.abs(H @ x - b).max() <= 1e-14 * np.abs(H).max() * np.abs(x).max()
         inv = np.empty((6, 6))
-        pose._inverse_into(H, inv)
+        linalg.inverse_into(H, inv)
         assert np.abs(inv - np.linalg.inv(H)).max() <= 1e-14 * cond * np.abs(inv).max()
 
 
@@ -98,7 +99,7 @@ def test_rodrigues_equals_scipy_rotation_vectors(angle):
         axis = rng.normal(size=3)
         w = axis / np.linalg.norm(axis) * angle
         E = np.empty((3, 3))
-        pose._exp_so3_into(w, E)
+        linalg.exp_so3_into(w, E)
         assert np.abs(E - Rotation.from_rotvec(w).as_matrix()).max() < 2e-16 * 4
 
 
@@ -168,7 +169,7 @@ def test_polar_factor_of_near_collinear_triangles_equals_the_svd_one():
             sv = np.linalg.svd(B, compute_uv=False)
             assert sv[1] / sv[0] < 1e-6  # the fallback's regime
             T = np.zeros((4, 4))
-            pose._polar_singular(np.ascontiguousarray(B), S[0, 0], S[0, 1], S[1, 1], T)
+            linalg.polar_factor_singular(np.ascontiguousarray(B), S[0, 0], S[0, 1], S[1, 1], T)
             U, _, Vt = np.linalg.svd(B, full_matrices=False)
             # the direction of sigma_2 u_2 is known to eps sigma_1 / sigma_2 (LAPACK's too)
             assert np.abs(T[:3, :2] - U @ Vt).max() < 1e-15 * sv[0] / sv[1] * 100
@@ -238,18 +239,18 @@ def test_nan_never_raises_inside_a_kernel():
     """The kernels take whatever reaches them (the wrappers check first) and return NaN."""
     rng = np.random.default_rng(9)
     P, C = _scene(rng)
-    m = pose._model(TARGET)
+    m = pose.model_points(TARGET)
     nan3 = np.full((3, 3), np.nan)
     e, V = _eigh(nan3)
     assert np.isnan(e).all()
-    assert pose._identify(nan3, C, m, 2.5e-4, 21.0, 16.0, pose.ITERATIONS, pose.TOL)[0] == pose._NOT_FINITE
+    assert pose.identify_kernel(nan3, C, m, 2.5e-4, 21.0, 16.0, pose.ITERATIONS, pose.TOL)[0] == pose.NOT_FINITE
     bound, T = pose._kabsch(P[None], np.full((1, 3), np.nan), m)
     assert np.isnan(bound).all() and np.isnan(T[0, :3]).all()
     F = np.full((1, 3, 3, 3), np.nan)
     cov = np.empty((1, 6, 6))
     T, chi2 = pose._fit(P[None], F, m, pose.ITERATIONS, pose.TOL, make_pose()[None], cov)
     assert np.isnan(chi2).all() and np.isnan(cov).all()
-    assert np.isnan(pose._gate(nan3[None], C[None], pose._side_models(TARGET), 2.5e-4)).all()
+    assert np.isnan(pose.gate_kernel(nan3[None], C[None], pose.side_models(TARGET), 2.5e-4)).all()
     # a singular (zero) covariance: no exception, no pose covariance
     ident = pose.identify_leds(transform_points(make_pose(t=[0, 0, 0.5]), TARGET.led_positions()), np.zeros((3, 3, 3)), TARGET, 1e-4)
     assert ident.ok and np.isnan(ident.covariance).all()
@@ -273,5 +274,5 @@ def test_each_kernel_is_compiled_once():
     pose.side_lengths(Pr)
     pose.fit_covariance(make_pose(t=[0, 0, 0.5]), C, TARGET)
     kernels = {k: v for k, v in vars(pose).items() if isinstance(v, numba.core.registry.CPUDispatcher)}
-    for name in ("_orders", "_sides", "_gate", "_whitening", "_kabsch", "_fit", "_covariances", "_identify"):
+    for name in ("_orders", "_sides", "gate_kernel", "_whitening", "_kabsch", "_fit", "_covariances", "identify_kernel"):
         assert len(kernels[name].signatures) == 1, (name, kernels[name].signatures)
