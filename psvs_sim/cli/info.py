@@ -9,22 +9,14 @@ def add_arguments(p) -> None:
 
 
 def collect(robot: str) -> dict:
-    import platform
-    from importlib.metadata import PackageNotFoundError, version
-
     import numpy as np
 
+    from psvs_sim.provenance import library_versions
     from psvs_sim.robot import Kinematics, model_path
     from psvs_sim.robot.workspace import reach_m
 
     kin = Kinematics(robot)
     lim = kin.limits
-    versions = {"python": platform.python_version()}
-    for dist in ("psvs-sim", "mujoco", "pin", "numpy", "ruckig", "opencv-python-headless", "gymnasium", "scipy", "numba"):
-        try:
-            versions[dist] = version(dist)
-        except PackageNotFoundError:
-            versions[dist] = None
     deg = lambda a: np.round(np.degrees(a), 6).tolist()  # noqa: E731
     return {
         "robot": robot,
@@ -36,7 +28,7 @@ def collect(robot: str) -> dict:
         "jerk_limits_deg_s3": deg(lim.jerk),
         "robot_mjcf": str(model_path(robot)),
         "scene_mjcf": str(model_path(robot, scene=True)),
-        "versions": versions,
+        "versions": library_versions(),
     }
 
 
