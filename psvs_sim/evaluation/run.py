@@ -39,25 +39,11 @@ from psvs_sim.evaluation.engines import Task, check_engine, run_tasks
 from psvs_sim.evaluation.ports import RemoteControllers, check_remote_engine
 from psvs_sim.evaluation.summary import breakpoints, jsonable, summarize
 from psvs_sim.evaluation.suite import load_suite, save_suite
+from psvs_sim.provenance import library_versions
 
 RUN_SCHEMA, SUMMARY_SCHEMA, SCHEMA_VERSION = "psvs_sim.evaluation_run", "psvs_sim.evaluation_summary", 1
 SUMMARY_UNITS = {"convergence_time": "s", "final_position_error": "mm", "final_orientation_error": "deg",
                  "success_rate": "0..1", "sweep_value": "the unit in the axis name"}
-VERSIONED = ("psvs-sim", "mujoco", "gymnasium", "numpy", "scipy", "numba", "pin", "ruckig", "opencv-python-headless")
-
-
-def versions(extra: tuple[str, ...] = ()) -> dict:
-    """The Python and library versions a run's numbers depend on."""
-    import platform
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version()}
-    for dist in VERSIONED + extra:
-        try:
-            out[dist] = version(dist)
-        except PackageNotFoundError:
-            out[dist] = None
-    return out
 
 
 def check_worlds(suite) -> None:
@@ -111,6 +97,20 @@ class Progress:
     def close(self) -> None:
         if self.tty:
             print(file=self.stream, flush=True)
+
+
+def episode_row(controller: str, variation, seed: int, measured: dict) -> dict:
+    """One row of ``episodes.csv``: the episode's controller, variation and seed, and what it measured."""
+    return {"controller": controller, "variation": variation.name, "axis": variation.axis,
+            "sweep_value": variation.value, "seed": seed, **measured}
+
+
+def suite_tasks(spec, controller: int, suite, seeds, skip=frozenset()) -> list[Task]:
+    """The episodes of ``spec`` (index ``controller`` of the run) on every variation of
+    ``suite`` from ``seeds``, but those whose (spec text, variation name, seed) is in ``skip``."""
+    return [Task(controller, v.index, seed, spec, v.scenario, suite.max_episode_steps,
+                 (("variation", v.name), ("axis", v.axis), ("sweep_value", v.value)))
+            for v in suite.variations for seed in seeds if (spec.text, v.name, seed) not in skip]
 
 
 def _plan_record(suite, specs, episodes: int) -> dict:
@@ -186,18 +186,13 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
             if key in done:
                 raise InvalidInputError(f"--resume: {csv_path} holds the episode {key} twice")
             done[key] = r
-    tasks = [Task(ci, v.index, seed, spec, v.scenario, suite.max_episode_steps,
-                  (("variation", v.name), ("axis", v.axis), ("sweep_value", v.value)))
-             for ci, spec in enumerate(specs) for v in suite.variations for seed in seeds
-             if (spec.text, v.name, seed) not in done]
+    tasks = [t for ci, spec in enumerate(specs) for t in suite_tasks(spec, ci, suite, seeds, done)]
     rows = list(done.values())
     bar = None
 
     def finished(result) -> None:
         ci, vi, seed, measured = result
-        v = suite.variations[vi]
-        row = {"controller": names[ci], "variation": v.name, "axis": v.axis, "sweep_value": v.value, "seed": seed,
-               **measured}
+        row = episode_row(names[ci], suite.variations[vi], seed, measured)
         log.append(row)
         rows.append(row)
         ports.finished(specs[ci])
@@ -221,7 +216,7 @@ def evaluate(suite_ref, controllers: list[str], out, episodes: int | None = None
                                      "--out", "NEW_FOLDER"])
                 write_json_document(run_path, RUN_SCHEMA, SCHEMA_VERSION, {"episodes_per_variation": "episodes"}, {
                     "plan": plan, "suite_file": "suite.json", "engine": engine, "workers": workers,
-                    "versions": versions(("ray",) if engine == "ray" else ()), "command": repeat})
+                    "versions": library_versions(("ray",) if engine == "ray" else ()), "command": repeat})
             bar = Progress(len(specs) * len(suite.variations) * len(seeds), len(done)) if progress else None
             with table.EpisodeLog(csv_path) as log:
                 run_tasks(tasks, finished, engine, workers, ray_address)
