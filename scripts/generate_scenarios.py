@@ -76,6 +76,9 @@ VARIANTS = {
     "dropout20": {
         "description": "Paradigm 1 with a random start; 20 % of the camera frames never arrive.",
         "start": RANDOM_START, "disturbances": {"frame_dropout_probability": 0.2}},
+    "latency100_dropout20": {
+        "description": "Paradigm 1 with a random start, 100 ms latency and 20 % of the frames lost (residual learning's bench).",
+        "start": RANDOM_START, "timing": {"latency_s": 0.1}, "disturbances": {"frame_dropout_probability": 0.2}},
     "occluded_apex": {
         "description": "Paradigm 1 with a random start; the apex LED hidden from both views from 1.0 to 1.5 s.",
         "start": RANDOM_START,
