@@ -19,8 +19,8 @@ Specs (:func:`parse_controller_spec`):
 | ``pbvs[:gain=G]`` | ViSP's PBVS, constant gain (default 1.0) | ``pose`` |
 | ``pbvs-adaptive[:gain_at_0=,gain_at_inf=,slope_at_0=]`` | PBVS with ViSP's ``vpAdaptiveGain`` (defaults 2.5, 0.8, 10: ``ADAPTIVE_DEFAULTS``) | ``pose`` |
 | ``ibvs[:gain=G,interaction=current\\|desired\\|mean]`` | IBVS on the six LED image points (defaults 1.0, current) | ``features`` |
-| ``module:attr`` | a user's controller: an object of either form, or a class (built per env with no arguments, or by its ``for_env(env)``) | its ``obs_mode`` |
-| ``sb3:PATH.zip[:algo=PPO,obs_mode=pose,action_mode=twist,deterministic=true]`` | a saved Stable-Baselines3 model (``pip install -e ".[rl]"``) | ``obs_mode`` |
+| ``module:attr[:key=value,...]`` | a user's controller: an object of either form, or a class (built per env by its ``for_env(env, **params)``, else ``cls(**params)``; the parameters are the keyword parameters with a number or bool default) | its ``obs_mode`` |
+| ``sb3:PATH.zip[:algo=PPO,obs_mode=pose,action_mode=twist,deterministic=true]`` | a saved Stable-Baselines3 model (``pip install -e ".[rl]"``); a ``policy.json`` beside it (``psvs-sim train``'s, :mod:`psvs_sim.training.record`) gives the algorithm, the modes, the observation scaling and the residual PBVS | ``obs_mode`` |
 | ``tcp://HOST:PORT`` | a controller in another process, a ``psvs_sim.remote`` client (``psvs-sim evaluate`` listens on HOST:PORT, port 0: a free one, printed; :mod:`psvs_sim.evaluation.ports`) | ``pose`` (the messages carry every observation), ``twist`` |
 
 Parameters are typed ``key=value`` pairs separated by commas; an unknown key or a bad value
@@ -52,10 +52,11 @@ import numpy as np
 from psvs_sim.control.ibvs import INTERACTIONS
 from psvs_sim.control.pbvs import AdaptiveGain
 from psvs_sim.control.policy import IBVSPolicy, PBVSPolicy
-from psvs_sim.errors import ControllerError, InvalidInputError
+from psvs_sim.errors import ControllerError, FileFormatError, InvalidInputError
 from psvs_sim.evaluation.env_facts import servo_env_facts
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.sim.servo import DEFAULT_GAIN
+from psvs_sim.training.record import PolicyRecord, TrainedPolicy, load_record, record_path
 
 OBS_MODES = ("pose", "features", "image", "state")
 ACTION_MODES = ("twist", "joint")
@@ -141,20 +142,29 @@ class GuardedController:
 @dataclass(frozen=True)
 class _Param:
     name: str
-    kind: str  # "positive" | "nonnegative" | "choice" | "bool"
+    kind: str  # "positive" | "nonnegative" | "real" | "integer" | "choice" | "bool"
     default: Any
     choices: tuple[str, ...] = ()
 
     def parse(self, controller: str, text: str):
         bad = f"controller {controller!r}: {self.name}="
-        if self.kind in ("positive", "nonnegative"):
+        if self.kind in ("positive", "nonnegative", "real"):
             try:
                 x = float(text)
             except ValueError:
                 raise InvalidInputError(f"{bad}{text!r} is not a number") from None
+            if self.kind == "real":
+                if not math.isfinite(x):
+                    raise InvalidInputError(f"{bad}{text} must be finite")
+                return x
             if not math.isfinite(x) or x < 0 or (x == 0 and self.kind == "positive"):
                 raise InvalidInputError(f"{bad}{text} must be {'>' if self.kind == 'positive' else '>='} 0 and finite")
             return x
+        if self.kind == "integer":
+            try:
+                return int(text)
+            except ValueError:
+                raise InvalidInputError(f"{bad}{text!r} is not an integer") from None
         if self.kind == "bool":
             if text.lower() not in ("true", "false", "1", "0"):
                 raise InvalidInputError(f"{bad}{text!r} must be true or false")
@@ -243,7 +253,7 @@ class ControllerSpec:
 def _build_module(spec: ControllerSpec, env, facts, p: dict):
     obj = _import_target(spec.target)
     if isinstance(obj, type):
-        return obj.for_env(env) if callable(getattr(obj, "for_env", None)) else obj()
+        return obj.for_env(env, **p) if callable(getattr(obj, "for_env", None)) else obj(**p)
     return obj
 
 
@@ -264,15 +274,71 @@ def _build_ibvs(spec: ControllerSpec, env, facts, p: dict):
                       facts.twist_scale)
 
 
+def _build_sb3(spec: ControllerSpec, env, facts, p: dict) -> TrainedPolicy:
+    """A saved Stable-Baselines3 model as a callable ``obs -> action``, with the scaling and
+    the residual PBVS of its ``policy.json`` when it has one."""
+    model = _sb3_algorithm(spec.name, p["algo"]).load(spec.target, device="cpu")
+    shape, obs_shape = tuple(model.observation_space.shape), tuple(env.observation_space.shape)
+    if shape != obs_shape:
+        raise InvalidInputError(f"controller {spec.name!r}: the model observes shape {shape}, the env gives {obs_shape}")
+    record = _sb3_record(spec.name, spec.target)
+    gain = None if record is None else record.residual_pbvs_gain
+    return TrainedPolicy(model, record, None if gain is None else PBVSPolicy(gain, facts.twist_scale),
+                         p["deterministic"])
+
+
 _BUILDERS = {
     "pbvs": lambda spec, env, facts, p: PBVSPolicy(p["gain"], facts.twist_scale),
     "pbvs-adaptive": lambda spec, env, facts, p: PBVSPolicy(_adaptive_gain(spec.name, p), facts.twist_scale),
     "ibvs": _build_ibvs,
     "module": _build_module,
-    "sb3": lambda spec, env, facts, p: _SB3Controller(spec.target, p, env.observation_space.shape, spec.name),
+    "sb3": _build_sb3,
     "tcp": _build_tcp,
     "unavailable": _build_unavailable,
 }
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A parameter a controller spec can set: ``kind`` ``positive`` | ``nonnegative`` |
+    ``real`` | ``integer`` | ``choice`` | ``bool``, with its ``choices`` and ``default``."""
+
+    name: str
+    kind: str
+    default: Any
+    choices: tuple[str, ...] = ()
+
+
+def controller_parameters(spec: ControllerSpec) -> dict[str, Parameter]:
+    """The parameters of a built-in or ``module:attr`` controller (a class's), by name; an
+    SB3 model, a remote controller or an object has none."""
+    if spec.kind in _BUILTIN:
+        params = _KINDS[spec.kind].params
+    elif spec.kind == "module":
+        obj = _import_target(spec.target)
+        params = _module_params(obj) if isinstance(obj, type) else ()
+    else:
+        params = ()
+    return {p.name: Parameter(p.name, p.kind, p.default, p.choices) for p in params}
+
+
+def with_parameters(spec: ControllerSpec, values: dict) -> ControllerSpec:
+    """``spec`` with ``values`` (name -> value, each one of :func:`controller_parameters`)
+    set, the spec's other parameters kept; parsed again, so every value is checked."""
+    known = controller_parameters(spec)
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        raise InvalidInputError(f"controller {spec.text!r} has no parameter {unknown[0]!r}; known: {sorted(known)}")
+    params = {**dict(spec.params), **values}
+    text = ",".join(f"{k}={_spec_value(v)}" for k, v in params.items())
+    head = spec.kind if spec.kind in _BUILTIN else spec.target
+    return parse_controller_spec(f"{head}:{text}" if text else head)
+
+
+def _spec_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(float(v)) if isinstance(v, float) else str(v)
 
 
 def unavailable_spec(text: str, problem: ControllerImportError) -> ControllerSpec:
@@ -305,24 +371,52 @@ def parse_controller_spec(spec: str) -> ControllerSpec:
         return ControllerSpec(text, head, kind.obs_mode, "twist", tuple(params.items()))
     if head in _SCHEMES:
         return _SCHEMES[head](text, rest)
-    if rest and _DOTTED.fullmatch(head) and _DOTTED.fullmatch(rest):
-        return _parse_module(text)
+    attr, _, params = rest.partition(":")
+    if attr and _DOTTED.fullmatch(head) and _DOTTED.fullmatch(attr):
+        return _parse_module(text, f"{head}:{attr}", params)
     raise InvalidInputError(f"unknown controller spec {text!r}: use {', '.join(_BUILTIN)} (with :key=value,... "
                             f"parameters), module:attr or {', '.join(f'{k}:...' for k in _SCHEMES)}")
 
 
-def _parse_module(text: str) -> ControllerSpec:
-    obj = _import_target(text)
+def _parse_module(text: str, target: str, params_text: str) -> ControllerSpec:
+    obj = _import_target(target)
     obs_mode, action_mode = (getattr(obj, a, d) for a, d in (("obs_mode", "pose"), ("action_mode", "twist")))
     if obs_mode not in OBS_MODES or action_mode not in ACTION_MODES:
         raise InvalidInputError(f"controller {text!r} declares obs_mode={obs_mode!r}, action_mode={action_mode!r}; "
                                 f"use one of {list(OBS_MODES)} and {list(ACTION_MODES)}")
     if not isinstance(obj, type):
+        if params_text:
+            raise InvalidInputError(f"controller {text!r}: {target} is an object, not a class: it takes no parameters")
         try:
             GuardedController(obj, text)  # the form check, before any episode
         except InvalidInputError as exc:
             raise ControllerImportError(str(exc)) from None
-    return ControllerSpec(text, "module", obs_mode, action_mode, target=text)
+    params = _parse_params(text, _Kind(obs_mode, _module_params(obj)), params_text) if params_text else {}
+    return ControllerSpec(text, "module", obs_mode, action_mode, tuple(params.items()), target)
+
+
+def _module_params(cls: type) -> tuple[_Param, ...]:
+    """A user's controller class's parameters: the keyword parameters of its ``for_env``
+    (after ``env``) or of its constructor, typed by their defaults (a number: a number,
+    an int: an integer, ``True``/``False``: a bool); one without a default or of another
+    type cannot be set from a spec."""
+    import inspect
+
+    make = getattr(cls, "for_env", None)
+    signature = inspect.signature(make if callable(make) else cls)
+    names = list(signature.parameters)[1 if callable(make) else 0:]
+    params = []
+    for name in names:
+        p = signature.parameters[name]
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD, p.POSITIONAL_ONLY):
+            continue
+        if isinstance(p.default, bool):
+            params.append(_Param(name, "bool", p.default))
+        elif isinstance(p.default, int):
+            params.append(_Param(name, "integer", p.default))
+        elif isinstance(p.default, float):
+            params.append(_Param(name, "real", p.default))
+    return tuple(params)
 
 
 def _import_target(target: str):
@@ -350,9 +444,28 @@ def _parse_sb3(text: str, rest: str) -> ControllerSpec:
         raise InvalidInputError(f"controller {text!r}: an SB3 model must be a saved .zip file, got {path!r}")
     if not Path(path).is_file():
         raise InvalidInputError(f"controller {text!r}: no SB3 model file at {path!r}")
+    record = _sb3_record(text, path)
     params = _parse_params(text, _KINDS["sb3"], tail)
+    if record is not None:  # the record's modes, unless the spec names them (then they must agree)
+        given = {item.partition("=")[0].strip() for item in tail.split(",") if item}
+        for key, value in (("algo", record.algo), ("obs_mode", record.obs_mode), ("action_mode", record.action_mode)):
+            if key in given and params[key] != value:
+                raise InvalidInputError(f"controller {text!r}: {key}={params[key]} but the model's "
+                                        f"{record_path(path)} says {value}")
+            params[key] = value
     _sb3_algorithm(text, params["algo"])
     return ControllerSpec(text, "sb3", params["obs_mode"], params["action_mode"], tuple(params.items()), path)
+
+
+def _sb3_record(text: str, path: str) -> PolicyRecord | None:
+    """The model's ``policy.json`` (:mod:`psvs_sim.training.record`), if it has one."""
+    where = record_path(path)
+    if not where.exists():
+        return None
+    try:
+        return load_record(where)
+    except FileFormatError as exc:
+        raise InvalidInputError(f"controller {text!r}: {exc}") from None
 
 
 def _parse_tcp(text: str, rest: str) -> ControllerSpec:
@@ -377,18 +490,3 @@ def _sb3_algorithm(name: str, algo: str):
     except ImportError:
         raise InvalidInputError(f"controller {name!r} needs Stable-Baselines3, an optional extra: {SB3_INSTALL}") from None
     return getattr(sb3, algo)
-
-
-class _SB3Controller:
-    """A saved Stable-Baselines3 model as a callable ``obs -> action``."""
-
-    def __init__(self, path: str, params: dict, obs_shape, name: str):
-        self.model = _sb3_algorithm(name, params["algo"]).load(path, device="cpu")
-        shape = self.model.observation_space.shape
-        if tuple(shape) != tuple(obs_shape):
-            raise InvalidInputError(f"controller {name!r}: the model observes shape {tuple(shape)}, "
-                                    f"the env gives {tuple(obs_shape)}")
-        self.deterministic = params["deterministic"]
-
-    def __call__(self, obs) -> np.ndarray:
-        return self.model.predict(obs, deterministic=self.deterministic)[0]
