@@ -23,6 +23,8 @@ SUBCOMMANDS = {
     "locate": ("locate", "perception alone on a complex image: LEDs, pairs, 3-D points, TOB pose (JSON)"),
     "render": ("render", "one complex image of the LED target with its two views and ground truth (render.json)"),
     "evaluate": ("evaluate", "score controllers on a suite of seeded episodes: episodes.csv, summary.json, report.md, plots"),
+    "tune": ("tune", "search a controller's parameters with Optuna (or Ray Tune) over a suite: best.json, trials.csv, plots"),
+    "train": ("train", "learn a controller with Stable-Baselines3 (PPO, SAC) on the Servo or Track task: model.zip, curve"),
     "scenario": ("scenario", "the bundled scenarios: list them, print one, save one to edit"),
     "serve": ("serve", "the robot server: an outside controller drives the arm over TCP (protocol psvs_sim.remote v1)"),
     "bench": ("bench", "benchmarks, printed as JSON"),
