@@ -203,13 +203,19 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
     if resume:
         if not run_path.is_file() or not ckpt_path.is_file():
             raise InvalidInputError(f"--resume: {out} holds no training run to continue (run.json and checkpoint.zip)")
-        before = require(read_json_document(run_path, RUN_SCHEMA, (SCHEMA_VERSION,)), "plan", str(run_path))
-        if before != record["plan"]:
-            changed = sorted(k for k in record["plan"] if before.get(k) != record["plan"][k])
+        before_doc = read_json_document(run_path, RUN_SCHEMA, (SCHEMA_VERSION,))
+        before = require(before_doc, "plan", str(run_path))
+        # --steps may grow or shrink (train on, or stop sooner); everything else is the run's
+        changed = sorted(k for k in record["plan"] if k != "steps" and before.get(k) != record["plan"][k])
+        if changed:
             raise InvalidInputError(f"--resume: the run in {out} has another {', '.join(changed)} than this command; "
-                                    "give the same options")
+                                    "give the same options (only --steps may change)")
     elif run_path.exists() or ckpt_path.exists():
         raise InvalidInputError(f"{out} already holds a training run: --resume continues it, or choose another --out")
+    if resume and before.get("steps") != plan.steps:
+        write_json_document(run_path, RUN_SCHEMA, SCHEMA_VERSION, {"steps": "env steps"},
+                            {**{k: v for k, v in before_doc.items() if k not in ("schema", "schema_version", "units")},
+                             **record, "command": shlex.join(_command(plan, "NEW_FOLDER"))})
     torch.set_num_threads(threads)
     env = Monitor(plan.env.make())
     policy_record = plan.env.record(env.env, ALGOS[plan.algo])
