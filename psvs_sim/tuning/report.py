@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shlex
 from pathlib import Path
 
 from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_document
@@ -42,15 +43,22 @@ def write_report(folder: Path, study, run, extra_cells: dict, storage_path: Path
         rows.append([t.number, t.value, *(t.params.get(n_) for n_ in names),
                      _spec_text(run, t),
                      k / n if n else math.nan, (t.duration.total_seconds() if t.duration else math.nan)])
+    baseline = next((t for t in trials if t.params == run.baseline()), None)
     paths = [atomic_write_csv(folder / "trials.csv", ["trial", "objective", *names, "controller", "success_rate",
                                                       "duration_s"], rows)]
     paths.append(write_json_document(folder / "best.json", BEST_SCHEMA, SCHEMA_VERSION, BEST_UNITS, {
         "best": {"trial": best.number, "objective": best.value, "parameters": best.params, "controller": best_spec,
                  "cells": cells},
+        # the spec as given (its defaults), when the space holds it: what tuning gained over it
+        "baseline": None if baseline is None else {
+            "trial": baseline.number, "objective": baseline.value, "parameters": baseline.params,
+            "controller": _spec_text(run, baseline), "cells": _trial_cells(run, baseline, extra_cells),
+            "objective_gain": best.value - baseline.value},
         "study": {"name": study.study_name, "storage": str(storage_path), "complete_trials": len(trials),
                   **run.identity()},
         "versions": library_versions(("optuna",)),
-        "evaluate": f"psvs-sim evaluate --controller {best_spec} --suite {run.suite.name} --out FOLDER"}))
+        "evaluate": f"psvs-sim evaluate --controller {best_spec} --suite {shlex.quote(run.suite_ref)} "
+                    f"--episodes {run.episodes} --out FOLDER"}))
     paths.append(_history_plot(folder / "history.png", trials, study.study_name))
     paths.append(_importance_plot(folder / "importance.png", study, names))
     return {"paths": paths, "best": {"trial": best.number, "objective": best.value, "parameters": best.params,

@@ -46,6 +46,12 @@ class Dimension:
             return {"type": "choice", "choices": list(self.choices)}
         return {"type": self.kind, "low": self.low, "high": self.high, "log": self.log}
 
+    def holds(self, value) -> bool:
+        """Whether ``value`` lies in this dimension."""
+        if self.kind == "choice":
+            return any(value == c and isinstance(value, bool) == isinstance(c, bool) for c in self.choices)
+        return _number(value) and self.low <= value <= self.high and (self.kind != "int" or float(value).is_integer())
+
     def distribution(self):
         """The Optuna distribution of this dimension."""
         import optuna

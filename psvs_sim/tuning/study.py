@@ -23,7 +23,7 @@ from __future__ import annotations
 import importlib
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from psvs_sim.errors import InvalidInputError
@@ -60,6 +60,15 @@ class TuneRun:
     objective: str
     episodes: int
     workers: int = 1
+    suite_ref: str = ""  # the suite as the command named it (a bundled name or a file)
+
+    def baseline(self) -> dict | None:
+        """The parameters the controller spec runs with as given (its values, else the
+        defaults), if the space holds them: the study's first trial, the one the best is
+        compared with; ``None`` if they lie outside the space."""
+        given = {**{n: p.default for n, p in controller_parameters(self.spec).items()}, **dict(self.spec.params)}
+        values = {d.name: given[d.name] for d in self.dims}
+        return values if all(d.holds(values[d.name]) for d in self.dims) else None
 
     def identity(self) -> dict:
         return {"controller": self.spec.text, "space": space_record(self.dims),
@@ -96,7 +105,8 @@ def prepare(controller: str, space, suite_ref, objective: str = "success-then-ti
     if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
         raise InvalidInputError(f"--episodes must be an integer >= 1, got {episodes!r}")
     check_worlds(suite)
-    return TuneRun(spec, dims, suite, objective, suite.episodes_per_variation if episodes is None else episodes, workers)
+    return TuneRun(spec, dims, suite, objective, suite.episodes_per_variation if episodes is None else episodes, workers,
+                   str(suite_ref))
 
 
 def open_study(run: TuneRun, storage_path: Path, study_name: str, seed: int):
@@ -200,6 +210,8 @@ def _run_optuna(run: TuneRun, study, trials: int, left: int, progress: bool) -> 
             print(f"tune: trial {done}/{trials}: {params} -> {trial.value:.4f} (best {best.value:.4f}, trial "
                   f"{best.number})", file=sys.stderr, flush=True)
 
+    if run.baseline() is not None:  # skipped when a trial (of any process) has it already
+        study.enqueue_trial(run.baseline(), skip_if_exists=True)
     stop = optuna.study.MaxTrialsCallback(trials, states=(optuna.trial.TrialState.COMPLETE,))
     study.optimize(objective, n_trials=left, callbacks=[shown, stop], catch=())
 
@@ -231,8 +243,9 @@ def _run_ray(run: TuneRun, left: int, journal, study_name: str, seed: int, drawn
                  runtime_env={"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
     try:
         search = OptunaSearch(space={d.name: d.distribution() for d in run.dims}, metric=METRIC, mode="max",
-                              storage=journal, study_name=study_name, seed=seed + drawn)
-        one = TuneRun(run.spec, run.dims, run.suite, run.objective, run.episodes, 1)
+                              storage=journal, study_name=study_name, seed=seed + drawn,
+                              points_to_evaluate=[run.baseline()] if drawn == 0 and run.baseline() else None)
+        one = replace(run, workers=1)
         tuner = tune.Tuner(tune.with_resources(tune.with_parameters(_ray_trainable, run=one), {"cpu": 1}),
                            tune_config=tune.TuneConfig(search_alg=search, num_samples=left,
                                                        max_concurrent_trials=run.workers),
