@@ -33,6 +33,15 @@ def test_bundled_suites_cover_every_axis_and_the_default_has_1000_episodes():
     assert (ranges["dropout_pct"][0], ranges["dropout_pct"][-1]) == (0.0, 50.0)
 
 
+def test_the_heldout_suite_measures_the_training_scenarios_on_unseen_seeds():
+    heldout = load_suite("heldout")
+    assert heldout.seeds() == list(range(1000, 1050))  # psvs-sim train draws its episodes from seed 0 on
+    nominal, hard = (v.scenario.to_dict() for v in heldout.variations)
+    strip = lambda d: {k: v for k, v in d.items() if k not in ("name", "description")}  # noqa: E731
+    assert strip(nominal) == strip(load_scenario("paradigm1_random").to_dict())
+    assert strip(hard) == strip(load_scenario("latency100_dropout20").to_dict())
+
+
 def test_each_variation_is_the_base_scenario_with_its_axis_value(tmp_path):
     suite = load_suite(write(tmp_path / "s.json", TINY))
     base = load_scenario("paradigm1_random")
