@@ -59,13 +59,14 @@ def write_report(folder: Path, study, run, extra_cells: dict, storage_path: Path
         "versions": library_versions(("optuna",)),
         "evaluate": f"psvs-sim evaluate --controller {best_spec} --suite {shlex.quote(run.suite_ref)} "
                     f"--episodes {run.episodes} --out FOLDER"}))
-    paths.append(_history_plot(folder / "history.png", trials, study.study_name))
+    paths.append(_history_plot(folder / "history.png", trials, study.study_name,
+                               None if baseline is None else baseline.value))
     paths.append(_importance_plot(folder / "importance.png", study, names))
     return {"paths": paths, "best": {"trial": best.number, "objective": best.value, "parameters": best.params,
                                      "controller": best_spec}, "trials": len(trials)}
 
 
-def _history_plot(path: Path, trials, name: str) -> Path:
+def _history_plot(path: Path, trials, name: str, baseline: float | None) -> Path:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(7, 4), layout="constrained")
@@ -78,6 +79,8 @@ def _history_plot(path: Path, trials, name: str) -> Path:
         so_far.append(best)
     ax.plot(x, y, "o", ms=4, label="trial")
     ax.step(x, so_far, where="post", color="C3", label="best so far")
+    if baseline is not None:
+        ax.axhline(baseline, color="0.5", ls="--", lw=1, label="the default (trial 0)")
     ax.set_xlabel("trial")
     ax.set_ylabel("objective")
     ax.set_title(f"study {name}: {len(trials)} trials")

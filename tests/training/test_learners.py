@@ -133,3 +133,28 @@ def test_rllib_ppo_iterates_on_a_local_ray():
     assert results[-1]["num_env_steps_sampled_lifetime"] == 600
     runners = results[-1]["env_runners"]
     assert runners["num_episodes_lifetime"] >= 1 and np.isfinite(runners["episode_return_mean"])
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_checkpoint_and_the_curve(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import signal
+    import time
+
+    proc = subprocess.Popen([EXE, "train", "--algo", "ppo", "--steps", "100000", "--checkpoint-every", "2048",
+                             "--out", "run"], cwd=tmp_path, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            text=True)
+    run = tmp_path / "run"
+    deadline = time.monotonic() + 600
+    while not (run / "checkpoint.zip").exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+    assert (run / "checkpoint.zip").exists()
+    proc.send_signal(signal.SIGINT)
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 130
+    said = [line for line in err.strip().splitlines() if not line.startswith("train: ")]
+    assert len(said) == 1 and "interrupted (SIGINT)" in said[0] and "--resume continues" in said[0], err
+    assert "Traceback" not in err
+    names = sorted(p.name for p in run.iterdir())
+    assert names == ["checkpoint.zip", "curve.csv", "policy.json", "run.json"]  # no model.zip: the run did not end
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left behind
