@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import platform
-from importlib.metadata import PackageNotFoundError, version
-
 import numpy as np
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.fileio import to_json
+from psvs_sim.provenance import library_versions
 from psvs_sim.robot import DEFAULT_ROBOT, Kinematics, ROBOTS, model_path
 from psvs_sim.robot.workspace import reach_m
 
@@ -21,12 +19,6 @@ def add_arguments(p) -> None:
 def collect(robot: str) -> dict:
     kin = Kinematics(robot)
     lim = kin.limits
-    versions = {"python": platform.python_version()}
-    for dist in ("psvs-sim", "mujoco", "pin", "numpy", "ruckig", "opencv-python-headless", "gymnasium", "scipy", "numba"):
-        try:
-            versions[dist] = version(dist)
-        except PackageNotFoundError:
-            versions[dist] = None
     deg = lambda a: np.round(np.degrees(a), 6).tolist()  # noqa: E731
     return {
         "robot": robot,
@@ -38,7 +30,7 @@ def collect(robot: str) -> dict:
         "jerk_limits_deg_s3": deg(lim.jerk),
         "robot_mjcf": str(model_path(robot)),
         "scene_mjcf": str(model_path(robot, scene=True)),
-        "versions": versions,
+        "versions": library_versions(),
     }
 
 
