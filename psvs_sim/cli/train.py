@@ -7,6 +7,11 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
+
+from psvs_sim.cli.outputs import Terminated
+from psvs_sim.training.env import TrainingEnv
+from psvs_sim.training.sb3 import TrainPlan, train
 
 
 def _image_size(text: str) -> tuple[int, int]:
@@ -43,11 +48,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from pathlib import Path
-
-    from psvs_sim.cli.outputs import Terminated
-    from psvs_sim.training.env import TrainingEnv
-    from psvs_sim.training.sb3 import TrainPlan, train
 
     plan = TrainPlan(args.algo, TrainingEnv(args.task, args.obs, args.scenario,
                                             args.residual_gain if args.residual else None, tuple(args.image_size)),

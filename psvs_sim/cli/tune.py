@@ -6,6 +6,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from pathlib import Path
+
+from psvs_sim.cli.outputs import Terminated
+from psvs_sim.tuning.study import optuna_module, prepare, tune
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,10 +39,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from pathlib import Path
-
-    from psvs_sim.cli.outputs import Terminated
-    from psvs_sim.tuning.study import optuna_module, prepare, tune
 
     optuna_module()  # the missing extra first
     prepared = prepare(args.controller, args.space, args.suite, args.objective, args.episodes, args.workers)

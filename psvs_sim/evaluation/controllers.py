@@ -41,6 +41,7 @@ crash of the run.
 from __future__ import annotations
 
 import importlib
+import inspect
 import math
 import re
 from dataclasses import dataclass
@@ -401,8 +402,6 @@ def _module_params(cls: type) -> tuple[_Param, ...]:
     (after ``env``) or of its constructor, typed by their defaults (a number: a number,
     an int: an integer, ``True``/``False``: a bool); one without a default or of another
     type cannot be set from a spec."""
-    import inspect
-
     make = getattr(cls, "for_env", None)
     signature = inspect.signature(make if callable(make) else cls)
     names = list(signature.parameters)[1 if callable(make) else 0:]

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from psvs_sim.errors import FileFormatError
 from psvs_sim.fileio import atomic_write_csv, atomic_write_figure
@@ -80,8 +81,6 @@ def recent(rows: list[dict], window: int = WINDOW) -> tuple[float, float]:
 def plot_curve(path, rows: list[dict], title: str) -> Path:
     """Episode return and success rate (moving over :data:`WINDOW` episodes) against the
     training steps."""
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(7, 5), layout="constrained")
     ax_r, ax_s = fig.subplots(2, 1, sharex=True)
     t = [r["timesteps"] for r in rows]

@@ -49,8 +49,6 @@ class TrainingEnv:
     def make(self, **kwargs) -> gym.Env:
         """The env (through ``gym.make``: Gymnasium's checks and ``TimeLimit``), wrapped;
         ``kwargs`` go to ``gym.make`` (``max_episode_steps``, ``render_mode``)."""
-        import psvs_sim  # noqa: F401  (registers the envs)
-
         options = {"obs_mode": self.obs_mode, **kwargs}
         if self.scenario is not None:
             options["scenario"] = self.scenario

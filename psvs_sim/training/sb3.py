@@ -113,7 +113,7 @@ def _zero_action_layer(model, algo: str) -> None:
     """The policy's mean action starts at zero for every observation (a residual starts as
     PBVS); SAC's state-dependent log std starts at :data:`RESIDUAL_LOG_STD` (PPO's is the
     ``log_std_init`` parameter)."""
-    import torch
+    import torch  # optional extra (rl, with SB3): imported only when training
 
     layer = model.policy.action_net if algo == "ppo" else model.actor.mu
     with torch.no_grad():
@@ -189,6 +189,7 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
     """Run (or ``resume``) ``plan`` into ``out`` (module docstring); the end products go into
     ``finish_into`` (default ``out``). Returns ``{"paths": [...], "result": {...}}``."""
     algo_cls = getattr(sb3(), ALGOS[plan.algo])
+    # optional extra (rl): SB3 and torch are imported only when training
     from stable_baselines3.common.monitor import Monitor
 
     import torch

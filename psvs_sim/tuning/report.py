@@ -6,6 +6,9 @@ import math
 import shlex
 from pathlib import Path
 
+from matplotlib.figure import Figure
+
+from psvs_sim.evaluation.controllers import with_parameters
 from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_document
 from psvs_sim.provenance import library_versions
 
@@ -17,8 +20,6 @@ BEST_UNITS = {"objective": "the objective's (tune --objective)", "convergence_ti
 
 def _spec_text(run, trial) -> str:
     """The controller spec of a trial (recorded by the optuna engine; rebuilt for Ray's)."""
-    from psvs_sim.evaluation.controllers import with_parameters
-
     return trial.user_attrs.get("controller") or with_parameters(run.spec, trial.params).text
 
 
@@ -29,7 +30,7 @@ def _trial_cells(run, trial, extra_cells: dict):
 
 def write_report(folder: Path, study, run, extra_cells: dict, storage_path: Path) -> dict:
     """Write the report of ``study`` (every complete trial in its storage) into ``folder``."""
-    import optuna
+    import optuna  # optional extra (tune): imported only when used
 
     trials = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
     names = [d.name for d in run.dims]
@@ -67,8 +68,6 @@ def write_report(folder: Path, study, run, extra_cells: dict, storage_path: Path
 
 
 def _history_plot(path: Path, trials, name: str, baseline: float | None) -> Path:
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(7, 4), layout="constrained")
     ax = fig.subplots()
     x = [t.number for t in trials]
@@ -90,8 +89,7 @@ def _history_plot(path: Path, trials, name: str, baseline: float | None) -> Path
 
 def _importance_plot(path: Path, study, names: list[str]) -> Path:
     """fANOVA importances (Optuna's default evaluator); one parameter has all of it."""
-    import optuna
-    from matplotlib.figure import Figure
+    import optuna  # optional extra (tune): imported only when used
 
     if len(names) == 1:
         importance = {names[0]: 1.0}

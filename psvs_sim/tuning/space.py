@@ -54,7 +54,7 @@ class Dimension:
 
     def distribution(self):
         """The Optuna distribution of this dimension."""
-        import optuna
+        import optuna  # optional extra (tune): imported only when used
 
         if self.kind == "choice":
             return optuna.distributions.CategoricalDistribution(list(self.choices))

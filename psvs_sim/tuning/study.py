@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,6 +34,7 @@ from psvs_sim.evaluation.run import check_worlds, episode_row, suite_tasks
 from psvs_sim.evaluation.suite import load_suite
 from psvs_sim.evaluation.summary import jsonable, summarize
 from psvs_sim.tuning.objective import check_objective, objective_value
+from psvs_sim.tuning.report import write_report
 from psvs_sim.tuning.space import load_space, space_record
 
 ENGINES = ("optuna", "ray")
@@ -112,7 +114,7 @@ def prepare(controller: str, space, suite_ref, objective: str = "success-then-ti
 def open_study(run: TuneRun, storage_path: Path, study_name: str, seed: int):
     """The study in the journal at ``storage_path`` (created, or loaded if it searches the same)."""
     optuna = optuna_module()
-    from optuna.storages import JournalStorage
+    from optuna.storages import JournalStorage  # optional extra (tune): imported only when used
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -151,8 +153,6 @@ def tune(run: TuneRun, trials: int, out, storage=None, engine: str = "optuna", r
          seed: int = 0, study_name: str = DEFAULT_STUDY, progress: bool = True, finish_into=None) -> dict:
     """Run the study until it holds ``trials`` complete trials, then write its report into
     ``finish_into`` (default ``out``); returns ``{"paths": [...], "best": {...}}``."""
-    from psvs_sim.tuning.report import write_report
-
     if engine not in ENGINES:
         raise InvalidInputError(f"--engine must be one of {list(ENGINES)}, got {engine!r}")
     if ray_address is not None and engine != "ray":
@@ -217,7 +217,7 @@ def _run_optuna(run: TuneRun, study, trials: int, left: int, progress: bool) -> 
 
 
 def _ray_trainable(config: dict, run: TuneRun) -> None:
-    from ray import tune
+    from ray import tune  # optional extra (scale): only the Ray Tune engine needs it
 
     value, spec_text, cells = run.trial(config)
     tune.report({METRIC: value, "controller": spec_text, "cells": json.dumps(jsonable(cells))})
@@ -227,12 +227,10 @@ def _run_ray(run: TuneRun, left: int, journal, study_name: str, seed: int, drawn
              ray_address) -> dict:
     """Ray Tune trials on the study's storage (``drawn`` trials in it so far, see
     :func:`open_study`); returns the cells of each trial by its controller spec."""
-    import os
-
     # Ray's console reporter prints its configuration box even at verbose=0.
     os.environ.setdefault("AIR_VERBOSITY", "0")
 
-    import ray
+    import ray  # optional extra (scale): only the Ray Tune engine needs it
     from ray import tune
     from ray.tune.search.optuna import OptunaSearch
 
