@@ -37,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--image-size", type=_image_size, default=(84, 84), metavar="W,H",
                         help="--obs image: the observed image's size in px (default 84,84)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--envs", type=int, default=1,
+                        help="envs stepped in parallel, each in its own process (default 1; about one per free core)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
 
@@ -51,7 +53,7 @@ def run(args) -> int:
 
     plan = TrainPlan(args.algo, TrainingEnv(args.task, args.obs, args.scenario,
                                             args.residual_gain if args.residual else None, tuple(args.image_size)),
-                     args.steps, args.seed, args.checkpoint_every)
+                     args.steps, args.seed, args.checkpoint_every, envs=args.envs)
     # run.json, the checkpoint and the curve go straight into --out (a Ctrl-C keeps them);
     # the end products are staged and land together when the command finishes
     finish_into = args.outputs.folder("--out", args.out)

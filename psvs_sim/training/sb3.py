@@ -30,6 +30,7 @@ import shlex
 import sys
 import time
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 from psvs_sim.errors import InvalidInputError
@@ -72,11 +73,12 @@ class TrainPlan:
     seed: int = 0
     checkpoint_every: int = 10_000
     hyperparameters: dict = field(default_factory=dict)
+    envs: int = 1
 
     def __post_init__(self):
         if self.algo not in ALGOS:
             raise InvalidInputError(f"--algo must be one of {list(ALGOS)}, got {self.algo!r}")
-        for name in ("steps", "checkpoint_every"):
+        for name in ("steps", "checkpoint_every", "envs"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InvalidInputError(f"--{name.replace('_', '-')} must be an integer >= 1, got {v!r}")
@@ -88,6 +90,8 @@ class TrainPlan:
                 hp["log_std_init"] = RESIDUAL_LOG_STD
             if self.env.residual_gain is not None and self.algo == "sac":
                 hp["learning_starts"] = 0  # SAC's warm-up steps act uniformly at random: no PBVS left
+            if self.algo == "ppo":  # n_steps is per env: the rollout keeps its size whatever the envs
+                hp["n_steps"] = max(hp["batch_size"], hp["n_steps"] // self.envs)
             object.__setattr__(self, "hyperparameters", hp)
 
     def to_dict(self) -> dict:
@@ -217,8 +221,16 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
                             {**{k: v for k, v in before_doc.items() if k not in ("schema", "schema_version", "units")},
                              **record, "command": shlex.join(_command(plan, "NEW_FOLDER"))})
     torch.set_num_threads(threads)
-    env = Monitor(plan.env.make())
-    policy_record = plan.env.record(env.env, ALGOS[plan.algo])
+    if plan.envs == 1:
+        env = Monitor(plan.env.make())
+        policy_record = plan.env.record(env.env, ALGOS[plan.algo])
+    else:
+        from stable_baselines3.common.vec_env import SubprocVecEnv
+
+        one = plan.env.make()
+        policy_record = plan.env.record(one, ALGOS[plan.algo])
+        one.close()
+        env = SubprocVecEnv([partial(_monitored, plan.env) for _ in range(plan.envs)], start_method="forkserver")
     if resume:
         model = algo_cls.load(str(ckpt_path), env=env, device="cpu")
         rows = [r for r in read_curve(curve_path) if r["timesteps"] <= model.num_timesteps] \
@@ -266,10 +278,17 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
     return {"paths": paths, "result": result}
 
 
+def _monitored(training_env: TrainingEnv):
+    """One env of a SubprocVecEnv (built in its worker process), with SB3's episode monitor."""
+    from stable_baselines3.common.monitor import Monitor
+
+    return Monitor(training_env.make())
+
+
 def _command(plan: TrainPlan, out: str) -> list[str]:
     cmd = ["psvs-sim", "train", "--algo", plan.algo, "--task", plan.env.task, "--obs", plan.env.obs_mode,
            "--steps", str(plan.steps), "--seed", str(plan.seed), "--checkpoint-every", str(plan.checkpoint_every),
-           "--out", out]
+           "--envs", str(plan.envs), "--out", out]
     if plan.env.scenario is not None:
         cmd += ["--scenario", plan.env.scenario]
     if plan.env.residual_gain is not None:

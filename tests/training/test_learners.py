@@ -158,3 +158,16 @@ def test_ctrl_c_keeps_the_checkpoint_and_the_curve(tmp_path):
     names = sorted(p.name for p in run.iterdir())
     assert names == ["checkpoint.zip", "curve.csv", "policy.json", "run.json"]  # no model.zip: the run did not end
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left behind
+
+
+@pytest.mark.slow
+def test_parallel_envs_share_one_rollout(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    done = _psvs_sim("train", "--algo", "ppo", "--envs", "2", "--steps", "2048", "--out", "run", "--no-progress",
+                     cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    plan = json.loads((tmp_path / "run" / "run.json").read_text())["plan"]
+    assert plan["envs"] == 2 and plan["hyperparameters"]["n_steps"] == 1024  # 2 x 1024: the one-env rollout
+    result = json.loads((tmp_path / "run" / "training.json").read_text())["result"]
+    # both envs' episodes (at most 500 steps each) reach the curve: at least 2 x 1024 / 500 of them
+    assert result["steps"] == 2048 and result["episodes"] >= 4
