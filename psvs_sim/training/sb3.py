@@ -226,7 +226,7 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
         env = Monitor(plan.env.make())
         policy_record = plan.env.record(env.env, ALGOS[plan.algo])
     else:
-        from stable_baselines3.common.vec_env import SubprocVecEnv
+        from stable_baselines3.common.vec_env import SubprocVecEnv  # optional extra (rl)
 
         one = plan.env.make()
         policy_record = plan.env.record(one, ALGOS[plan.algo])
@@ -281,7 +281,7 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
 
 def _monitored(training_env: TrainingEnv):
     """One env of a SubprocVecEnv (built in its worker process), with SB3's episode monitor."""
-    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.monitor import Monitor  # optional extra (rl)
 
     return Monitor(training_env.make())
 
