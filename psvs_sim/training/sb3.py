@@ -29,7 +29,7 @@ import os
 import shlex
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from functools import partial
 from pathlib import Path
 
@@ -98,6 +98,9 @@ class TrainPlan:
         d = asdict(self)
         d["env"]["image_size_px"] = list(self.env.image_size_px)
         return d
+
+
+_PLAN_DEFAULTS = {f.name: f.default for f in fields(TrainPlan) if f.default is not MISSING}
 
 
 def _new_model(plan: TrainPlan, env):
@@ -209,7 +212,8 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
         if not run_path.is_file() or not ckpt_path.is_file():
             raise InvalidInputError(f"--resume: {out} holds no training run to continue (run.json and checkpoint.zip)")
         before_doc = read_json_document(run_path, RUN_SCHEMA, (SCHEMA_VERSION,))
-        before = require(before_doc, "plan", str(run_path))
+        # a plan field added since the run was written has its default there
+        before = {**_PLAN_DEFAULTS, **require(before_doc, "plan", str(run_path))}
         # --steps may grow or shrink (train on, or stop sooner); everything else is the run's
         changed = sorted(k for k in record["plan"] if k != "steps" and before.get(k) != record["plan"][k])
         if changed:
