@@ -27,7 +27,6 @@ import importlib
 import math
 import os
 import shlex
-import sys
 import time
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from functools import partial
@@ -35,6 +34,7 @@ from pathlib import Path
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.fileio import read_json_document, require, write_json_document
+from psvs_sim.progress import Progress
 from psvs_sim.provenance import library_versions
 from psvs_sim.training.curve import CurveLog, read_curve, recent, plot_curve, write_curve
 from psvs_sim.training.env import TrainingEnv
@@ -49,8 +49,6 @@ HYPERPARAMETERS = {
     "sac": {"learning_rate": 3e-4, "buffer_size": 300_000, "batch_size": 256, "learning_starts": 2000,
             "gamma": 0.99, "tau": 0.005, "train_freq": 1, "gradient_steps": 1, "net_arch": [128, 128]},
 }
-#: A progress line every twentieth of the run, and at least this often (s).
-PROGRESS_EVERY_S = 60.0
 #: The initial log standard deviation of a residual policy's exploration (std 0.14 of the action range).
 RESIDUAL_LOG_STD = -2.0
 
@@ -148,18 +146,20 @@ def _callback(*args):
         def __init__(self, log: CurveLog, checkpoint, every: int, total: int, progress: bool):
             super().__init__()
             self.log, self.checkpoint, self.every, self.total, self.progress = log, checkpoint, every, total, progress
-            self.t0, self.last_shown = time.monotonic(), -1
-            self.last_time = self.t0
-            self.start_steps = None
+            self.t0 = time.monotonic()
+            self.bar = None
 
         def _on_training_start(self) -> None:
-            self.start_steps = self.num_timesteps
             self.next_checkpoint = (self.num_timesteps // self.every + 1) * self.every
+            self.bar = Progress("train", self.total, self.num_timesteps, "steps", enabled=self.progress)
+            self.shown = self.num_timesteps
 
         def _on_step(self) -> bool:
+            ended = False
             for info in self.locals.get("infos", ()):
                 ep = info.get("episode")
                 if ep is not None:
+                    ended = True
                     self.log.append({"timesteps": self.num_timesteps, "episode": len(self.log.rows) + 1,
                                      "wall_time_s": round(time.monotonic() - self.t0, 3),
                                      "return": float(ep["r"]), "length_steps": int(ep["l"]),
@@ -168,25 +168,18 @@ def _callback(*args):
             if self.num_timesteps >= self.next_checkpoint:
                 self.checkpoint()
                 self.next_checkpoint += self.every
-            self._show()
+            text = None
+            if ended:
+                success, mean_return = recent(self.log.rows)
+                text = (f"last {min(len(self.log.rows), 20)} episodes: success {success:.2f}, "
+                        f"return {mean_return:.1f}")
+            self.bar.update(self.num_timesteps - self.shown, text)
+            self.shown = self.num_timesteps
             return True
 
-        def _show(self) -> None:
-            if not self.progress:
-                return
-            twentieth = 20 * self.num_timesteps // self.total
-            now = time.monotonic()
-            if twentieth == self.last_shown and now - self.last_time < PROGRESS_EVERY_S:
-                return
-            self.last_shown, self.last_time = twentieth, now
-            elapsed = time.monotonic() - self.t0
-            rate = (self.num_timesteps - self.start_steps) / elapsed if elapsed > 0 else 0.0
-            left = f", {(self.total - self.num_timesteps) / rate / 60:.0f} min left" if rate > 0 else ""
-            success, mean_return = recent(self.log.rows)
-            last = "" if math.isnan(success) else (f"; last {min(len(self.log.rows), 20)} episodes: success "
-                                                   f"{success:.2f}, return {mean_return:.1f}")
-            print(f"train: {self.num_timesteps}/{self.total} steps, {rate:.0f} steps/s{left}{last}",
-                  file=sys.stderr, flush=True)
+        def close(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
 
     return Callback(*args)
 
@@ -256,15 +249,18 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
 
     t0 = time.monotonic()
     done_before = model.num_timesteps
+    callback = _callback(log, checkpoint, plan.checkpoint_every, plan.steps, progress)
     try:
         if model.num_timesteps < plan.steps:
             model.learn(plan.steps - model.num_timesteps, reset_num_timesteps=False, progress_bar=False,
-                        callback=_callback(log, checkpoint, plan.checkpoint_every, plan.steps, progress))
+                        callback=callback)
     except BaseException:  # Ctrl-C, SIGTERM or a failure: what is learned so far is kept
+        callback.close()
         checkpoint()
         log.close()
         env.close()
         raise
+    callback.close()
     log.close()
     env.close()
     checkpoint()

@@ -23,7 +23,6 @@ from __future__ import annotations
 import importlib
 import json
 import os
-import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from psvs_sim.evaluation.engines import run_tasks
 from psvs_sim.evaluation.run import check_worlds, episode_row, suite_tasks
 from psvs_sim.evaluation.suite import load_suite
 from psvs_sim.evaluation.summary import jsonable, summarize
+from psvs_sim.progress import Progress
 from psvs_sim.tuning.objective import check_objective, objective_value
 from psvs_sim.tuning.report import write_report
 from psvs_sim.tuning.space import load_space, space_record
@@ -202,18 +202,21 @@ def _run_optuna(run: TuneRun, study, trials: int, left: int, progress: bool) -> 
         trial.set_user_attr("cells", jsonable(cells))
         return value
 
+    bar = Progress("tune", trials, len(complete_trials(study)), "trials", enabled=progress)
+
     def shown(study, trial) -> None:
-        if progress and trial.state == optuna.trial.TrialState.COMPLETE:
-            done = len(complete_trials(study))
+        if trial.state == optuna.trial.TrialState.COMPLETE:
             best = study.best_trial
             params = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in trial.params.items())
-            print(f"tune: trial {done}/{trials}: {params} -> {trial.value:.4f} (best {best.value:.4f}, trial "
-                  f"{best.number})", file=sys.stderr, flush=True)
+            # other processes sharing the storage finish trials too: the count is the study's
+            bar.update(len(complete_trials(study)) - bar.done,
+                       f"{params} -> {trial.value:.4f} (best {best.value:.4f}, trial {best.number})")
 
     if run.baseline() is not None:  # skipped when a trial (of any process) has it already
         study.enqueue_trial(run.baseline(), skip_if_exists=True)
     stop = optuna.study.MaxTrialsCallback(trials, states=(optuna.trial.TrialState.COMPLETE,))
-    study.optimize(objective, n_trials=left, callbacks=[shown, stop], catch=())
+    with bar:
+        study.optimize(objective, n_trials=left, callbacks=[shown, stop], catch=())
 
 
 def _ray_trainable(config: dict, run: TuneRun) -> None:

@@ -152,7 +152,7 @@ def test_ctrl_c_keeps_the_checkpoint_and_the_curve(tmp_path):
     proc.send_signal(signal.SIGINT)
     err = proc.stderr.read()
     assert proc.wait(timeout=120) == 130
-    said = [line for line in err.strip().splitlines() if not line.startswith("train: ")]
+    said = [line for line in err.strip().splitlines() if not line.startswith("train [")]  # progress lines
     assert len(said) == 1 and "interrupted (SIGINT)" in said[0] and "--resume continues" in said[0], err
     assert "Traceback" not in err
     names = sorted(p.name for p in run.iterdir())
