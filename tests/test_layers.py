@@ -2,13 +2,15 @@
 pyproject.toml ([tool.importlinter]) against every import of the package, function-level
 ones included; and the same machinery turns red on an upward import."""
 
+import os
 import re
+import subprocess
+import sys
 import textwrap
 import tomllib
 from pathlib import Path
 
 import pytest
-from importlinter.cli import lint_imports
 
 ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = ROOT / "pyproject.toml"
@@ -18,8 +20,22 @@ def _contracts() -> list[dict]:
     return tomllib.loads(PYPROJECT.read_text())["tool"]["importlinter"]["contracts"]
 
 
-def test_every_contract_of_the_package_is_kept(capsys):
-    assert lint_imports(str(PYPROJECT), no_cache=True, no_logo=True) == 0, capsys.readouterr().out
+def _lint(config: Path, path: Path | None = None) -> subprocess.CompletedProcess:
+    """import-linter on ``config`` in a process of its own (``path`` first on its sys.path): its
+    console binds to the streams it starts with, which earlier tests (Ray's) can leave closed."""
+    env = dict(os.environ)
+    if path is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(path), env.get("PYTHONPATH", "")])
+    code = "import sys\nfrom importlinter.cli import lint_imports\n" \
+           "sys.exit(lint_imports(sys.argv[1], no_cache=True, no_logo=True))"
+    return subprocess.run([sys.executable, "-c", code, str(config)], capture_output=True, text=True, env=env,
+                          cwd=config.parent, timeout=600)
+
+
+def test_every_contract_of_the_package_is_kept():
+    done = _lint(PYPROJECT)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "Contracts: 6 kept, 0 broken." in done.stdout
 
 
 def test_the_layers_are_the_architecture_of_the_readme():
@@ -59,15 +75,14 @@ def _toy_package(tmp_path: Path, high_imports: str, low_imports: str) -> Path:
 
 
 @pytest.mark.parametrize("at_top", [True, False])
-def test_an_upward_import_breaks_the_contract(tmp_path, monkeypatch, capsys, at_top):
+def test_an_upward_import_breaks_the_contract(tmp_path, at_top):
     upward = "import toy.high\n" if at_top else "def f():\n    import toy.high\n"
-    monkeypatch.syspath_prepend(str(tmp_path))
     config = _toy_package(tmp_path, "import toy.low\n", upward)
-    assert lint_imports(str(config), no_cache=True, no_logo=True) == 1
-    assert "toy.low -> toy.high" in capsys.readouterr().out
+    done = _lint(config, tmp_path)
+    assert done.returncode == 1 and "toy.low -> toy.high" in done.stdout, done.stdout + done.stderr
 
 
-def test_a_downward_import_keeps_the_contract(tmp_path, monkeypatch):
-    monkeypatch.syspath_prepend(str(tmp_path))
+def test_a_downward_import_keeps_the_contract(tmp_path):
     config = _toy_package(tmp_path, "import toy.low\n", "")
-    assert lint_imports(str(config), no_cache=True, no_logo=True) == 0
+    done = _lint(config, tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr
