@@ -94,6 +94,42 @@ def test_limit_avoidance_scales_only_motion_toward_the_limit():
     np.testing.assert_allclose(out, [0.5, -1.0, -0.5, 1.0])
 
 
+def test_limit_avoidance_at_slow_speeds_and_beyond_the_limit():
+    # slow motion toward the lower limit is scaled by the room to it (0.05 / 0.1), whatever its speed;
+    # a joint already past a limit may not go further (room < 0: no motion, never a reversal)
+    q = np.array([-0.95, -0.95, 1.02, -1.03])
+    qd = np.array([-0.5, -0.01, 0.3, -2.0])
+    out = limit_avoidance(q, qd, -np.ones(4), np.ones(4), zone=0.1)
+    np.testing.assert_allclose(out, [-0.25, -0.005, 0.0, 0.0], atol=1e-15)
+
+
+def test_the_resolver_slows_joints_within_its_default_zone_of_0_1_rad():
+    r = resolver()
+    q = Q0.copy()
+    q[0] = 3.14 - 0.05  # 0.05 rad from the upper limit: half of any speed toward it
+    full = CameraTwistResolver(SampleKinematics(), T_FLANGE_CAM, -10 * np.ones(6), 10 * np.ones(6))
+    twist = np.array([0.02, -0.01, 0.03, 0.05, 0.02, -0.04])
+    if full.joint_velocities(q, twist)[0] < 0:
+        twist = -twist  # drive joint 1 toward its upper limit
+    free, limited = full.joint_velocities(q, twist), r.joint_velocities(q, twist)
+    assert free[0] > 0
+    np.testing.assert_allclose(limited[0], 0.5 * free[0], rtol=1e-9)
+    np.testing.assert_allclose(limited[1:], free[1:], rtol=1e-12)
+
+
+def test_manipulability_of_a_singular_jacobian_is_zero_not_nan():
+    # det(J J^T) of a rank-deficient J rounds to tiny values of either sign; the measure clamps at 0
+    rng = np.random.default_rng(4)
+    values = []
+    for _ in range(200):
+        J = rng.normal(size=(6, 6))
+        J[5] = J[0] + J[1]  # rank 5
+        values.append(manipulability(J))
+    # the round-off of det(J J^T) here reaches 7e-11 (entries of order 1): sqrt below 1e-5
+    assert all(0.0 <= v < 1e-5 for v in values)
+    assert min(values) == 0.0  # some determinants came out negative: clamped, not sqrt of a negative
+
+
 def test_damped_solution_is_the_closed_form_with_nakamuras_damping():
     """Near a singularity: qd = J^T (J J^T + mu^2 I)^-1 x with mu^2 = mu_max^2 (1 - w/w0)^2,
     computed here with LAPACK's general solver."""
