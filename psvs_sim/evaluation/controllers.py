@@ -54,6 +54,7 @@ from psvs_sim.control.ibvs import INTERACTIONS
 from psvs_sim.control.pbvs import AdaptiveGain
 from psvs_sim.control.policy import IBVSPolicy, PBVSPolicy
 from psvs_sim.errors import ControllerError, FileFormatError, InvalidInputError
+from psvs_sim.extras import import_extra
 from psvs_sim.evaluation.env_facts import servo_env_facts
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.remote import parse_address
@@ -64,7 +65,6 @@ OBS_MODES = ("pose", "features", "image", "state")
 ACTION_MODES = ("twist", "joint")
 ACTION_SHAPE = (6,)
 SB3_ALGORITHMS = ("A2C", "DDPG", "DQN", "PPO", "SAC", "TD3")
-SB3_INSTALL = 'pip install -e ".[rl]"'
 #: ``pbvs-adaptive``'s (gain_at_0, gain_at_inf, slope_at_0). ViSP's example values (4, 0.4,
 #: 30) make the jerk-limited PUMA 761 oscillate about the goal (9 of Servo-v1's seeds 0-19
 #: succeed); with these, 30 of seeds 0-29 succeed in a median of 118 steps (constant gain 1:
@@ -483,8 +483,4 @@ _SCHEMES = {"sb3": _parse_sb3, "tcp": _parse_tcp}
 
 
 def _sb3_algorithm(name: str, algo: str):
-    try:
-        sb3 = importlib.import_module("stable_baselines3")
-    except ImportError:
-        raise InvalidInputError(f"controller {name!r} needs Stable-Baselines3, an optional extra: {SB3_INSTALL}") from None
-    return getattr(sb3, algo)
+    return getattr(import_extra("stable_baselines3", f"controller {name!r}", "Stable-Baselines3", "rl"), algo)

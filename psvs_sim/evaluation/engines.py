@@ -22,10 +22,10 @@ import signal
 from dataclasses import dataclass
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.extras import import_extra
 from psvs_sim.evaluation.episode import run_episode
 
 ENGINES = ("local", "ray")
-RAY_INSTALL = 'pip install -e ".[scale]"'
 
 
 @dataclass(frozen=True)
@@ -56,10 +56,7 @@ def check_engine(engine: str, workers: int, ray_address: str | None) -> None:
     if ray_address is not None and engine != "ray":
         raise InvalidInputError("--ray-address needs --engine ray")
     if engine == "ray":
-        try:
-            import ray  # noqa: F401  (an optional extra: only --engine ray needs it, so here and not at the top)
-        except ImportError:
-            raise InvalidInputError(f"--engine ray needs Ray, an optional extra: {RAY_INSTALL}") from None
+        import_extra("ray", "--engine ray", "Ray", "scale")
 
 
 def _worker_init() -> None:

@@ -28,10 +28,10 @@ from dataclasses import fields
 import gymnasium as gym
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.extras import import_extra
 from psvs_sim.training.env import TrainingEnv
 
 ENV_NAME = "psvs_sim_training_env"
-RAY_INSTALL = 'pip install -e ".[scale]"'
 _FIELDS = tuple(f.name for f in fields(TrainingEnv))
 
 
@@ -55,9 +55,5 @@ def make_env(env_config) -> gym.Env:
 def register(name: str = ENV_NAME) -> str:
     """Register :func:`make_env` with Ray Tune's registry under ``name``; returns ``name``
     (to pass to ``AlgorithmConfig.environment``)."""
-    try:
-        from ray.tune.registry import register_env
-    except ImportError:
-        raise InvalidInputError(f"RLlib training needs Ray, an optional extra: {RAY_INSTALL}") from None
-    register_env(name, make_env)
+    import_extra("ray.tune.registry", "RLlib training", "Ray", "scale").register_env(name, make_env)
     return name

@@ -23,7 +23,6 @@ second thread mostly waits).
 
 from __future__ import annotations
 
-import importlib
 import math
 import os
 import shlex
@@ -33,13 +32,13 @@ from functools import partial
 from pathlib import Path
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.extras import import_extra
 from psvs_sim.fileio import read_json_document, require, write_json_document
 from psvs_sim.progress import Progress
 from psvs_sim.provenance import library_versions
 from psvs_sim.training.curve import CurveLog, read_curve, recent, plot_curve, write_curve
 from psvs_sim.training.env import TrainingEnv
 
-SB3_INSTALL = 'pip install -e ".[rl]"'
 ALGOS = {"ppo": "PPO", "sac": "SAC"}
 RUN_SCHEMA, RESULT_SCHEMA, SCHEMA_VERSION = "psvs_sim.training_run", "psvs_sim.training_result", 1
 #: Each algorithm's hyperparameters (SB3's names); the run records them.
@@ -55,10 +54,7 @@ RESIDUAL_LOG_STD = -2.0
 
 def sb3():
     """The ``stable_baselines3`` module, or an error naming the install."""
-    try:
-        return importlib.import_module("stable_baselines3")
-    except ImportError:
-        raise InvalidInputError(f"psvs-sim train needs Stable-Baselines3, an optional extra: {SB3_INSTALL}") from None
+    return import_extra("stable_baselines3", "psvs-sim train", "Stable-Baselines3", "rl")
 
 
 @dataclass(frozen=True)

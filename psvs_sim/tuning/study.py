@@ -20,13 +20,13 @@ At the end (:mod:`.report`): ``best.json``, ``trials.csv``, ``history.png`` and
 
 from __future__ import annotations
 
-import importlib
 import json
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from psvs_sim.errors import InvalidInputError
+from psvs_sim.extras import import_extra
 from psvs_sim.evaluation.controllers import controller_parameters, parse_controller_spec, with_parameters
 from psvs_sim.evaluation.engines import run_tasks
 from psvs_sim.evaluation.run import check_worlds, episode_row, suite_tasks
@@ -38,18 +38,13 @@ from psvs_sim.tuning.report import write_report
 from psvs_sim.tuning.space import load_space, space_record
 
 ENGINES = ("optuna", "ray")
-TUNE_INSTALL = 'pip install -e ".[tune]"'
-RAY_INSTALL = 'pip install -e ".[scale]"'
 STUDY_ATTR = "psvs_sim_tune"
 DEFAULT_STUDY = "psvs_sim"
 METRIC = "objective"
 
 
 def optuna_module():
-    try:
-        return importlib.import_module("optuna")
-    except ImportError:
-        raise InvalidInputError(f"psvs-sim tune needs Optuna, an optional extra: {TUNE_INSTALL}") from None
+    return import_extra("optuna", "psvs-sim tune", "Optuna", "tune")
 
 
 @dataclass(frozen=True)
@@ -158,10 +153,7 @@ def tune(run: TuneRun, trials: int, out, storage=None, engine: str = "optuna", r
     if ray_address is not None and engine != "ray":
         raise InvalidInputError("--ray-address needs --engine ray")
     if engine == "ray":
-        try:
-            importlib.import_module("ray.tune")
-        except ImportError:
-            raise InvalidInputError(f"--engine ray needs Ray Tune, an optional extra: {RAY_INSTALL}") from None
+        import_extra("ray.tune", "--engine ray", "Ray Tune", "scale")
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise InvalidInputError(f"--trials must be an integer >= 1, got {trials!r}")
     if not study_name:
