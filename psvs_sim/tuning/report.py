@@ -44,7 +44,8 @@ def write_report(folder: Path, study, run, extra_cells: dict, storage_path: Path
         rows.append([t.number, t.value, *(t.params.get(n_) for n_ in names),
                      _spec_text(run, t),
                      k / n if n else math.nan, (t.duration.total_seconds() if t.duration else math.nan)])
-    baseline = next((t for t in trials if t.params == run.baseline()), None)
+    default = run.baseline()
+    baseline = next((t for t in trials if t.params == default), None)
     paths = [atomic_write_csv(folder / "trials.csv", ["trial", "objective", *names, "controller", "success_rate",
                                                       "duration_s"], rows)]
     paths.append(write_json_document(folder / "best.json", BEST_SCHEMA, SCHEMA_VERSION, BEST_UNITS, {

@@ -204,8 +204,9 @@ def _run_optuna(run: TuneRun, study, trials: int, left: int, progress: bool) -> 
             bar.update(len(complete_trials(study)) - bar.done,
                        f"{params} -> {trial.value:.4f} (best {best.value:.4f}, trial {best.number})")
 
-    if run.baseline() is not None:  # skipped when a trial (of any process) has it already
-        study.enqueue_trial(run.baseline(), skip_if_exists=True)
+    default = run.baseline()
+    if default is not None:  # skipped when a trial (of any process) has it already
+        study.enqueue_trial(default, skip_if_exists=True)
     stop = optuna.study.MaxTrialsCallback(trials, states=(optuna.trial.TrialState.COMPLETE,))
     with bar:
         study.optimize(objective, n_trials=left, callbacks=[shown, stop], catch=())
@@ -234,10 +235,11 @@ def _run_ray(run: TuneRun, left: int, journal, study_name: str, seed: int, drawn
         kwargs = {"address": ray_address} if ray_address else {"num_cpus": run.workers}
         ray.init(**kwargs, log_to_driver=False, logging_level="ERROR", include_dashboard=False,
                  runtime_env={"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
+    default = run.baseline()
     try:
         search = OptunaSearch(space={d.name: d.distribution() for d in run.dims}, metric=METRIC, mode="max",
                               storage=journal, study_name=study_name, seed=seed + drawn,
-                              points_to_evaluate=[run.baseline()] if drawn == 0 and run.baseline() else None)
+                              points_to_evaluate=[default] if drawn == 0 and default else None)
         one = replace(run, workers=1)
         tuner = tune.Tuner(tune.with_resources(tune.with_parameters(_ray_trainable, run=one), {"cpu": 1}),
                            tune_config=tune.TuneConfig(search_alg=search, num_samples=left,
