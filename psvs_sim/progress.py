@@ -1,5 +1,7 @@
 """Progress of a long job on stderr: the one reporter of the commands that take a while
-(``evaluate``, ``servo``, ``replay``'s planning and run).
+(``evaluate``, ``servo``, ``teach``, ``replay``'s planning and run, ``train``, ``tune`` and
+the seed papers' experiments; ``tests/test_progress.py`` checks that nothing else below the
+CLI prints).
 
 On a terminal it is one line redrawn at most five times a second (label, a bar, the count,
 the rate, the time left, and the job's own status text); when stderr is a file or a pipe it

@@ -158,7 +158,7 @@ def _interrupt(tmp_path, sig):
     lines = []
     for line in proc.stderr:  # the first progress line: the run is under way
         lines.append(line)
-        if "teach: t =" in line:
+        if line.startswith("teach ["):
             break
     # The staging folder exists while the run works: what the signal must clean up.
     assert any(p.name.startswith(".psvs-sim-teach-") for p in tmp_path.iterdir())
@@ -173,6 +173,6 @@ def test_an_interrupt_leaves_nothing_and_says_one_line(tmp_path, sig, code, word
     returncode, err = _interrupt(tmp_path, sig)
     assert returncode == code
     # progress lines written before the signal landed may still be in the pipe: not the interrupt's
-    said = [line for line in err.strip().splitlines() if not line.startswith("teach: t =")]
+    said = [line for line in err.strip().splitlines() if not line.startswith("teach [")]
     assert len(said) == 1 and word in said[0] and "Traceback" not in err, err
     assert _tree(tmp_path) == []

@@ -1,7 +1,10 @@
 """The one progress reporter: sparse lines in a log, a redrawn line on a terminal, silence when off."""
 
+import ast
 import io
+from pathlib import Path
 
+import psvs_sim
 from psvs_sim.progress import Progress, note
 
 
@@ -45,3 +48,23 @@ def test_a_disabled_reporter_writes_nothing():
     assert log.getvalue() == ""
     note("replay", "a report", stream=log)
     assert log.getvalue() == "replay: a report\n"
+
+
+#: Modules below the CLI that may print: the reporter itself, and the kernel cache's one-line
+#: warning (jit sits beside progress in the layers, so it cannot use it).
+PRINTERS = {"progress.py", "jit.py"}
+
+
+def _prints(path: Path) -> list[int]:
+    return [node.lineno for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "print"]
+
+
+def test_only_the_reporter_prints_below_the_cli(tmp_path):
+    package = Path(psvs_sim.__file__).parent
+    offenders = {str(path.relative_to(package)): _prints(path) for path in sorted(package.rglob("*.py"))
+                 if path.relative_to(package).parts[0] != "cli" and str(path.relative_to(package)) not in PRINTERS}
+    assert {k: v for k, v in offenders.items() if v} == {}
+    planted = tmp_path / "planted.py"
+    planted.write_text("import sys\n\ndef f():\n    print('stage', file=sys.stderr)\n")
+    assert _prints(planted) == [4]  # the check sees a print inside a function

@@ -19,7 +19,6 @@ real camera's centre O (``T_cam_left`` of the calibrated config).
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from typing import Callable
 
@@ -30,6 +29,7 @@ from psvs_sim.calibration.hand_eye import HandEyeResult, calibrate_hand_eye
 from psvs_sim.calibration.targets import Chessboard, add_chessboard
 from psvs_sim.calibration.zhang import Aim, StereoCalibration, ViewSet, calibrate_stereo, collect_views, view_plan
 from psvs_sim.geometry import invert_pose, make_pose, rotation_angle
+from psvs_sim.progress import note
 from psvs_sim.robot import Kinematics, load_spec, solve_ik
 from psvs_sim.sensor.effects import apply_effects
 from psvs_sim.sensor.mujoco_camera import make_lean, scene_option, set_mocap_pose
@@ -136,10 +136,9 @@ class CalibrationBench:
         views: ViewSet = collect_views(self.render_pair, poses, self.board, self.size, progress)
         stereo = calibrate_stereo(views, shared_intrinsics)
         he = calibrate_hand_eye([views.T_base_flange[i] for i in stereo.left_views], stereo.T_left_board)
-        if progress:
-            print(f"calibrated from {stereo.n_views_left}/{stereo.n_views_right} views (left/right), "
-                  f"{stereo.n_views} stereo views; {len(views.uv_left)} of {n_views} planned poses reached; "
-                  f"reprojection RMS {stereo.rms_stereo_px:.3f} px", file=sys.stderr)
+        note("calibration", f"calibrated from {stereo.n_views_left}/{stereo.n_views_right} views (left/right), "
+                            f"{stereo.n_views} stereo views; {len(views.uv_left)} of {n_views} planned poses reached; "
+                            f"reprojection RMS {stereo.rms_stereo_px:.3f} px", enabled=progress)
         return CalibrationRun(stereo, he, n_views)
 
 

@@ -23,7 +23,6 @@ undistorted lens and took k2 and the principal point with it).
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Sequence
 
@@ -33,6 +32,7 @@ import numpy as np
 from psvs_sim.calibration.targets import Chessboard, detect_chessboard
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import make_pose, rpy_to_matrix
+from psvs_sim.progress import Progress
 from psvs_sim.validation import in_range, int_in_range, pose_matrix
 
 #: Zhang's method needs at least 3 views for 4 intrinsics; we ask for a margin.
@@ -99,20 +99,19 @@ def collect_views(render_pair: Callable[[np.ndarray], tuple | None], flange_pose
     """At each planned flange pose, ``render_pair(T) -> (left, right, reported T_base_flange)``
     (or None: pose out of reach, skipped); detect the board in both images."""
     views = ViewSet(board, tuple(image_size))
-    for k, T in enumerate(flange_poses):
-        shot = render_pair(T)
-        if shot is None:
-            if progress:
-                print(f"calibration view {k + 1}/{len(flange_poses)}: pose out of reach, skipped", file=sys.stderr)
-            continue
-        left, right, T_reported = shot
-        views.uv_left.append(detect_chessboard(left, board))
-        views.uv_right.append(detect_chessboard(right, board))
-        views.T_base_flange.append(np.array(T_reported, float))
-        if progress:
-            print(f"calibration view {k + 1}/{len(flange_poses)}: board found in "
-                  f"{'left ' if views.uv_left[-1] is not None else ''}{'right' if views.uv_right[-1] is not None else ''}",
-                  file=sys.stderr)
+    with Progress("calibration", len(flange_poses), unit="views", enabled=progress) as bar:
+        for T in flange_poses:
+            shot = render_pair(T)
+            if shot is None:
+                bar.update(text="pose out of reach, skipped")
+                continue
+            left, right, T_reported = shot
+            views.uv_left.append(detect_chessboard(left, board))
+            views.uv_right.append(detect_chessboard(right, board))
+            views.T_base_flange.append(np.array(T_reported, float))
+            found = " and ".join(side for side, uv in (("left", views.uv_left[-1]), ("right", views.uv_right[-1]))
+                                 if uv is not None)
+            bar.update(text=f"board found in {found}" if found else "board not found")
     return views
 
 

@@ -34,6 +34,7 @@ from contextlib import contextmanager
 
 from psvs_sim.errors import ControllerError, InvalidInputError, PsvsSimError
 from psvs_sim.evaluation.episode_envs import episode_env
+from psvs_sim.progress import note
 from psvs_sim.remote import ControllerPort
 
 #: How long a remote controller may take to answer a step or to ask for its next episode.
@@ -60,7 +61,7 @@ class _Remote:
         return f"tcp://[{host}]:{port}" if ":" in host else f"tcp://{host}:{port}"
 
     def say(self, text: str) -> None:
-        print(f"evaluate: controller {self.spec.text!r} {text}", file=self.log, flush=True)
+        note("evaluate", f"controller {self.spec.text!r} {text}", stream=self.log)
 
     def connect(self, started: bool = False) -> None:
         """Wait for the controller's ``hello`` (on the env of its first episode to play);

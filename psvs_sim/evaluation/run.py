@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import os
 import shlex
-import sys
 from pathlib import Path
 
 from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError
@@ -42,7 +41,7 @@ from psvs_sim.evaluation.report import write_report
 from psvs_sim.evaluation.suite import load_suite, save_suite
 from psvs_sim.evaluation.summary import breakpoints, jsonable, summarize
 from psvs_sim.fileio import read_json_document, require, write_json_document
-from psvs_sim.progress import Progress
+from psvs_sim.progress import Progress, note
 from psvs_sim.provenance import library_versions
 from psvs_sim.sim.session import build_session
 
@@ -93,7 +92,7 @@ def _specs(controllers: list[str]) -> list:
         try:
             specs.append(parse_controller_spec(text))
         except ControllerImportError as exc:
-            print(f"evaluate: warning: {exc}; its episodes are recorded as controller_import_failed", file=sys.stderr)
+            note("evaluate", f"warning: {exc}; its episodes are recorded as controller_import_failed")
             specs.append(unavailable_spec(text, exc))
     return specs
 

@@ -24,7 +24,6 @@ column (nominal | calibrated) and ``model_kind`` (the equations used).
 
 from __future__ import annotations
 
-import sys
 
 import mujoco
 import numpy as np
@@ -38,6 +37,7 @@ from psvs_sim.geometry import invert_pose, make_pose, matrix_to_quat_wxyz, rot_x
 from psvs_sim.optics import depth_error
 from psvs_sim.perception.pattern import measure_pattern
 from psvs_sim.perception.two_view import model_name
+from psvs_sim.progress import Progress, note
 from psvs_sim.robot import Kinematics, model_path, solve_ik
 from psvs_sim.sensor.bench_scene import BenchScene
 from psvs_sim.sensor.complex_camera import ComplexCamera
@@ -228,8 +228,8 @@ def z2_fits(rows, half_b: float, repeats: int) -> dict:
         ratio = [r["depth_std_mm"] / r["depth_std_first_order_mm"] for r in rows if r["depth_std_first_order_mm"] > 0]
         fit["std_to_first_order_ratio"] = ratio
         fit["median_std_to_first_order_ratio"] = float(np.median(ratio)) if ratio else None
-        print(f"accuracy: depth spread / Z'^2 dd/(f b') = {np.median(ratio):.3f} (median over positions; 1 is the Z^2 law), "
-              f"log-log slope of the spread {fit['depth_std_fit']['loglog_slope']:.2f}", file=sys.stderr)
+        note("accuracy", f"depth spread / Z'^2 dd/(f b') = {np.median(ratio):.3f} (median over positions; 1 is the Z^2 law), "
+                         f"log-log slope of the spread {fit['depth_std_fit']['loglog_slope']:.2f}")
     return fit
 
 
@@ -237,7 +237,7 @@ def calibrated_models(config, n_views: int, seed: int, effects, out) -> dict:
     """The built PSVS ``config`` calibrated from ``n_views`` rendered chessboard views, the
     calibration written to ``out / "calibration.json"``: its two models, the drawing's
     (``nominal``) and what the file says (``calibrated``)."""
-    print(f"accuracy: calibrating the built PSVS from {n_views} rendered chessboard views", file=sys.stderr)
+    note("accuracy", f"calibrating the built PSVS from {n_views} rendered chessboard views")
     cal = built_psvs.calibrate_built_psvs(config, n_views, seed, effects=effects, progress=False)
     path = save_psvs_calibration(out / "calibration.json", cal.model,
                                  {**cal.report(), "recovery": built_psvs.recovery(config, cal)}, paper=cal.paper)
@@ -258,8 +258,10 @@ def run(out, config, models: dict, rig: str, robot: str, effects, noise: bool, r
     mid = pattern.rows // 2
     first, last = mid * pattern.cols, mid * pattern.cols + pattern.cols - 1
     rows, half_b = [], config.baseline_m / 2
-    with ComplexCamera(rig.model, config, effects=effects, rng=seed) as cam:
-        for k, dist in enumerate(DISTANCES_M):
+    label = f"accuracy [{rig.name}, {'noise' if noise else 'no noise'}]"
+    with ComplexCamera(rig.model, config, effects=effects, rng=seed) as cam, \
+            Progress(label, len(DISTANCES_M) * len(models), unit="measurements") as bar:
+        for dist in DISTANCES_M:
             rig.move_to(dist)
             truth = transform_points(rig.T_cam_pattern(), centres_pat)
             true_depth = float(truth[:, 2].mean())
@@ -269,9 +271,9 @@ def run(out, config, models: dict, rig: str, robot: str, effects, noise: bool, r
                 ms = [measure_pattern(model, image, pattern) for image in images]
                 rows.append({"model": label, **position_row(config, ms, pattern, true_depth, true_cd)})
                 r = rows[-1]
-                print(f"accuracy [{rig.name}, {'noise' if noise else 'no noise'}, {label} model] {k + 1}/16: "
-                      f"z = {r['distance_mm']:.1f} mm, depth error {r['depth_error_pct']:+.4f} %, diameter {r['diameter_mm']:.3f} mm, "
-                      f"centre distance {r['center_distance_mm']:.3f} mm ({r['circles_paired']} circles)", file=sys.stderr)
+                bar.update(text=f"{label} model, z = {r['distance_mm']:.1f} mm, depth error {r['depth_error_pct']:+.4f} %, "
+                                f"diameter {r['diameter_mm']:.3f} mm, centre distance {r['center_distance_mm']:.3f} mm "
+                                f"({r['circles_paired']} circles)")
     fits = {label: z2_fits([r for r in rows if r["model"] == label], half_b, repeats) for label in models}
     atomic_write_csv(out / "accuracy.csv", COLUMNS, [[r[c] for c in COLUMNS] for r in rows])
     write_json_document(

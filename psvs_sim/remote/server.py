@@ -33,6 +33,7 @@ import numpy as np
 
 from psvs_sim.envs.cache import EnvCache
 from psvs_sim.errors import InvalidInputError, PsvsSimError
+from psvs_sim.progress import note
 from psvs_sim.remote import messages as M
 from psvs_sim.remote import protocol as P
 from psvs_sim.remote.arm import arm_state, brake_to_rest
@@ -120,7 +121,7 @@ class Server:
         self._stopping = True
 
     def log(self, text: str) -> None:
-        print(f"psvs-sim serve: {text}", file=self._log, flush=True)
+        note("psvs-sim serve", text, stream=self._log)
 
     def serve_forever(self) -> None:
         sel = selectors.DefaultSelector()

@@ -9,7 +9,6 @@ and the Markdown section of the demo report.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import mujoco
@@ -18,6 +17,7 @@ import numpy as np
 from psvs_sim.fileio import atomic_write_png
 from psvs_sim.geometry import make_pose, transform_points
 from psvs_sim.pathfile import load_path
+from psvs_sim.progress import note
 from psvs_sim.teach.replay_plan import replay_setup
 from psvs_sim.teach.replay_report import replay_file
 from psvs_sim.teach.shapes import TrapeziumPiece
@@ -52,10 +52,9 @@ def overview_image(world, piece: TrapeziumPiece | None, T_base_piece, path_point
 def run_stages(out, seed: int = 0, progress: bool = True) -> tuple[dict, str]:
     """Teach the trapezium, replay it, write the files; returns (summaries, Markdown section)."""
     out = Path(out)
-    log = (lambda m: print(f"demo: {m}", file=sys.stderr)) if progress else (lambda m: None)
-    log("teaching by showing: the operator drives the TOB along the trapezium piece")
+    note("demo", "teaching by showing: the operator drives the TOB along the trapezium piece", enabled=progress)
     teach, t_files = teach_to_file(out / "teach" / "trapezium.json", "trapezium", seed=seed, progress=progress)
-    log("replaying the taught path at the 28 ms cycle")
+    note("demo", "replaying the taught path at the 28 ms cycle", enabled=progress)
     replay, r_files = replay_file(t_files["path"], out / "replay", progress=progress)
     image = _replay_overview(t_files["path"])
     ov = atomic_write_png(out / "teach" / "overview.png", image)

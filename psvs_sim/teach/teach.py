@@ -28,7 +28,6 @@ the goal drops from 17.6 mm to 2.1 mm (trapezium, seed 0).
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +41,7 @@ from psvs_sim.errors import ConfigError, InvalidInputError, PsvsSimError, Unreac
 from psvs_sim.fileio import atomic_write_figure
 from psvs_sim.geometry import invert_pose, make_pose, pose_errors, rotation_angle
 from psvs_sim.pathfile import TaughtPath, save_path
+from psvs_sim.progress import Progress, note
 from psvs_sim.robot import model_path
 from psvs_sim.scenario import load_scenario
 from psvs_sim.sim.sensing import true_T_cam_tob
@@ -231,31 +231,31 @@ def run_teach(setup: TeachSetup, progress: bool = True) -> TeachRun:
     last = None
     n_cycles = int(np.ceil(op.duration / loop.timing.control_dt - 1e-9))
     wall0 = time.perf_counter()
-    for _ in range(n_cycles):
-        ctl.act(loop)
-        loop.run_cycle()  # the moving-target hook puts the TOB where the operator holds it now
-        res = loop.frame.result
-        if res.status == "found":
-            _, q_exp, T_true = setup.stamps.stamps[loop.frame.index]
-            T_rec = kin.forward(q_exp, "flange") @ T_fc @ res.T_cam_tob
-            if last is not None and isinstance(ctl, FeedForwardPBVS):
-                ctl.observe(last[0], last[1], loop.time, T_rec)
-            last = (loop.time, T_rec)
-            times.append(loop.time)
-            recorded.append(T_rec)
-            truth.append(T_true)
-            stretch = 0
-        else:
-            lost += 1
-            stretch += 1
-            if stretch > longest:
-                longest, longest_end = stretch, loop.time
-        E = invert_pose(T_CAM_TOB_DESIRED) @ true_T_cam_tob(world)
-        track_pos.append(np.linalg.norm(E[:3, 3]) * 1000.0)
-        track_rot.append(np.degrees(rotation_angle(E[:3, :3])))
-        if progress and loop.cycle % 100 == 0:
-            print(f"teach: t = {loop.time:6.2f} / {op.duration:.2f} s, {len(times)} samples, "
-                  f"servo error {track_pos[-1]:6.2f} mm, status {res.status}", file=sys.stderr)
+    with Progress("teach", n_cycles, unit="cycles", enabled=progress) as bar:
+        for _ in range(n_cycles):
+            ctl.act(loop)
+            loop.run_cycle()  # the moving-target hook puts the TOB where the operator holds it now
+            res = loop.frame.result
+            if res.status == "found":
+                _, q_exp, T_true = setup.stamps.stamps[loop.frame.index]
+                T_rec = kin.forward(q_exp, "flange") @ T_fc @ res.T_cam_tob
+                if last is not None and isinstance(ctl, FeedForwardPBVS):
+                    ctl.observe(last[0], last[1], loop.time, T_rec)
+                last = (loop.time, T_rec)
+                times.append(loop.time)
+                recorded.append(T_rec)
+                truth.append(T_true)
+                stretch = 0
+            else:
+                lost += 1
+                stretch += 1
+                if stretch > longest:
+                    longest, longest_end = stretch, loop.time
+            E = invert_pose(T_CAM_TOB_DESIRED) @ true_T_cam_tob(world)
+            track_pos.append(np.linalg.norm(E[:3, 3]) * 1000.0)
+            track_rot.append(np.degrees(rotation_angle(E[:3, :3])))
+            bar.update(text=f"t = {loop.time:.2f} / {op.duration:.2f} s, {len(times)} samples, "
+                            f"servo error {track_pos[-1]:.2f} mm, {res.status}")
     wall = time.perf_counter() - wall0
 
     if len(times) < 2:
@@ -339,10 +339,9 @@ def teach_to_file(out, shape: str = "trapezium", seed: int = 0, noise: bool = Tr
         raise InvalidInputError(f"the path file {out} and its figure would be the same file; give the path file a .json name")
     setup = teach_setup(shape, seed=seed, noise=noise, mode=mode, feedforward=feedforward, scenario=scenario)
     shape, spec = setup.shape, setup.servo.scenario.sensor
-    if progress:
-        print(f"teach: {shape}, {setup.operator.path.length * 1000:.0f} mm path, {setup.operator.duration:.1f} s, "
-              f"scenario {setup.servo.scenario.name}, sensor {spec.mode}, noise {'on' if spec.noise else 'off'}",
-              file=sys.stderr)
+    note("teach", f"{shape}, {setup.operator.path.length * 1000:.0f} mm path, {setup.operator.duration:.1f} s, "
+                  f"scenario {setup.servo.scenario.name}, sensor {spec.mode}, noise {'on' if spec.noise else 'off'}",
+         enabled=progress)
     try:
         run = run_teach(setup, progress=progress)
     finally:

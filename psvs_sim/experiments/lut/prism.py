@@ -14,8 +14,6 @@ sample images.
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -32,13 +30,11 @@ from psvs_sim.experiments.prism.scenes import PrismScene
 from psvs_sim.experiments.prism.spectra import BAND_NM, CHANNEL, Illumination
 from psvs_sim.experiments.prism.views import PrismSensorConfig
 from psvs_sim.fileio import atomic_write_figure, atomic_write_png, write_json_document
+from psvs_sim.progress import note
 from psvs_sim.sensor.effects import SensorEffects
 
 BANDS = ("red", "green", "blue")
 
-
-def _log(msg: str) -> None:
-    print(f"[calibrate-lut {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 
 
 def matches(grids) -> tuple[list, np.ndarray, np.ndarray]:
@@ -116,7 +112,7 @@ def run(out_dir, width: int = 960, height: int = 720, depths_mm=tuple(range(600,
             if abs(z - zs[len(zs) // 2]) < 1e-9:
                 atomic_write_png(out / f"calibration_{b}_{1e3 * z:.0f}mm.png", frame.image)
             grids[b].append(grids_from_image(frame.image, b))
-        _log(f"calibration board at {1e3 * z:.0f} mm: " + ", ".join(
+        note("calibrate-lut", f"calibration board at {1e3 * z:.0f} mm: " + ", ".join(
             f"{b} {len(set(grids[b][-1].left) & set(grids[b][-1].right))} matched circles" for b in BANDS))
     tables = {b: build_table(b, zs, grids[b], (width, height)) for b in BANDS}
     save_tables(out / "tables.npz", tables, "prism")
@@ -132,7 +128,7 @@ def run(out_dir, width: int = 960, height: int = 720, depths_mm=tuple(range(600,
             keys, L, R = matches(grids_from_image(scene.render(Illumination.band(b, peaks_nm[b])).image, b))
             per[b] = dict(zip(keys, zip(L, R)))
         records.append((z, per))
-        _log(f"test board at {1e3 * z:.0f} mm: " + ", ".join(f"{b} {len(per[b])}" for b in BANDS))
+        note("calibrate-lut", f"test board at {1e3 * z:.0f} mm: " + ", ".join(f"{b} {len(per[b])}" for b in BANDS))
     scene.close()
 
     results = {}

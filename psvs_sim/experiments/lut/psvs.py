@@ -11,8 +11,6 @@ On boards between the planes its depths are compared with the paper's analytic e
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -26,15 +24,13 @@ from psvs_sim.experiments.prism.scenes import add_circle_board
 from psvs_sim.fileio import atomic_write_png, write_json_document
 from psvs_sim.geometry import make_pose
 from psvs_sim.optics import PSVSConfig, reconstruct
+from psvs_sim.progress import note
 from psvs_sim.sensor.bench_scene import BenchScene, build_bench_spec
 from psvs_sim.sensor.complex_camera import ComplexCamera
 from psvs_sim.sensor.effects import SensorEffects
 
 BAND = "gray"
 
-
-def _log(msg: str) -> None:
-    print(f"[calibrate-lut psvs {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 
 
 def view_grid(view: np.ndarray, name: str) -> dict:
@@ -69,7 +65,7 @@ def run(out_dir, depths_mm=tuple(range(600, 1201, 100)), test_depths_mm=tuple(ra
             atomic_write_png(out / f"psvs_views_{1e3 * z:.0f}mm.png", np.hstack([left, right]))
             atomic_write_png(out / f"psvs_complex_{1e3 * z:.0f}mm.png", complex_image)
         grids.append(HalfGrids(view_grid(left, "left"), view_grid(right, "right"), float("nan")))
-        _log(f"calibration board at {1e3 * z:.0f} mm: {len(set(grids[-1].left) & set(grids[-1].right))} matched circles")
+        note("calibrate-lut psvs", f"calibration board at {1e3 * z:.0f} mm: {len(set(grids[-1].left) & set(grids[-1].right))} matched circles")
     table = build_table(BAND, zs, grids, (config.width_px, config.height_px))
     save_tables(out / "tables.npz", {BAND: table}, "psvs")
 
@@ -97,7 +93,7 @@ def run(out_dir, depths_mm=tuple(range(600, 1201, 100)), test_depths_mm=tuple(ra
         table.interpolation, table.depth_interpolation = "bilinear", "linear"
         results["analytic"]["z_true"] += [zt] * len(keys)
         results["analytic"]["z"] += list(reconstruct(config, L, R)[:, 2])
-        _log(f"test board at {1e3 * zt:.0f} mm: {len(keys)} matched circles")
+        note("calibrate-lut psvs", f"test board at {1e3 * zt:.0f} mm: {len(keys)} matched circles")
     summary = {k: depth_errors(np.array(v["z"]), np.array(v["z_true"])) for k, v in results.items()}
     # the same matches for both methods: the analytic equations where the thesis' table has a depth
     have = np.isfinite(np.array(results["lut_bilinear_linear_depth"]["z"]))

@@ -23,7 +23,6 @@ realistic rig calibrated from its images: the honest Fig. 18. Fig. 18 also gets
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +39,7 @@ from psvs_sim.fileio import atomic_write_csv, atomic_write_figure, write_json_do
 from psvs_sim.geometry import invert_pose, rotation_angle
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.perception.two_view import model_name
+from psvs_sim.progress import note
 from psvs_sim.sensor.effects import SensorEffects
 
 SCHEMA = "psvs_sim.compare"
@@ -103,12 +103,12 @@ def run(out, n_views: int = 200, seed: int = 0, distances_m=fig18.DISTANCES_M, p
             "rig_realistic": StereoRigConfig.realistic(psvs.baseline_m, K=psvs.K, width=psvs.width_px, height=psvs.height_px)}
 
     # 1. Calibrate each sensor from its own images; save, then use what the files say.
-    _say(progress, f"calibrating the PSVS ({kind}) from {n_views} views")
+    note("compare", f"calibrating the PSVS ({kind}) from {n_views} views", enabled=progress)
     cal_psvs, calib_psvs = _calibrate_psvs(out, psvs, n_views, seed, effects, progress)
     calib = {"psvs": calib_psvs}
     cal_rigs = {}
     for name, truth in rigs.items():
-        _say(progress, f"calibrating {name} from {n_views} views")
+        note("compare", f"calibrating {name} from {n_views} views", enabled=progress)
         cal, run_rig = calibrate_rig(truth, n_views, seed, progress=progress, effects=effects)
         save_rig_calibration(out / "calibration" / f"{name}.json", cal, calibration_report(run_rig))
         cal_rigs[name] = load_rig_calibration(out / "calibration" / f"{name}.json")
@@ -157,7 +157,3 @@ def run(out, n_views: int = 200, seed: int = 0, distances_m=fig18.DISTANCES_M, p
                         {"*_mm": "mm", "*_pct": "% of the true value", "*_px": "px", "*_deg": "deg"}, payload)
     return payload
 
-
-def _say(on: bool, msg: str) -> None:
-    if on:
-        print(f"compare: {msg}", file=sys.stderr)

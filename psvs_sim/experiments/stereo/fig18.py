@@ -21,7 +21,6 @@ point belong to the left (reflected) view. The rig's two images come from its tw
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import cv2
@@ -34,6 +33,7 @@ from psvs_sim.experiments.stereo.camera import StereoRigCamera, add_stereo_rig
 from psvs_sim.experiments.stereo.reconstruct import Rectification, reconstruct
 from psvs_sim.geometry import invert_pose, make_pose, transform_points
 from psvs_sim.perception.stereo import triangulate
+from psvs_sim.progress import note
 from psvs_sim.sensor.complex_camera import ComplexCamera
 from psvs_sim.sensor.effects import SensorEffects
 from psvs_sim.sensor.mujoco_camera import make_lean, set_mocap_pose
@@ -204,12 +204,12 @@ def sweep_rig(truth, calibrated, distances_m=DISTANCES_M, effects=None, seed: in
 
 
 def _progress(on: bool, label: str, m: Measurement) -> None:
-    if on and m.note:
-        print(f"fig18 {label}: {m.distance_m * 1e3:.0f} mm: not measured: {m.note}", file=sys.stderr)
-    elif on:
-        print(f"fig18 {label}: {m.distance_m * 1e3:.0f} mm: diameter {m.diameter_m * 1e3:.3f} mm, "
-              f"centre distance {m.centre_distance_m * 1e3:.3f} mm, depth error {(m.depth_m - m.depth_true_m) * 1e3:+.2f} mm",
-              file=sys.stderr)
+    if m.note:
+        note(f"fig18 {label}", f"{m.distance_m * 1e3:.0f} mm: not measured: {m.note}", enabled=on)
+    else:
+        note(f"fig18 {label}", f"{m.distance_m * 1e3:.0f} mm: diameter {m.diameter_m * 1e3:.3f} mm, "
+                              f"centre distance {m.centre_distance_m * 1e3:.3f} mm, "
+                              f"depth error {(m.depth_m - m.depth_true_m) * 1e3:+.2f} mm", enabled=on)
 
 
 def error_rows(system: str, ms: list[Measurement], pattern: CirclePattern = PATTERN) -> list[dict]:

@@ -12,7 +12,6 @@ cannot see a point 64 mm off its axis at 100 mm in a 640 px wide image).
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +20,7 @@ from matplotlib.figure import Figure
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.experiments.stereo.point_bench import PointBench
 from psvs_sim.experiments.stereo.rig import StereoRigConfig, depth_error
+from psvs_sim.progress import Progress
 from psvs_sim.validation import finite_vector
 
 #: Seed 002's system: b = 128 mm, lenses of 6 mm and 2.5 mm = 877.68 px and 408.26 px, 640 x 480.
@@ -70,12 +70,14 @@ def measure_disparities(rig: StereoRigConfig, distances_m=DISTANCES_M, progress:
     its disparity. Returns (depths used, disparities, skipped depths)."""
     distances_m = np.asarray(distances_m, float)
     used, disparities, skipped = [], [], []
-    with PointBench(rig, float(distances_m.max())) as bench:
+    with PointBench(rig, float(distances_m.max())) as bench, \
+            Progress("focal fit", len(distances_m), unit="depths", enabled=progress) as bar:
         half_b = 0.5 * rig.T_left_right[:3, 3]
         for Z in distances_m:
             p_left = np.array([half_b[0], half_b[1], Z])
             if not bench.visible(p_left):
                 skipped.append(float(Z))
+                bar.update(text=f"Z = {Z * 1e3:.0f} mm: outside the views")
                 continue
             bench.place_disc_in_left(p_left)
             try:
@@ -84,8 +86,7 @@ def measure_disparities(rig: StereoRigConfig, distances_m=DISTANCES_M, progress:
                 raise InvalidInputError(f"focal-length fit at Z = {Z * 1e3:.0f} mm: {exc}") from None
             used.append(float(Z))
             disparities.append(float(uvL[0] - uvR[0]))
-            if progress:
-                print(f"focal fit: Z = {Z * 1e3:.0f} mm, d = {disparities[-1]:.2f} px", file=sys.stderr)
+            bar.update(text=f"Z = {Z * 1e3:.0f} mm, d = {disparities[-1]:.2f} px")
     return np.array(used), np.array(disparities), skipped
 
 

@@ -10,7 +10,6 @@ prediction the rendered measurement is checked against.
 
 from __future__ import annotations
 
-import sys
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -19,6 +18,7 @@ from psvs_sim.calibration.bench import ARM_Q0
 from psvs_sim.experiments.stereo.point_bench import PointBench
 from psvs_sim.experiments.stereo.reconstruct import reconstruct
 from psvs_sim.experiments.stereo.rig import StereoRigConfig
+from psvs_sim.progress import Progress
 from psvs_sim.robot import Kinematics
 from psvs_sim.validation import finite_vector, positive
 
@@ -47,13 +47,15 @@ def shutter_offset_experiment(rig: StereoRigConfig, depth_m: float = 1.0, speeds
     q0 = finite_vector(q0, "q0")
     J = Kinematics(robot).jacobian(q0, "flange")
     rows = []
-    with PointBench(rig, Z, robot=robot) as bench:
+    speeds, offsets = finite_vector(speeds_mps, "speeds_mps"), finite_vector(offsets_s, "offsets_s")
+    with PointBench(rig, Z, robot=robot) as bench, \
+            Progress("unsync (arm)", len(speeds) * len(offsets), unit="exposures", enabled=progress) as bar:
         bench.set_joints(q0)
         x_rig_world = (bench.T_world_flange @ rig.T_flange_rig)[:3, 0]
         p_left = np.array([0.5 * rig.T_left_right[0, 3], 0.0, Z])
-        for v in finite_vector(speeds_mps, "speeds_mps"):
+        for v in speeds:
             qd = np.linalg.solve(J, np.concatenate([x_rig_world * v, np.zeros(3)]))
-            for dt in finite_vector(offsets_s, "offsets_s"):
+            for dt in offsets:
                 bench.set_joints(q0)
                 bench.place_disc_in_left(p_left)
                 p_w = (bench.T_world_flange @ rig.T_flange_left @ np.append(p_left, 1.0))[:3]
@@ -67,9 +69,7 @@ def shutter_offset_experiment(rig: StereoRigConfig, depth_m: float = 1.0, speeds
                              "depth_measured_mm": z * 1e3, "depth_error_mm": (z - Z) * 1e3,
                              "predicted_error_mm": float(predicted_depth_error_m(Z, rig.baseline_m, v, dt) * 1e3),
                              "exact_error_mm": (z_exact - Z) * 1e3, "joint_rates_dps": np.degrees(qd).tolist()})
-                if progress:
-                    print(f"unsync (arm): v = {v} m/s, dt = {dt * 1e3:g} ms: depth error {rows[-1]['depth_error_mm']:+.2f} mm",
-                          file=sys.stderr)
+                bar.update(text=f"v = {v} m/s, dt = {dt * 1e3:g} ms: depth error {rows[-1]['depth_error_mm']:+.2f} mm")
     return rows
 
 
