@@ -101,11 +101,11 @@ def _servo_camera(reps: int) -> dict:
             render.append(time.perf_counter() - t)
             render_cpu.append(time.process_time() - c)
             t = time.perf_counter()
-            cam._render_views(world.data)
+            cam.render_views(world.data)
             views.append(time.perf_counter() - t)
             cam._culler = _LeaveNothingOut()
             t = time.perf_counter()
-            cam._render_views(world.data)
+            cam.render_views(world.data)
             full.append(time.perf_counter() - t)
             cam._culler = culler
     finally:

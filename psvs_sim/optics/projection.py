@@ -43,7 +43,7 @@ class Projection(NamedTuple):
     visible: np.ndarray  # (2, N) bool
 
 
-def _points(points_cam) -> np.ndarray:
+def camera_points(points_cam) -> np.ndarray:
     """(3, N) float array (rows x, y, z) from (3,) or (N, 3) input, checked finite."""
     try:
         p = np.asarray(points_cam, dtype=np.float64)
@@ -113,7 +113,7 @@ def project_pinhole(config: PSVSConfig, points_cam) -> Projection:
     the sensor and beyond the housing front (no mirror-aperture test: the pinhole model
     has no mirrors). A built PSVS: uv = lens(R_view^T (P - O_view)) with the virtual
     cameras' rotations and the lens model."""
-    return project_pinhole_unchecked(config, _points(points_cam).T)
+    return project_pinhole_unchecked(config, camera_points(points_cam).T)
 
 
 def project_pinhole_unchecked(config: PSVSConfig, points_cam: np.ndarray) -> Projection:
@@ -221,7 +221,7 @@ def project_exact(config: PSVSConfig, points_cam) -> Projection:
     """Exact projection: mirrors unfolded for both views, Snell's law through the plate
     for the right view (converged to machine precision), finite mirror apertures and the
     housing front checked for visibility."""
-    p = _points(points_cam)
+    p = camera_points(points_cam)
     tab = config.projection_tables
     npts = p.shape[1]
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -24,7 +24,8 @@ import numpy as np
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import kernel_input, njit
 from psvs_sim.optics.config import PSVSConfig
-from psvs_sim.optics.projection import _points
+from psvs_sim.optics.kernel_terms import PairTerms
+from psvs_sim.optics.projection import camera_points
 from psvs_sim.validation import finite_array
 
 INVALID_MODES = ("raise", "nan")
@@ -82,23 +83,25 @@ def reconstruct_case2(uv_left, uv_right, f_px: float, principal_point, b: float,
 
 
 @njit
-def pair_point(u_left, v_left, u_right, v_right, disp, f, cx, cy, b, B, l):
+def pair_point(u_left, v_left, u_right, v_right, disp, terms):
     """One pair's point (x, y, z) and depth Z' = z + b/2 from the virtual centres' plane,
     both cases in one form (x_l = u_left - cx, ...; ``disp`` = x_l - x_r):
 
         Z' = (f B - x_r l) / (x_l - x_r),  x = x_l Z' / f - b/2,  y = (y_l Z' + y_r (Z' - l)) / (2 f)
 
     case 1: B = b + m and the right view's shift l (eqs. 12-14); case 2: B = b + m + l and
-    l = 0 (eqs. 17-19). Compiled (:mod:`psvs_sim.jit`): the per-pair core of every
-    reconstruction here and of perception's candidate pairs.
+    l = 0 (eqs. 17-19); ``terms`` a :class:`~psvs_sim.optics.kernel_terms.PairTerms`. Compiled
+    (:mod:`psvs_sim.jit`): the per-pair core of every reconstruction here and of perception's
+    candidate pairs.
     """
+    f, cx, cy, b, B, l = terms
     xl, xr = u_left - cx, u_right - cx
     zp = (f * B - xr * l) / disp
     return xl * zp / f - b / 2, 0.5 * ((v_left - cy) * zp + (v_right - cy) * (zp - l)) / f, zp - b / 2, zp
 
 
 @njit
-def pair_geometry(u_left, v_left, u_right, v_right, f, cx, cy, b, B, l, point, J):
+def pair_geometry(u_left, v_left, u_right, v_right, terms, point, J):
     """:func:`pair_point` (eqs. 12-19) of one pair (disparity u_left - u_right, assumed positive) written
     into ``point`` (3,), its derivatives d point / d (u_left, v_left, u_right, v_right)
     into ``J`` (3, 4) (every entry), and its epipolar residual in pixels returned.
@@ -110,8 +113,9 @@ def pair_geometry(u_left, v_left, u_right, v_right, f, cx, cy, b, B, l, point, J
     residuals |y_l - y_r (Z' - l) / Z'| / 2 and |y_l Z' / (Z' - l) - y_r| / 2 (both
     |y_l - y_r| / 2 in case 2; case 1's eq. 16 vertical disparity is what l brings in).
     """
+    f, cx, cy, b, B, l = terms
     disp = u_left - u_right
-    x, y, z, zp = pair_point(u_left, v_left, u_right, v_right, disp, f, cx, cy, b, B, l)
+    x, y, z, zp = pair_point(u_left, v_left, u_right, v_right, disp, terms)
     point[0], point[1], point[2] = x, y, z
     xl, yl, yr = u_left - cx, v_left - cy, v_right - cy
     zr = zp - l  # depth from the right view's centre
@@ -127,19 +131,19 @@ def pair_geometry(u_left, v_left, u_right, v_right, f, cx, cy, b, B, l, point, J
 
 
 @njit
-def _points_kernel(L, R, disp, f, cx, cy, b, B, l):
+def _points_kernel(L, R, disp, terms):
     """(N, 3) :func:`pair_point` of the rows of L, R (N, 2) with the disparities ``disp``."""
     P = np.empty((L.shape[0], 3))
     for k in range(L.shape[0]):
-        P[k, 0], P[k, 1], P[k, 2], _ = pair_point(L[k, 0], L[k, 1], R[k, 0], R[k, 1], disp[k], f, cx, cy, b, B, l)
+        P[k, 0], P[k, 1], P[k, 2], _ = pair_point(L[k, 0], L[k, 1], R[k, 0], R[k, 1], disp[k], terms)
     return P
 
 
 def _points_of(L, R, disp, terms) -> np.ndarray:
     """(N, 3) :func:`pair_point` of (N, 2) pixel arrays with the disparities ``disp`` (N,)
     and ``terms`` (f, cx, cy, b, B, l)."""
-    f, cx, cy, b, B, l = (float(t) for t in terms)  # one compiled signature: float64 arrays, floats
-    return _points_kernel(kernel_input(L), kernel_input(R), kernel_input(disp), f, cx, cy, b, B, l)
+    terms = PairTerms(*map(float, terms))  # one compiled signature: float64 arrays, a PairTerms of floats
+    return _points_kernel(kernel_input(L), kernel_input(R), kernel_input(disp), terms)
 
 
 def _pair(uv_left, uv_right) -> tuple[np.ndarray, np.ndarray]:
@@ -169,7 +173,7 @@ def vertical_disparity(config: PSVSConfig, points_cam) -> np.ndarray:
     """Eq. 16: v_left - v_right = f y / (z + b/2) - f y / (z + b/2 - l) = -f y l / ((z + b/2)(z + b/2 - l))
     in pixels, (N,), for the config's virtual centres (l = O2z - O1z: zero in case 2).
     The right view is magnified by (z + b/2) / (z + b/2 - l) (:func:`magnification_ratio`)."""
-    p = _points(points_cam)
+    p = camera_points(points_cam)
     z1, z2 = config.centres_m["left"][2], config.centres_m["right"][2]
     dl, dr = p[2] - z1, p[2] - z2
     if np.any(dl <= 0) or np.any(dr <= 0):

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -149,22 +150,35 @@ def _candidates(config, cl: np.ndarray, cr: np.ndarray, sig: np.ndarray, setting
     for the paper's PSVS, whose views share the camera's pixels)."""
     d_min, d_max = stereo.disparity_range(config, settings.z_min_m, settings.z_max_m)
     cl = kernel_input(cl)
-    return _candidates_kernel(
-        cl, cl if cr is cl else kernel_input(cr), kernel_input(sig), *config.pair_terms,
-        0.8 * d_min, 1.25 * d_max, 0.02 * d_max, float(settings.epipolar_tol_px), float(settings.k_sigma),
-        float(settings.z_min_m), float(settings.z_max_m),
-    )
+    window = CandidateWindow(0.8 * d_min, 1.25 * d_max, 0.02 * d_max, float(settings.epipolar_tol_px),
+                             float(settings.k_sigma), float(settings.z_min_m), float(settings.z_max_m))
+    return _candidates_kernel(cl, cl if cr is cl else kernel_input(cr), kernel_input(sig), config.pair_terms, window)
+
+
+class CandidateWindow(NamedTuple):
+    """What makes a pair a candidate (:func:`_candidates_kernel`): disparity in (d_lo, d_hi)
+    pixels, rows closer than tol = tol0 + k_sigma hypot(sig_i, sig_j) pixels plus ``row_slack``
+    (a cheap prefilter), epipolar residual within tol, depth in (z_min, z_max) metres."""
+
+    d_lo: float
+    d_hi: float
+    row_slack: float
+    tol0: float
+    k_sigma: float
+    z_min: float
+    z_max: float
 
 
 @njit
-def _candidates_kernel(cl, cr, sig, f, cx, cy, b, B, l, d_lo, d_hi, row_slack, tol0, k_sigma, z_min, z_max):
+def _candidates_kernel(cl, cr, sig, terms, window):
     """Every ordered pair (i, j), i != j, of the centroids (N, 2), blob i as left-view pixel
-    ``cl[i]`` and blob j as right-view pixel ``cr[j]``, in index order whose
-    disparity lies in (d_lo, d_hi) and whose rows differ by less than its tolerance
-    tol = tol0 + k_sigma hypot(sig_i, sig_j) plus ``row_slack`` (a cheap prefilter), then
-    reconstructed (:func:`psvs_sim.optics.reconstruction.pair_geometry`) and kept when its
-    epipolar residual is within tol and its depth within (z_min, z_max); with its
-    covariance (:func:`psvs_sim.perception.stereo.pair_covariance`). NaN centroids pass no test."""
+    ``cl[i]`` and blob j as right-view pixel ``cr[j]``, in index order, inside the
+    :class:`CandidateWindow`: its disparity and rows pass the prefilter, then it is
+    reconstructed (:func:`psvs_sim.optics.reconstruction.pair_geometry` with the
+    :class:`~psvs_sim.optics.kernel_terms.PairTerms` ``terms``) and kept when its epipolar
+    residual and depth are inside the window; with its covariance
+    (:func:`psvs_sim.perception.stereo.pair_covariance`). NaN centroids pass no test."""
+    d_lo, d_hi, row_slack, tol0, k_sigma, z_min, z_max = window
     n = cl.shape[0]
     cap = n * (n - 1)
     ii, jj = np.empty(cap, np.int64), np.empty(cap, np.int64)
@@ -179,7 +193,7 @@ def _candidates_kernel(cl, cr, sig, f, cx, cy, b, B, l, d_lo, d_hi, row_slack, t
             tol = tol0 + k_sigma * math.hypot(sig[i], sig[j])
             if not (dij > d_lo and dij < d_hi and abs(cl[i, 1] - cr[j, 1]) < tol + row_slack):
                 continue
-            r = pair_geometry(cl[i, 0], cl[i, 1], cr[j, 0], cr[j, 1], f, cx, cy, b, B, l, P[m], J)
+            r = pair_geometry(cl[i, 0], cl[i, 1], cr[j, 0], cr[j, 1], terms, P[m], J)
             if not (r <= tol and P[m, 2] > z_min and P[m, 2] < z_max):
                 continue
             pair_covariance(J, sig[i] * sig[i], sig[j] * sig[j], cov[m])
@@ -327,32 +341,40 @@ def _consistent_triples(ii, jj, P, cov, pop, target, settings):
     there is none (:func:`_hypotheses`)."""
     if len(ii) < 3:
         return 0, None, None
-    gate = float(settings.fit_gate_chi2)
-    n, trip, *decision = _hypotheses(
-        kernel_input(ii, np.int64), kernel_input(jj, np.int64), kernel_input(P), kernel_input(cov),
-        kernel_input(pop, np.int64), pose.model_points(target), pose.side_models(target), float(settings.model_sigma_m),
-        gate, float(settings.apex_margin_chi2), pose.ITERATIONS, pose.TOL)
-    if n == 0:
+    test = pose.identification_test(settings.model_sigma_m, settings.fit_gate_chi2, settings.apex_margin_chi2)
+    found = _hypotheses(kernel_input(ii, np.int64), kernel_input(jj, np.int64), kernel_input(P), kernel_input(cov),
+                        kernel_input(pop, np.int64), pose.model_points(target), pose.side_models(target), test)
+    if found.count == 0:
         return 0, None, None
-    return n, trip.tolist(), pose.identity(tuple(decision), gate)
+    return found.count, found.triple.tolist(), pose.identity(found.decision, test.gate)
+
+
+class Hypotheses(NamedTuple):
+    """:func:`_hypotheses`' result: how many triples pass, the first's candidate-pair indices
+    (3,) and its :class:`~psvs_sim.perception.pose.Decision`."""
+
+    count: int
+    triple: np.ndarray
+    decision: pose.Decision
 
 
 @njit
-def _hypotheses(ii, jj, P, cov, pop, model, side_models, model_sigma_m, gate, margin, iterations, tol):
+def _hypotheses(ii, jj, P, cov, pop, model, side_models, test):
     """:func:`_consistent_triples` in one kernel: the distinct-blob triples, their gate
     (:func:`psvs_sim.perception.pose.gate_kernel`), the ranking, and the identification
-    (:func:`psvs_sim.perception.pose.identify_kernel`) of every ranked triple, counting those that
-    pass (identified, or fitted within ``gate``). Returns (count, the first's triple (3,),
-    then its identification's seven outputs); a non-finite identification ends the search
-    and is returned as the first, so that its error is raised."""
+    (:func:`psvs_sim.perception.pose.identify_kernel` under the
+    :class:`~psvs_sim.perception.pose.IdentificationTest` ``test``) of every ranked triple,
+    counting those that pass (identified, or fitted within the gate): :class:`Hypotheses`. A
+    non-finite identification ends the search and is returned as the first, so that its
+    error is raised."""
+    gate = test.gate
     trip, P3, cov3 = _distinct_triples(ii, jj, P, cov)
-    chi2_gate = pose.gate_kernel(P3, cov3, side_models, model_sigma_m)
+    chi2_gate = pose.gate_kernel(P3, cov3, side_models, test.model_sigma_m)
     count, status0, best0, second0 = 0, 0, 0, 0
     trip0, order0 = np.zeros(3, np.int64), np.zeros(3, np.int64)
     chi2_0, T0, cov0 = np.zeros(3), np.zeros((4, 4)), np.zeros((6, 6))
     for t in _ranked_triples(trip, chi2_gate, pop, gate):
-        status, order, chi2, T, C, best, second = pose.identify_kernel(P3[t], cov3[t], model, model_sigma_m, gate, margin,
-                                                                 iterations, tol)
+        status, order, chi2, T, C, best, second = pose.identify_kernel(P3[t], cov3[t], model, test)
         if status == pose.NOT_FINITE or status == pose.IDENTIFIED or chi2.min() <= gate:
             if count == 0 or status == pose.NOT_FINITE:
                 # element by element: an array assigned to a slice compiles Numba's formatted
@@ -367,9 +389,10 @@ def _hypotheses(ii, jj, P, cov, pop, model, side_models, model_sigma_m, gate, ma
                         cov0[a, c] = C[a, c]
                 status0, best0, second0 = status, best, second
             if status == pose.NOT_FINITE:
-                return 1, trip0, status0, order0, chi2_0, T0, cov0, best0, second0
+                count = 1
+                break
             count += 1
-    return count, trip0, status0, order0, chi2_0, T0, cov0, best0, second0
+    return Hypotheses(count, trip0, pose.Decision(status0, order0, chi2_0, T0, cov0, best0, second0))
 
 
 @njit

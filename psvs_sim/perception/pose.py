@@ -36,6 +36,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -119,13 +120,47 @@ def identify_leds(
     doc); ``points`` (3, 3), ``point_cov`` (3, 3, 3). The decision is :func:`identify_kernel`'s."""
     p = _single(points, "points", (3, 3))
     cov = _single(point_cov, "point_cov", (3, 3, 3))
-    return identity(identify_kernel(p, cov, model_points(target), float(model_sigma_m), float(gate), float(margin), ITERATIONS, TOL),
-                    gate)
+    test = identification_test(model_sigma_m, gate, margin)
+    return identity(identify_kernel(p, cov, model_points(target), test), test.gate)
 
 
-def identity(decision, gate: float) -> Identity:
-    """The :class:`Identity` of :func:`identify_kernel`'s ``decision`` tuple (the kernel's outputs;
-    also for kernels of other modules that call it), identified under the chi^2 ``gate``."""
+class IdentificationTest(NamedTuple):
+    """How :func:`identify_kernel` tests a labelling: the model's error (metres, 1 sigma per
+    coordinate), the chi^2 ``gate`` and apex ``margin``, and the weighted fit's iteration cap
+    and convergence tolerance (chi^2)."""
+
+    model_sigma_m: float
+    gate: float
+    margin: float
+    iterations: int
+    tol: float
+
+
+def identification_test(model_sigma_m: float, gate: float = FIT_GATE_CHI2,
+                        margin: float = APEX_MARGIN_CHI2) -> IdentificationTest:
+    """An :class:`IdentificationTest` of Python floats with this module's fit settings: one
+    compiled signature of the kernels that take it."""
+    return IdentificationTest(float(model_sigma_m), float(gate), float(margin), ITERATIONS, TOL)
+
+
+class Decision(NamedTuple):
+    """:func:`identify_kernel`'s result: the status (IDENTIFIED, NO_MATCH, AMBIGUOUS or
+    NOT_FINITE), the LED order (3,) of the best apex choice, the chi^2 (3,) per apex choice,
+    the pose T (4, 4) and its covariance (6, 6) (meaningful when IDENTIFIED), and the best and
+    second apex choices."""
+
+    status: int
+    order: np.ndarray
+    chi2: np.ndarray
+    T: np.ndarray
+    covariance: np.ndarray
+    best: int
+    second: int
+
+
+def identity(decision: Decision, gate: float) -> Identity:
+    """The :class:`Identity` of a :class:`Decision` (of :func:`identify_kernel`, or of a kernel
+    of another module that calls it), identified under the chi^2 ``gate``."""
     status, order, chi2, T, covariance, best, second = decision
     if status == IDENTIFIED:
         return Identity(tuple(order.tolist()), chi2, T, covariance)
@@ -531,10 +566,10 @@ def _covariances(T, F, m, cov):
 
 
 @njit
-def identify_kernel(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
-    """The decision of :func:`identify_leds` for measured points ``p`` (3, 3) with
-    covariances ``cov`` (3, 3, 3): (status, order (3,), chi^2 (3,), T (4, 4), covariance
-    (6, 6), best, second apex choice); T and covariance only mean something for IDENTIFIED.
+def identify_kernel(p, cov, m, test):
+    """The :class:`Decision` of :func:`identify_leds` for measured points ``p`` (3, 3) with
+    covariances ``cov`` (3, 3, 3), the model LEDs ``m`` (3, 3) and the :class:`IdentificationTest`
+    ``test``.
 
     Each labelling's test chi^2 is its weighted-fit minimum under the pixel noise plus the
     model's error (each point's covariance + model_sigma^2 / 2 I); the pose and its
@@ -551,6 +586,7 @@ def identify_kernel(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
     pose is refitted under the pixel noise alone.
     """
     # one return at the end (each return of this tuple of arrays is code of its own)
+    model_sigma_m, gate, margin, iterations, tol = test
     orders = _orders(p)
     status, best, second, chi2 = NOT_FINITE, 0, 0, np.full(3, np.nan)
     T_fits, cov_fits, fit = np.empty((1, 4, 4)), np.empty((1, 6, 6)), 0  # the pose: element fit
@@ -602,7 +638,7 @@ def identify_kernel(p, cov, m, model_sigma_m, gate, margin, iterations, tol):
                 cov_fits = np.empty((1, 6, 6))
                 T_fits, _ = _fit(P1, F1, m, iterations, tol, _rows(T3, np.full(1, best)), cov_fits)
                 status = IDENTIFIED
-    return status, orders[best], chi2, T_fits[fit], cov_fits[fit], best, second
+    return Decision(status, orders[best], chi2, T_fits[fit], cov_fits[fit], best, second)
 
 
 @njit

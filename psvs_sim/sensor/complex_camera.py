@@ -256,7 +256,7 @@ class ComplexCamera:
             pass
 
     # -- rendering -----------------------------------------------------------------------
-    def _render_views(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    def render_views(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Both views, top-down, as column halves of one reused buffer (no copies)."""
         self._ensure_context()
         self._gl.make_current()
@@ -299,7 +299,7 @@ class ComplexCamera:
         ``views``: also return copies of the two rendered views. ``tob``: name of the LED
         target's mocap body; the frame then carries the exact LED projection.
         """
-        left, right = self._render_views(data)
+        left, right = self.render_views(data)
         if self.effects.is_noiseless:
             # gamma 1e-3 rounds exact halves up, as eq. 1's reference blend does.
             image = cv2.addWeighted(left, self.k, right, 1.0 - self.k, 1e-3)

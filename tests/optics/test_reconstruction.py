@@ -145,7 +145,7 @@ def _pair_geometries(config, L, R):
     n = len(L)
     points, jacobian, epipolar_px = np.empty((n, 3)), np.empty((n, 3, 4)), np.empty(n)
     for k in range(n):
-        epipolar_px[k] = pair_geometry(*L[k], *R[k], *config.pair_terms, points[k], jacobian[k])
+        epipolar_px[k] = pair_geometry(*L[k], *R[k], config.pair_terms, points[k], jacobian[k])
     return points, jacobian, epipolar_px
 
 

@@ -59,7 +59,7 @@ def test_depth_uncertainty_follows_seed_002_first_order(z):
     cov = np.empty((3, 3, 3))
     for k in range(3):  # each pair's Jacobian (pair_geometry) through stereo.pair_covariance, as the candidate kernel does
         J = np.empty((3, 4))
-        pair_geometry(*uv[0, k], *uv[1, k], *cfg.pair_terms, np.empty(3), J)
+        pair_geometry(*uv[0, k], *uv[1, k], cfg.pair_terms, np.empty(3), J)
         stereo.pair_covariance(J, sigma**2, sigma**2, cov[k])
     assert np.sqrt(cov[:, 2, 2]) == pytest.approx(np.full(3, per_led), rel=0.01)
     assert 0.75 * per_led / np.sqrt(3) < res.pose_sigma[2] <= per_led / np.sqrt(3)

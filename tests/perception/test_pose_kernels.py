@@ -243,7 +243,7 @@ def test_nan_never_raises_inside_a_kernel():
     nan3 = np.full((3, 3), np.nan)
     e, V = _eigh(nan3)
     assert np.isnan(e).all()
-    assert pose.identify_kernel(nan3, C, m, 2.5e-4, 21.0, 16.0, pose.ITERATIONS, pose.TOL)[0] == pose.NOT_FINITE
+    assert pose.identify_kernel(nan3, C, m, pose.identification_test(2.5e-4)).status == pose.NOT_FINITE
     bound, T = pose._kabsch(P[None], np.full((1, 3), np.nan), m)
     assert np.isnan(bound).all() and np.isnan(T[0, :3]).all()
     F = np.full((1, 3, 3, 3), np.nan)
