@@ -1,7 +1,9 @@
 """The compiled correspondence kernels against independent truths: the candidate pairs
 against a per-pair loop over the public optics (reconstruct, pinhole reprojection, a
 finite-difference Jacobian), the counters against hand-derived bins, the triple
-enumeration, ranking and greedy pairing against plain-Python versions of their rules."""
+enumeration, ranking and greedy pairing against plain-Python versions of their rules, the
+side-length gate against its NumPy statement, and the whole hypothesis search against a
+plain loop over the public identify_leds."""
 
 from itertools import combinations
 
@@ -11,8 +13,9 @@ from led_scenes import random_pose
 
 from psvs_sim.optics import PSVSConfig, project_pinhole, reconstruct
 from psvs_sim.perception import correspondence as corr
-from psvs_sim.perception import stereo
+from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.correspondence import MatchSettings, candidate_pairs
+from psvs_sim.targets import LedTarget
 
 
 def brute_force_candidates(cfg, c, sig, s: MatchSettings):
@@ -111,3 +114,79 @@ def test_triples_ranking_and_greedy_pairs_follow_their_rules():
                 used |= {ii[p], jj[p]}
                 expect.append(p)
         assert corr._most_probable_pairs(ii, jj, pop, d, mode) == expect
+
+
+def plain_gate_chi2(P3, cov3, side_models, model_sigma_m):
+    """pose.gate_kernel in NumPy: min over the apex choice r of sum_a (s_a - model_ra)^2 /
+    var_a, side a = |P_(a+1) - P_(a+2)|, var_a = the traces of its endpoints' covariances."""
+    sides = np.linalg.norm(P3[:, [1, 2, 0]] - P3[:, [2, 0, 1]], axis=2)
+    tr = np.trace(cov3, axis1=2, axis2=3)
+    var = tr.sum(axis=1, keepdims=True) - tr + model_sigma_m**2
+    return (((sides[:, None, :] - side_models[None]) ** 2) / var[:, None, :]).sum(axis=2).min(axis=1)
+
+
+def plain_hypotheses(ii, jj, P, cov, pop, target, s: MatchSettings):
+    """Step 3 of the module docstring as a plain loop: every triple of pairs on six distinct
+    blobs, the side-length gate, most populated distances first (then gate chi^2, then
+    index), each identified by the public pose.identify_leds; (count of those identified or
+    fitted within the gate, the first's triple, its Identity)."""
+    trips = [t for t in combinations(range(len(ii)), 3) if len({*ii[list(t)], *jj[list(t)]}) == 6]
+    if not trips:
+        return 0, None, None
+    T = np.array(trips)
+    gate = plain_gate_chi2(P[T], cov[T], pose.side_models(target), s.model_sigma_m)
+    ranked = sorted((k for k in range(len(trips)) if gate[k] <= s.fit_gate_chi2),
+                    key=lambda k: (-pop[T[k]].sum(), gate[k], k))
+    count, first = 0, (None, None)
+    for k in ranked:
+        ident = pose.identify_leds(P[T[k]], cov[T[k]], target, s.model_sigma_m, s.fit_gate_chi2, s.apex_margin_chi2)
+        if ident.ok or ident.chi2.min() <= s.fit_gate_chi2:
+            if count == 0:
+                first = (list(trips[k]), ident)
+            count += 1
+    return (count, *first) if count else (0, None, None)
+
+
+def test_hypothesis_search_equals_a_plain_loop():
+    """corr._consistent_triples (the compiled _hypotheses) against plain_hypotheses on scenes
+    with one target, two targets' worth of interleaved blobs (several pairings), and clutter."""
+    cfg, s, target = PSVSConfig(), MatchSettings(), LedTarget()
+    rng = np.random.default_rng(21)
+    counts = []
+    for trial in range(12):
+        _, uv = random_pose(rng, cfg, z_range=(0.3, 1.4))
+        c = uv.reshape(-1, 2) + rng.normal(0, 0.2, (6, 2))
+        if trial % 3 == 1:  # the same triangle again, shifted along the rows: extra pairings
+            c = np.vstack([c, c + [rng.uniform(-40, 40), 0.0]])
+        elif trial % 3 == 2:
+            c = np.vstack([c, c[rng.integers(6, size=3)] + np.column_stack([rng.uniform(-60, 60, 3), rng.normal(0, 0.3, 3)])])
+        sig = np.full(len(c), 0.2)
+        ii, jj, d, P, cov, resid = candidate_pairs(cfg, c, sig, s)
+        if len(ii) > s.max_pairs:
+            best = np.argsort(resid)[: s.max_pairs]
+            ii, jj, d, P, cov = ii[best], jj[best], d[best], P[best], cov[best]
+        pop, _ = corr._disparity_counters(d, s.disparity_bin_px)
+        n, trip, ident = corr._consistent_triples(ii, jj, P, cov, pop, target, s)
+        n_ref, trip_ref, ident_ref = plain_hypotheses(ii, jj, P, cov, pop, target, s)
+        assert (n, trip) == (n_ref, trip_ref)
+        if n:
+            assert ident.order == ident_ref.order and np.array_equal(ident.chi2, ident_ref.chi2)
+            assert (ident.T_cam_tob is None) == (ident_ref.T_cam_tob is None)
+            if ident.T_cam_tob is not None:
+                assert np.array_equal(ident.T_cam_tob, ident_ref.T_cam_tob)
+                assert np.array_equal(ident.covariance, ident_ref.covariance)
+        counts.append(n)
+    assert 1 in counts and max(counts) > 1  # single and several consistent pairings both met
+
+
+def test_gate_kernel_equals_its_numpy_statement():
+    rng = np.random.default_rng(4)
+    target = LedTarget()
+    P3 = pose.model_points(target)[None] + rng.normal(0, 2e-3, (50, 3, 3))
+    P3[:10] = P3[:10, rng.permutation(3)]  # other apex orders
+    P3[30:] += rng.normal(0, 0.02, (20, 3, 3))  # deformed: some fail the gate
+    A = rng.normal(size=(50, 3, 3, 3)) * 1e-3
+    cov3 = A @ np.swapaxes(A, -1, -2)
+    want = plain_gate_chi2(P3, cov3, pose.side_models(target), 2.5e-4)
+    got = pose.gate_chi2(P3, cov3, target, 2.5e-4)
+    assert np.allclose(got, want, rtol=1e-12, atol=0) and (want < 21.0).any() and (want > 21.0).any()
