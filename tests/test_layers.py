@@ -1,7 +1,9 @@
 """The layers of the README's Architecture hold: import-linter checks the contracts written in
 pyproject.toml ([tool.importlinter]) against every import of the package, function-level
-ones included; and the same machinery turns red on an upward import."""
+ones included; and the same machinery turns red on an upward import. No module reaches for
+another's private names (a leading underscore is a module's own business)."""
 
+import ast
 import os
 import re
 import subprocess
@@ -86,3 +88,37 @@ def test_a_downward_import_keeps_the_contract(tmp_path):
     config = _toy_package(tmp_path, "import toy.low\n", "")
     done = _lint(config, tmp_path)
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def private_names_used_across_modules(package: Path) -> list[tuple[str, int, str]]:
+    """(file, line, use) of every ``from psvs_sim... import _name`` and every ``name._attr``
+    where ``name`` was imported from the package (a module, class or function of another
+    module)."""
+    found = []
+    for path in sorted(package.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        imported = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(package.name):
+                for alias in node.names:
+                    if alias.name.startswith("_") and not alias.name.startswith("__"):
+                        found.append((path.name, node.lineno, f"from {node.module} import {alias.name}"))
+                    imported.add(alias.asname or alias.name)
+            elif isinstance(node, ast.Import):
+                imported.update(a.asname or a.name.split(".")[0] for a in node.names if a.name.startswith(package.name))
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+                    and isinstance(node.value, ast.Name) and node.value.id in imported):
+                found.append((path.name, node.lineno, f"{node.value.id}.{node.attr}"))
+    return found
+
+
+def test_no_module_uses_another_modules_private_names(tmp_path):
+    assert private_names_used_across_modules(ROOT / "psvs_sim") == []
+    toy = tmp_path / "psvs_sim"
+    toy.mkdir()
+    (toy / "low.py").write_text("def _helper():\n    return 1\n")
+    (toy / "high.py").write_text("from psvs_sim import low\nfrom psvs_sim.low import _helper\n\n"
+                                 "def f():\n    return low._helper() + _helper()\n")
+    assert [use for _, _, use in private_names_used_across_modules(toy)] == [
+        "from psvs_sim.low import _helper", "low._helper"]
