@@ -13,4 +13,5 @@ AREAS = {
     "lut": "lut",
     "evaluate": "evaluate",
     "remote": "remote",
+    "vector": "vector",
 }

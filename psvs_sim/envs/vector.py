@@ -1,0 +1,284 @@
+"""Many psvs_sim environments stepped in parallel worker processes: the vector env behind
+``gym.make_vec("psvs_sim/Servo-v1", num_envs=N)`` (also Track-v1 and Replay-v1).
+
+A psvs_sim step costs about a millisecond, so what a vector env adds per step matters.
+Gymnasium's ``AsyncVectorEnv`` gives each env a process, pickles every env's info dict
+through its own pipe and merges the dicts key by key in the main process; its
+``SyncVectorEnv`` runs all envs on one core. Here ``workers`` processes (default: one per
+core this process may use, at most N) each step a contiguous block of the N envs. Actions,
+observations, rewards and the episode flags live in shared memory; each worker sends one
+message per step with its envs' info dicts, which are merged column by column.
+
+The results are ``SyncVectorEnv``'s (Gymnasium's reference): for the same seeds and actions
+the same observations, rewards, flags and infos, bitwise (``tests/envs/test_vector.py``), with
+Gymnasium's default ``AutoresetMode.NEXT_STEP`` (the step after an episode's end resets that
+env and returns its first observation, reward 0, no flags), ``reset(seed=s)`` seeding env i
+with s + i, and ``options={"reset_mask": mask}`` resetting only some envs.
+
+Each env is ``gym.make(env_id, **kwargs)`` in its worker: the same wrappers and checks as a
+single env. A worker that fails (a bad keyword, an error in a step) makes the call raise
+:class:`~psvs_sim.errors.PsvsSimError` with the worker's message, and the vector env closes.
+Workers ignore Ctrl-C: the main process handles it and closes them.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import pickle
+import signal
+import traceback
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from psvs_sim.errors import InvalidInputError, PsvsSimError
+
+#: The step command as the bytes sent every step (``Connection.send`` pickles the other
+#: commands, ``(command, payload)``, and the answers).
+_STEP = b"s"
+#: How long a worker may take to build its envs, and to answer a step or a reset (s).
+START_TIMEOUT_S = 300.0
+CALL_TIMEOUT_S = 600.0
+
+
+#: Python scalars and the dtype ``VectorEnv._add_info`` gives their batch arrays.
+_SCALAR_DTYPES = {float: np.dtype(float), int: np.dtype(int), bool: np.dtype(bool)}
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+class PSVSVectorEnv(VectorEnv):
+    """``num_envs`` copies of ``gym.make(env_id, **env_kwargs)`` in ``workers`` processes
+    (module docstring). ``context``: the multiprocessing start method (``forkserver`` where
+    the platform has it: no GL context or thread of this process is inherited)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, env_id: str, num_envs: int, workers: int | None = None, context: str | None = None,
+                 **env_kwargs):
+        self._conns, self._processes, self.closed = [], [], False  # what close() needs, whatever fails below
+        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
+            raise InvalidInputError(f"num_envs must be a positive integer, got {num_envs!r}")
+        workers = min(num_envs, _cores()) if workers is None else workers
+        if not isinstance(workers, int) or isinstance(workers, bool) or not 1 <= workers <= num_envs:
+            raise InvalidInputError(f"workers must be an integer from 1 to num_envs = {num_envs}, got {workers!r}")
+        if context is None:
+            context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        elif context not in mp.get_all_start_methods():
+            raise InvalidInputError(f"context must be one of {mp.get_all_start_methods()}, got {context!r}")
+        probe = gym.make(env_id, **env_kwargs)  # bad keywords are refused here, before any process starts
+        try:
+            self.single_observation_space, self.single_action_space = probe.observation_space, probe.action_space
+            self.spec = probe.spec
+        finally:
+            probe.close()
+        for name, space in (("observation", self.single_observation_space), ("action", self.single_action_space)):
+            if not isinstance(space, gym.spaces.Box):
+                raise InvalidInputError(f"{env_id}'s {name} space is {type(space).__name__}; the vector env takes Box spaces")
+        self.num_envs, self.env_id, self.workers = num_envs, env_id, workers
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.render_mode = None
+
+        ctx = mp.get_context(context)
+        obs_space, act_space = self.single_observation_space, self.single_action_space
+        self._buffers = {
+            "obs": (ctx.RawArray("B", num_envs * obs_space.dtype.itemsize * int(np.prod(obs_space.shape))),
+                    obs_space.dtype, (num_envs, *obs_space.shape)),
+            "action": (ctx.RawArray("B", num_envs * act_space.dtype.itemsize * int(np.prod(act_space.shape))),
+                       act_space.dtype, (num_envs, *act_space.shape)),
+            "reward": (ctx.RawArray("B", num_envs * 8), np.dtype(np.float64), (num_envs,)),
+            "terminated": (ctx.RawArray("B", num_envs), np.dtype(np.bool_), (num_envs,)),
+            "truncated": (ctx.RawArray("B", num_envs), np.dtype(np.bool_), (num_envs,)),
+        }
+        self._obs, self._action, self._reward, self._terminated, self._truncated = (
+            _views(self._buffers)[k] for k in ("obs", "action", "reward", "terminated", "truncated"))
+        bounds = np.linspace(0, num_envs, workers + 1).round().astype(int)
+        self._slots = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        try:
+            for slots in self._slots:
+                mine, theirs = ctx.Pipe()
+                p = ctx.Process(target=_worker, args=(env_id, env_kwargs, slots, self._buffers, theirs), daemon=True,
+                                name=f"psvs_sim-vector-{slots.start}-{slots.stop - 1}")
+                p.start()
+                theirs.close()
+                self._conns.append(mine)
+                self._processes.append(p)
+            self._gather(START_TIMEOUT_S, "starting")
+        except BaseException:
+            self.close()
+            raise
+
+    # -- the Gymnasium API -------------------------------------------------------------
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        """Reset every env, or those of ``options["reset_mask"]``; ``seed``: one integer (env i
+        gets ``seed + i``), one per env, or None."""
+        self._check_open()
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise InvalidInputError(f"reset: {len(seeds)} seeds for {self.num_envs} envs")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise InvalidInputError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) "
+                                        f"with some True, got {mask.dtype} {mask.shape}")
+        want = np.ones(self.num_envs, bool) if mask is None else mask
+        self._send([pickle.dumps(("reset", ([seeds[i] for i in slots], want[slots.start:slots.stop].tolist(), options)))
+                    for slots in self._slots], "resetting")
+        infos = self._gather(CALL_TIMEOUT_S, "resetting")
+        return self._obs.copy(), self._batch_infos(infos)
+
+    def step(self, actions):
+        self._check_open()
+        actions = np.asarray(actions, dtype=self.single_action_space.dtype)
+        if actions.shape != self.action_space.shape:
+            raise InvalidInputError(f"actions must have shape {self.action_space.shape}, got {actions.shape}")
+        self._action[:] = actions
+        self._send(_STEP, "stepping")
+        infos = self._gather(CALL_TIMEOUT_S, "stepping")
+        return (self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(),
+                self._batch_infos(infos))
+
+    def close_extras(self, **kwargs) -> None:
+        for conn in self._conns:
+            try:
+                conn.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for p in self._processes:
+            p.join(timeout=10.0)
+            if p.is_alive():
+                p.terminate()
+                p.join(timeout=5.0)
+        for conn in self._conns:
+            conn.close()
+        self._conns, self._processes = [], []
+
+    # -- the workers ---------------------------------------------------------------------
+    def _send(self, messages, doing: str) -> None:
+        """``messages`` (bytes: the same to every worker, or a list with one per worker)."""
+        for k, (conn, slots) in enumerate(zip(self._conns, self._slots)):
+            try:
+                conn.send_bytes(messages if isinstance(messages, bytes) else messages[k])
+            except (BrokenPipeError, ConnectionResetError):
+                self.close()
+                raise PsvsSimError(f"vector env: the worker of envs {slots.start}-{slots.stop - 1} died "
+                                   f"before {doing}") from None
+
+    def _gather(self, timeout_s: float, doing: str) -> list:
+        """The workers' answers, as one list over the envs; a failed or silent worker closes
+        the vector env and raises."""
+        out = [None] * self.num_envs
+        for conn, slots, p in zip(self._conns, self._slots, self._processes):
+            if not conn.poll(timeout_s):
+                self.close()
+                raise PsvsSimError(f"vector env: the worker of envs {slots.start}-{slots.stop - 1} did not answer "
+                                   f"within {timeout_s:.0f} s while {doing}" + ("" if p.is_alive() else " (it died)"))
+            try:
+                status, payload = conn.recv()
+            except EOFError:
+                self.close()
+                raise PsvsSimError(f"vector env: the worker of envs {slots.start}-{slots.stop - 1} died while {doing}") from None
+            if status == "error":
+                self.close()
+                raise PsvsSimError(f"vector env ({self.env_id}), envs {slots.start}-{slots.stop - 1}, while {doing}: {payload}")
+            out[slots.start:slots.stop] = payload
+        return out
+
+    def _batch_infos(self, infos: list[dict]) -> dict:
+        """The per-env info dicts in Gymnasium's vector form (``key``: a batch array, ``_key``:
+        which envs have it), as ``VectorEnv._add_info`` builds it env by env; when every env has
+        the same keys with scalar or string values (the per-step case) it is built column by
+        column."""
+        keys = tuple(infos[0])
+        if keys and "final_obs" not in keys and all(tuple(info) == keys for info in infos[1:]):
+            out, every = {}, np.ones(len(infos), dtype=np.bool_)
+            for key, column in zip(keys, zip(*(info.values() for info in infos))):
+                kind = type(column[0])
+                if any(type(x) is not kind for x in column):
+                    break  # mixed types: the general path
+                dtype = _SCALAR_DTYPES.get(kind)
+                if dtype is None and issubclass(kind, np.number):
+                    dtype = np.dtype(kind)
+                if dtype is not None:
+                    out[key] = np.array(column, dtype=dtype)
+                elif kind is str:
+                    out[key] = np.array(column, dtype=object)
+                else:
+                    break  # nested, array-valued or other objects: the general path
+                out[f"_{key}"] = every.copy()
+            else:
+                return out
+        out = {}
+        for i, info in enumerate(infos):
+            out = self._add_info(out, info, i)
+        return out
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise PsvsSimError("the vector env is closed")
+
+
+def _views(buffers: dict) -> dict:
+    return {name: np.frombuffer(raw, dtype=dtype).reshape(shape) for name, (raw, dtype, shape) in buffers.items()}
+
+
+def _worker(env_id: str, env_kwargs: dict, slots: range, buffers: dict, conn) -> None:
+    """One worker: builds the envs of ``slots`` and serves the main process's calls."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    v = _views(buffers)
+    obs, action, reward, terminated, truncated = (v[k] for k in ("obs", "action", "reward", "terminated", "truncated"))
+    try:
+        envs = [gym.make(env_id, **env_kwargs) for _ in slots]
+    except Exception as exc:  # the main process says what failed
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    autoreset = [False] * len(envs)
+    conn.send(("ok", [None] * len(envs)))
+    while True:
+        try:
+            message = conn.recv_bytes()
+        except EOFError:  # the main process is gone
+            break
+        command, payload = ("step", None) if message == _STEP else pickle.loads(message)
+        try:
+            if command == "step":
+                infos = []
+                for j, (env, i) in enumerate(zip(envs, slots)):
+                    if autoreset[j]:
+                        obs[i], info = env.reset()
+                        reward[i], terminated[i], truncated[i] = 0.0, False, False
+                    else:
+                        obs[i], reward[i], terminated[i], truncated[i], info = env.step(action[i].copy())
+                    autoreset[j] = bool(terminated[i] or truncated[i])
+                    infos.append(info)
+                conn.send(("ok", infos))
+            elif command == "reset":
+                seeds, want, options = payload
+                infos = []
+                for j, (env, i) in enumerate(zip(envs, slots)):
+                    info = {}
+                    if want[j]:
+                        obs[i], info = env.reset(seed=seeds[j], options=options or None)
+                        terminated[i] = truncated[i] = autoreset[j] = False
+                    infos.append(info)
+                conn.send(("ok", infos))
+            elif command == "close":
+                break
+        except Exception as exc:
+            conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=-3)}"))
+    for env in envs:
+        env.close()
+    conn.close()
