@@ -6,8 +6,10 @@ Gymnasium's ``AsyncVectorEnv`` gives each env a process, pickles every env's inf
 through its own pipe and merges the dicts key by key in the main process; its
 ``SyncVectorEnv`` runs all envs on one core. Here ``workers`` processes (default: one per
 core this process may use, at most N) each step a contiguous block of the N envs. Actions,
-observations, rewards and the episode flags live in shared memory; each worker sends one
-message per step with its envs' info dicts, which are merged column by column.
+observations, rewards and the episode flags live in shared memory; a step is one semaphore
+release per worker and one back (a pipe's round trip costs about three times the CPU), and
+each worker leaves its envs' info dicts, pickled, in a shared mailbox of its own; they are
+merged column by column.
 
 The results are ``SyncVectorEnv``'s (Gymnasium's reference): for the same seeds and actions
 the same observations, rewards, flags and infos, bitwise (``tests/envs/test_vector.py``), with
@@ -27,6 +29,7 @@ import multiprocessing as mp
 import os
 import pickle
 import signal
+import time
 import traceback
 
 import gymnasium as gym
@@ -36,16 +39,30 @@ from gymnasium.vector.utils import batch_space
 
 from psvs_sim.errors import InvalidInputError, PsvsSimError
 
-#: The step command as the bytes sent every step (``Connection.send`` pickles the other
-#: commands, ``(command, payload)``, and the answers).
-_STEP = b"s"
-#: How long a worker may take to build its envs, and to answer a step or a reset (s).
+#: How long a worker may take to build its envs, and to answer a step or a reset (s); how
+#: often a waiting side checks that the other is still alive (s).
 START_TIMEOUT_S = 300.0
 CALL_TIMEOUT_S = 600.0
+LIVENESS_S = 0.25
+#: Bytes of a worker's mailbox: a command in, the pickled answer (its envs' infos) out.
+MAILBOX_BYTES = 1 << 20
 
 
 #: Python scalars and the dtype ``VectorEnv._add_info`` gives their batch arrays.
 _SCALAR_DTYPES = {float: np.dtype(float), int: np.dtype(int), bool: np.dtype(bool)}
+_OBJECT = np.dtype(object)  # strings' (and other objects') batch arrays
+
+
+def _info_layout(keys: tuple, kinds: tuple):
+    """How :meth:`PSVSVectorEnv._batch_infos` batches infos of these keys and value types:
+    ([(dtype, key indices)], the output's names: each key, then its mask), or None when
+    some value is not a scalar or a string (or is ``final_obs``)."""
+    dtypes = [_SCALAR_DTYPES.get(k) or (np.dtype(k) if issubclass(k, np.number) else _OBJECT if k is str else None)
+              for k in kinds]
+    if not keys or "final_obs" in keys or any(d is None for d in dtypes):
+        return None
+    groups = [(dtype, [k for k, d in enumerate(dtypes) if d == dtype]) for dtype in dict.fromkeys(dtypes)]
+    return groups, tuple(name for key in keys for name in (key, f"_{key}"))
 
 
 def _cores() -> int:
@@ -61,7 +78,8 @@ class PSVSVectorEnv(VectorEnv):
 
     def __init__(self, env_id: str, num_envs: int, workers: int | None = None, context: str | None = None,
                  **env_kwargs):
-        self._conns, self._processes, self.closed = [], [], False  # what close() needs, whatever fails below
+        self._workers, self.closed = [], False  # what close() needs, whatever fails below
+        self._info_layouts = {}
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive integer, got {num_envs!r}")
         workers = min(num_envs, _cores()) if workers is None else workers
@@ -102,13 +120,12 @@ class PSVSVectorEnv(VectorEnv):
         self._slots = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         try:
             for slots in self._slots:
-                mine, theirs = ctx.Pipe()
-                p = ctx.Process(target=_worker, args=(env_id, env_kwargs, slots, self._buffers, theirs), daemon=True,
-                                name=f"psvs_sim-vector-{slots.start}-{slots.stop - 1}")
-                p.start()
-                theirs.close()
-                self._conns.append(mine)
-                self._processes.append(p)
+                w = _Worker(slots, ctx)
+                w.process = ctx.Process(target=_serve, args=(env_id, env_kwargs, slots, self._buffers, w.go, w.done,
+                                                             w.mailbox), daemon=True,
+                                        name=f"psvs_sim-vector-{slots.start}-{slots.stop - 1}")
+                w.process.start()
+                self._workers.append(w)
             self._gather(START_TIMEOUT_S, "starting")
         except BaseException:
             self.close()
@@ -135,8 +152,8 @@ class PSVSVectorEnv(VectorEnv):
                 raise InvalidInputError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) "
                                         f"with some True, got {mask.dtype} {mask.shape}")
         want = np.ones(self.num_envs, bool) if mask is None else mask
-        self._send([pickle.dumps(("reset", ([seeds[i] for i in slots], want[slots.start:slots.stop].tolist(), options)))
-                    for slots in self._slots], "resetting")
+        for w in self._workers:
+            w.post(("reset", ([seeds[i] for i in w.slots], want[w.slots.start:w.slots.stop].tolist(), options)))
         infos = self._gather(CALL_TIMEOUT_S, "resetting")
         return self._obs.copy(), self._batch_infos(infos)
 
@@ -146,82 +163,69 @@ class PSVSVectorEnv(VectorEnv):
         if actions.shape != self.action_space.shape:
             raise InvalidInputError(f"actions must have shape {self.action_space.shape}, got {actions.shape}")
         self._action[:] = actions
-        self._send(_STEP, "stepping")
+        for w in self._workers:
+            w.post(None)
         infos = self._gather(CALL_TIMEOUT_S, "stepping")
         return (self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(),
                 self._batch_infos(infos))
 
     def close_extras(self, **kwargs) -> None:
-        for conn in self._conns:
-            try:
-                conn.send(("close", None))
-            except (BrokenPipeError, OSError):
-                pass
-        for p in self._processes:
-            p.join(timeout=10.0)
-            if p.is_alive():
-                p.terminate()
-                p.join(timeout=5.0)
-        for conn in self._conns:
-            conn.close()
-        self._conns, self._processes = [], []
+        for w in self._workers:
+            if w.process is not None and w.process.is_alive():
+                w.post(("close", None))
+        for w in self._workers:
+            if w.process is not None:
+                w.process.join(timeout=10.0)
+                if w.process.is_alive():
+                    w.process.terminate()
+                    w.process.join(timeout=5.0)
+        self._workers = []
 
     # -- the workers ---------------------------------------------------------------------
-    def _send(self, messages, doing: str) -> None:
-        """``messages`` (bytes: the same to every worker, or a list with one per worker)."""
-        for k, (conn, slots) in enumerate(zip(self._conns, self._slots)):
-            try:
-                conn.send_bytes(messages if isinstance(messages, bytes) else messages[k])
-            except (BrokenPipeError, ConnectionResetError):
-                self.close()
-                raise PsvsSimError(f"vector env: the worker of envs {slots.start}-{slots.stop - 1} died "
-                                   f"before {doing}") from None
-
     def _gather(self, timeout_s: float, doing: str) -> list:
-        """The workers' answers, as one list over the envs; a failed or silent worker closes
-        the vector env and raises."""
+        """The workers' answers, as one list over the envs; a failed, dead or silent worker
+        closes the vector env and raises."""
         out = [None] * self.num_envs
-        for conn, slots, p in zip(self._conns, self._slots, self._processes):
-            if not conn.poll(timeout_s):
-                self.close()
-                raise PsvsSimError(f"vector env: the worker of envs {slots.start}-{slots.stop - 1} did not answer "
-                                   f"within {timeout_s:.0f} s while {doing}" + ("" if p.is_alive() else " (it died)"))
-            try:
-                status, payload = conn.recv()
-            except EOFError:
-                self.close()
-                raise PsvsSimError(f"vector env: the worker of envs {slots.start}-{slots.stop - 1} died while {doing}") from None
+        for w in self._workers:
+            deadline = time.monotonic() + timeout_s
+            where = f"the worker of envs {w.slots.start}-{w.slots.stop - 1}"
+            while not w.done.acquire(timeout=LIVENESS_S):
+                if not w.process.is_alive():
+                    self.close()
+                    raise PsvsSimError(f"vector env ({self.env_id}): {where} died while {doing}")
+                if time.monotonic() > deadline:
+                    self.close()
+                    raise PsvsSimError(f"vector env ({self.env_id}): {where} did not answer within {timeout_s:.0f} s "
+                                       f"while {doing}")
+            status, payload = w.read()
             if status == "error":
                 self.close()
-                raise PsvsSimError(f"vector env ({self.env_id}), envs {slots.start}-{slots.stop - 1}, while {doing}: {payload}")
-            out[slots.start:slots.stop] = payload
+                raise PsvsSimError(f"vector env ({self.env_id}), envs {w.slots.start}-{w.slots.stop - 1}, "
+                                   f"while {doing}: {payload}")
+            out[w.slots.start:w.slots.stop] = payload
         return out
 
     def _batch_infos(self, infos: list[dict]) -> dict:
         """The per-env info dicts in Gymnasium's vector form (``key``: a batch array, ``_key``:
         which envs have it), as ``VectorEnv._add_info`` builds it env by env; when every env has
-        the same keys with scalar or string values (the per-step case) it is built column by
-        column."""
+        the same keys with values of the same scalar or string types (the per-step case) it is
+        built column by column, one array per dtype whose rows are the keys' arrays."""
         keys = tuple(infos[0])
-        if keys and "final_obs" not in keys and all(tuple(info) == keys for info in infos[1:]):
-            out, every = {}, np.ones(len(infos), dtype=np.bool_)
-            for key, column in zip(keys, zip(*(info.values() for info in infos))):
-                kind = type(column[0])
-                if any(type(x) is not kind for x in column):
-                    break  # mixed types: the general path
-                dtype = _SCALAR_DTYPES.get(kind)
-                if dtype is None and issubclass(kind, np.number):
-                    dtype = np.dtype(kind)
-                if dtype is not None:
-                    out[key] = np.array(column, dtype=dtype)
-                elif kind is str:
-                    out[key] = np.array(column, dtype=object)
-                else:
-                    break  # nested, array-valued or other objects: the general path
-                out[f"_{key}"] = every.copy()
-            else:
-                return out
-        out = {}
+        kinds = tuple(map(type, infos[0].values()))
+        if all(tuple(info) == keys and tuple(map(type, info.values())) == kinds for info in infos[1:]):
+            layout = self._info_layouts.get((keys, kinds))
+            if layout is None:
+                layout = self._info_layouts[(keys, kinds)] = _info_layout(keys, kinds)
+            if layout:
+                groups, names = layout
+                columns = list(zip(*(info.values() for info in infos)))
+                rows = [None] * len(keys)
+                for dtype, mine in groups:
+                    for k, row in zip(mine, np.array([columns[k] for k in mine], dtype=dtype)):
+                        rows[k] = row
+                masks = np.ones((len(keys), len(infos)), dtype=np.bool_)
+                return dict(zip(names, [a for pair in zip(rows, masks) for a in pair]))
+        out = {}  # nested, array-valued, mixed or missing values: the general path
         for i, info in enumerate(infos):
             out = self._add_info(out, info, i)
         return out
@@ -231,28 +235,71 @@ class PSVSVectorEnv(VectorEnv):
             raise PsvsSimError("the vector env is closed")
 
 
+class _Worker:
+    """The main process's side of one worker: its envs, its semaphores (``go``: a command is in
+    the mailbox; ``done``: the answer is) and its mailbox (a length, then pickled bytes; length
+    0 is the step command)."""
+
+    def __init__(self, slots: range, ctx):
+        self.slots, self.process = slots, None
+        self.go, self.done = ctx.Semaphore(0), ctx.Semaphore(0)
+        self.mailbox = ctx.RawArray("B", MAILBOX_BYTES)
+
+    def post(self, command) -> None:
+        """``command``: None for a step, else a (name, payload) pair."""
+        _put(self.mailbox, b"" if command is None else pickle.dumps(command))
+        self.go.release()
+
+    def read(self):
+        return _get(self.mailbox)
+
+
+def _put(mailbox, data: bytes) -> None:
+    if len(data) + 4 > len(mailbox):
+        raise PsvsSimError(f"vector env: a message of {len(data)} bytes does not fit the {len(mailbox)}-byte mailbox")
+    view = memoryview(mailbox).cast("B")
+    view[4:4 + len(data)] = data
+    view[:4] = len(data).to_bytes(4, "little")
+
+
+def _get(mailbox):
+    """The pickled object in ``mailbox``, or None for length 0 (the step command)."""
+    view = memoryview(mailbox).cast("B")
+    n = int.from_bytes(view[:4], "little")
+    return pickle.loads(view[4:4 + n]) if n else None
+
+
 def _views(buffers: dict) -> dict:
     return {name: np.frombuffer(raw, dtype=dtype).reshape(shape) for name, (raw, dtype, shape) in buffers.items()}
 
 
-def _worker(env_id: str, env_kwargs: dict, slots: range, buffers: dict, conn) -> None:
-    """One worker: builds the envs of ``slots`` and serves the main process's calls."""
+def _serve(env_id: str, env_kwargs: dict, slots: range, buffers: dict, go, done, mailbox) -> None:
+    """One worker: builds the envs of ``slots`` and serves the main process's commands."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    parent = mp.parent_process()
     v = _views(buffers)
     obs, action, reward, terminated, truncated = (v[k] for k in ("obs", "action", "reward", "terminated", "truncated"))
+
+    def answer(status: str, payload) -> None:
+        try:
+            _put(mailbox, pickle.dumps((status, payload)))
+        except PsvsSimError as exc:
+            _put(mailbox, pickle.dumps(("error", str(exc))))
+        done.release()
+
     try:
         envs = [gym.make(env_id, **env_kwargs) for _ in slots]
     except Exception as exc:  # the main process says what failed
-        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        answer("error", f"{type(exc).__name__}: {exc}")
         return
     autoreset = [False] * len(envs)
-    conn.send(("ok", [None] * len(envs)))
+    answer("ok", [None] * len(envs))
     while True:
-        try:
-            message = conn.recv_bytes()
-        except EOFError:  # the main process is gone
-            break
-        command, payload = ("step", None) if message == _STEP else pickle.loads(message)
+        while not go.acquire(timeout=1.0):
+            if parent is not None and not parent.is_alive():  # the main process is gone
+                return
+        message = _get(mailbox)
+        command, payload = ("step", None) if message is None else message
         try:
             if command == "step":
                 infos = []
@@ -264,7 +311,7 @@ def _worker(env_id: str, env_kwargs: dict, slots: range, buffers: dict, conn) ->
                         obs[i], reward[i], terminated[i], truncated[i], info = env.step(action[i].copy())
                     autoreset[j] = bool(terminated[i] or truncated[i])
                     infos.append(info)
-                conn.send(("ok", infos))
+                answer("ok", infos)
             elif command == "reset":
                 seeds, want, options = payload
                 infos = []
@@ -274,11 +321,10 @@ def _worker(env_id: str, env_kwargs: dict, slots: range, buffers: dict, conn) ->
                         obs[i], info = env.reset(seed=seeds[j], options=options or None)
                         terminated[i] = truncated[i] = autoreset[j] = False
                     infos.append(info)
-                conn.send(("ok", infos))
+                answer("ok", infos)
             elif command == "close":
                 break
         except Exception as exc:
-            conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=-3)}"))
+            answer("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=-3)}")
     for env in envs:
         env.close()
-    conn.close()

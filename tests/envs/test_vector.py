@@ -79,8 +79,9 @@ def test_wrong_calls_a_dead_worker_and_close():
     with pytest.raises(InvalidInputError, match="3 seeds for 2 envs"):
         envs.reset(seed=[1, 2, 3])
     envs.step(np.zeros((2, 6), np.float32))  # still usable after refused calls
-    envs._processes[1].kill()
-    envs._processes[1].join()
+    (worker,) = [p for p in mp.active_children() if p.name == "psvs_sim-vector-1-1"]  # env 1's worker
+    worker.kill()
+    worker.join()
     with pytest.raises(PsvsSimError, match="envs 1-1 died"):
         envs.step(np.zeros((2, 6), np.float32))
     assert envs.closed and not any(p.is_alive() for p in mp.active_children() if p.name.startswith("psvs_sim-vector"))
