@@ -29,7 +29,10 @@ def assert_same_step(got, want):
     assert_same_infos(got[4], want[4])
 
 
-@pytest.mark.parametrize("env_id,kwargs", [("psvs_sim/Servo-v1", {}), ("psvs_sim/Track-v1", {"obs_mode": "features"})])
+@pytest.mark.parametrize("env_id,kwargs", [
+    ("psvs_sim/Servo-v1", {}), ("psvs_sim/Track-v1", {"obs_mode": "features"}),
+    pytest.param("psvs_sim/Replay-v1", {}, marks=pytest.mark.slow),  # each env plans its path: about a minute
+])
 def test_the_native_vector_env_equals_gymnasiums_sync_one(env_id, kwargs):
     native = gym.make_vec(env_id, num_envs=3, workers=2, max_episode_steps=9, **kwargs)
     sync = gym.make_vec(env_id, num_envs=3, vectorization_mode="sync", max_episode_steps=9, **kwargs)
@@ -54,7 +57,7 @@ def test_the_native_vector_env_equals_gymnasiums_sync_one(env_id, kwargs):
                 ro, ri = sync.reset(seed=[5, None, 7], options={"reset_mask": mask})
                 assert np.array_equal(o, ro)
                 assert_same_infos(i, ri)
-                assert not i["_tracked"][1] and i["_tracked"][0]
+                assert not i["_sim_time_s"][1] and i["_sim_time_s"][0]
         assert ends >= 3  # truncations and autoresets were compared
     finally:
         native.close()
