@@ -128,19 +128,32 @@ def _counters_kernel(d, bin_px):
     return pop, (float(i + lo) + 0.5) * bin_px
 
 
-def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings()):
-    """Step 1: every (left i, right j) on a common epipolar line at a plausible depth.
+class Candidates(NamedTuple):
+    """The candidate pairs of :func:`candidate_pairs`, M of them: blob indices as left-view
+    (``left``) and right-view (``right``) pixels (M,), disparities in pixels (M,), the
+    reconstructed points (M, 3) and their covariances (M, 3, 3) in metres, and the epipolar
+    residuals in pixels (M,)."""
 
-    Returns (ii, jj, disparity, points (M, 3), covariances (M, 3, 3), epipolar residuals);
-    with a calibrated general model (:class:`CalibratedPSVS`) the disparities and residuals
-    are the rectified views' and the points and covariances in its camera frame.
+    left: np.ndarray
+    right: np.ndarray
+    disparity_px: np.ndarray
+    points: np.ndarray
+    covariances: np.ndarray
+    epipolar_px: np.ndarray
+
+
+def candidate_pairs(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings()) -> Candidates:
+    """Step 1: every (left i, right j) on a common epipolar line at a plausible depth
+    (:class:`Candidates`); with a calibrated general model (:class:`CalibratedPSVS`) the
+    disparities and residuals are the rectified views' and the points and covariances in
+    its camera frame.
     """
     c = np.asarray(centroids, dtype=float).reshape(-1, 2)
     sig = np.broadcast_to(np.asarray(sigmas, dtype=float), (len(c),))
     if isinstance(config, CalibratedPSVS):
-        ii, jj, d, P, cov, resid = _candidates(config.equivalent, *config.rectify(c), sig, settings)
+        found = _candidates(config.equivalent, *config.rectify(c), sig, settings)
         R = config.T_cam_equivalent[:3, :3]
-        return ii, jj, d, config.to_camera(P), R @ cov @ R.T, resid
+        return found._replace(points=config.to_camera(found.points), covariances=R @ found.covariances @ R.T)
     return _candidates(config, c, c, sig, settings)
 
 
@@ -177,7 +190,8 @@ def _candidates_kernel(cl, cr, sig, terms, window):
     reconstructed (:func:`psvs_sim.optics.reconstruction.pair_geometry` with the
     :class:`~psvs_sim.optics.kernel_terms.PairTerms` ``terms``) and kept when its epipolar
     residual and depth are inside the window; with its covariance
-    (:func:`psvs_sim.perception.stereo.pair_covariance`). NaN centroids pass no test."""
+    (:func:`psvs_sim.perception.stereo.pair_covariance`): :class:`Candidates`. NaN centroids
+    pass no test."""
     d_lo, d_hi, row_slack, tol0, k_sigma, z_min, z_max = window
     n = cl.shape[0]
     cap = n * (n - 1)
@@ -199,7 +213,7 @@ def _candidates_kernel(cl, cr, sig, terms, window):
             pair_covariance(J, sig[i] * sig[i], sig[j] * sig[j], cov[m])
             ii[m], jj[m], d[m], resid[m] = i, j, dij, r
             m += 1
-    return ii[:m], jj[:m], d[:m], P[:m], cov[:m], resid[:m]
+    return Candidates(ii[:m], jj[:m], d[:m], P[:m], cov[:m], resid[:m])
 
 
 def pair_features(config, centroids: np.ndarray, sigmas: np.ndarray, settings: MatchSettings = MatchSettings(),
