@@ -7,9 +7,9 @@ through its own pipe and merges the dicts key by key in the main process; its
 ``SyncVectorEnv`` runs all envs on one core. Here ``workers`` processes (default: one per
 core this process may use, at most N) each step a contiguous block of the N envs. Actions,
 observations, rewards and the episode flags live in shared memory; a step is one semaphore
-release per worker and one back (a pipe's round trip costs about three times the CPU), and
-each worker leaves its envs' info dicts, pickled, in a shared mailbox of its own; they are
-merged column by column.
+release per worker and one back (cheaper than a pipe's round trip, ``psvs-sim bench --only
+vector`` compares), and each worker leaves its envs' info dicts, pickled, in a shared
+mailbox of its own; they are merged column by column.
 
 The results are ``SyncVectorEnv``'s (Gymnasium's reference): for the same seeds and actions
 the same observations, rewards, flags and infos, bitwise (``tests/envs/test_vector.py``), with
@@ -46,7 +46,6 @@ CALL_TIMEOUT_S = 600.0
 LIVENESS_S = 0.25
 #: Bytes of a worker's mailbox: a command in, the pickled answer (its envs' infos) out.
 MAILBOX_BYTES = 1 << 20
-
 
 #: Python scalars and the dtype ``VectorEnv._add_info`` gives their batch arrays.
 _SCALAR_DTYPES = {float: np.dtype(float), int: np.dtype(int), bool: np.dtype(bool)}
