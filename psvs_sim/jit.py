@@ -98,11 +98,29 @@ def _prune_stale(current: Path) -> None:
             pass
 
 
+class _FirstCompileNotice(numba.core.event.Listener):
+    """One line on stderr when the first kernel of a fresh cache starts compiling (the first
+    process after an install or an edit of a kernel module waits for all it calls), then
+    unregisters itself."""
+
+    def on_start(self, event) -> None:
+        dispatcher = event.data.get("dispatcher")
+        code = getattr(getattr(dispatcher, "py_func", None), "__code__", None)
+        if code is not None and Path(code.co_filename).resolve() in _KERNEL_PATHS:
+            numba.core.event.unregister("numba:compile", self)
+            print(f"psvs_sim: compiling the per-frame kernels, once after an install or an edit of them (later "
+                  f"processes load them from {_CACHE_DIR}; `psvs-sim compile` does it ahead)", file=sys.stderr, flush=True)
+
+    def on_end(self, event) -> None:
+        pass
+
+
 _STAMP = source_stamp()
 _KERNEL_PATHS = {(_PACKAGE / name).resolve() for name in KERNEL_MODULES}
 _CACHE_DIR = cache_dir()
 if not _CACHE_DIR.exists():
     _prune_stale(_CACHE_DIR)
+    numba.core.event.register("numba:compile", _FirstCompileNotice())
 
 
 class RecoveringCache(FunctionCache):

@@ -1,4 +1,4 @@
-"""``psvs-sim info --json`` and ``psvs-sim demo`` run as the installed command."""
+"""``psvs-sim info --json``, ``psvs-sim demo`` and ``psvs-sim compile`` run as the installed command."""
 
 import json
 import os
@@ -11,6 +11,8 @@ import cv2
 import numpy as np
 import pytest
 
+from psvs_sim import jit
+from psvs_sim.cli import main
 from psvs_sim.fileio import read_json_document
 
 EXE = shutil.which("psvs-sim", path=str(Path(sys.executable).parent)) or shutil.which("psvs-sim")
@@ -53,3 +55,14 @@ def test_demo_writes_image_and_summary(tmp_path):
     assert summary["tracking"]["max_error_rad"] < 1e-3
     image = cv2.imread(str(out / "overview.png"))
     assert image.shape == (480, 640, 3) and image.std() > 10
+
+
+def test_compile_leaves_the_kernels_of_the_main_paths_in_the_cache(capsys):
+    assert main(["compile", "--no-image", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["cache_dir"] == str(jit.cache_dir()) and report["skipped"] == []
+    assert report["compiled"] + report["loaded_from_cache"] >= 10
+    # a new process finds every kernel of those paths in the cache
+    done = _run("compile", "--no-image", "--json")
+    again = json.loads(done.stdout)
+    assert done.returncode == 0 and again["compiled"] == 0 and again["loaded_from_cache"] >= 10

@@ -152,3 +152,21 @@ def test_package_kernels_carry_the_content_stamp_and_others_numbas_own(tmp_path)
     exec(compile(path.read_text(), str(path), "exec"), ns)
     kernel = jit.njit(ns["half"])
     assert kernel._cache._cache_file._source_stamp != jit._STAMP  # Numba's: its own edits recompile it
+
+
+def _run_a_kernel(cache: Path) -> str:
+    """stderr of a fresh process that calls one of the package's kernels with ``cache`` as its cache."""
+    import subprocess
+    import sys
+
+    code = "import numpy as np\nfrom psvs_sim.linalg import argmin\nassert argmin(np.array([3.0, 1.0, 2.0])) == 1\n"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "NUMBA_CACHE_DIR": str(cache)})
+    assert done.returncode == 0, done.stderr
+    return done.stderr
+
+
+def test_the_first_compile_of_a_fresh_cache_is_said_once(tmp_path):
+    first = _run_a_kernel(tmp_path)
+    assert first.count("psvs_sim: compiling the per-frame kernels") == 1 and str(jit.cache_dir().name) in first
+    assert "compiling" not in _run_a_kernel(tmp_path)  # the next process loads them: nothing to say

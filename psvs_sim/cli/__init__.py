@@ -31,6 +31,7 @@ SUBCOMMANDS = {
     "scenario": ("scenario", "the bundled scenarios: list them, print one, save one to edit"),
     "serve": ("serve", "the robot server: an outside controller drives the arm over TCP (protocol psvs_sim.remote v1)"),
     "bench": ("bench", "benchmarks, printed as JSON"),
+    "compile": ("compile", "compile the per-frame kernels ahead (once per install), so that the first run starts at once"),
     "compare": ("compare", "PSVS vs two-camera rig (Fig. 18), calibration, seed 002's focal fit and shutter offset"),
     "tolerance": ("tolerance", "what each build tolerance costs the PSVS measured with its drawing: sensitivities at 500-1300 mm (table, plot)"),
     "calibrate-lut": ("calibrate_lut", "seed 001: model-free look-up-table calibration of the prism sensor or the PSVS (tables, depth errors, Fig. 4.1)"),
