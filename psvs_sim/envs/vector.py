@@ -17,8 +17,10 @@ Gymnasium's default ``AutoresetMode.NEXT_STEP`` (the step after an episode's end
 env and returns its first observation, reward 0, no flags), ``reset(seed=s)`` seeding env i
 with s + i, and ``options={"reset_mask": mask}`` resetting only some envs.
 
-Each env is ``gym.make(env_id, **kwargs)`` in its worker: the same wrappers and checks as a
-single env. A worker that fails (a bad keyword, an error in a step) makes the call raise
+Each env is ``gym.make(env_id, **kwargs)`` in its worker (the same wrappers and checks as a
+single env), or what a given callable makes. ``call``, ``get_attr`` and ``set_attr`` reach
+each env's attributes as in Gymnasium's vector envs; ``step_each`` and ``reset_each`` give
+the infos as one dict per env (for Stable-Baselines3, :mod:`psvs_sim.training.sb3`). A worker that fails (a bad keyword, an error in a step) makes the call raise
 :class:`~psvs_sim.errors.PsvsSimError` with the worker's message, and the vector env closes.
 Workers ignore Ctrl-C: the main process handles it and closes them.
 """
@@ -31,6 +33,7 @@ import pickle
 import signal
 import time
 import traceback
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
@@ -69,14 +72,15 @@ def _cores() -> int:
 
 
 class PSVSVectorEnv(VectorEnv):
-    """``num_envs`` copies of ``gym.make(env_id, **env_kwargs)`` in ``workers`` processes
-    (module docstring). ``context``: the multiprocessing start method (``forkserver`` where
-    the platform has it: no GL context or thread of this process is inherited)."""
+    """``num_envs`` copies of ``gym.make(env, **env_kwargs)`` (``env`` a registered id), or of
+    ``env()`` (``env`` a picklable callable that makes one, e.g. a training env with its
+    wrappers), in ``workers`` processes (module docstring). ``context``: the multiprocessing
+    start method (``forkserver`` where the platform has it: no GL context or thread of this
+    process is inherited)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, env_id: str, num_envs: int, workers: int | None = None, context: str | None = None,
-                 **env_kwargs):
+    def __init__(self, env, num_envs: int, workers: int | None = None, context: str | None = None, **env_kwargs):
         self._workers, self.closed = [], False  # what close() needs, whatever fails below
         self._info_layouts = {}
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
@@ -88,7 +92,16 @@ class PSVSVectorEnv(VectorEnv):
             context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         elif context not in mp.get_all_start_methods():
             raise InvalidInputError(f"context must be one of {mp.get_all_start_methods()}, got {context!r}")
-        probe = gym.make(env_id, **env_kwargs)  # bad keywords are refused here, before any process starts
+        if isinstance(env, str):
+            make = partial(gym.make, env, **env_kwargs)
+        elif callable(env) and not env_kwargs:
+            make = env
+        else:
+            raise InvalidInputError("env must be a registered id (with its keywords) or a callable that makes an env "
+                                    f"(without keywords), got {type(env).__name__}" + (
+                                        f" with {sorted(env_kwargs)}" if env_kwargs else ""))
+        probe = make()  # bad keywords are refused here, before any process starts
+        env_id = env if isinstance(env, str) else getattr(probe.spec, "id", None) or repr(env)
         try:
             self.single_observation_space, self.single_action_space = probe.observation_space, probe.action_space
             self.spec = probe.spec
@@ -120,8 +133,8 @@ class PSVSVectorEnv(VectorEnv):
         try:
             for slots in self._slots:
                 w = _Worker(slots, ctx)
-                w.process = ctx.Process(target=_serve, args=(env_id, env_kwargs, slots, self._buffers, w.go, w.done,
-                                                             w.mailbox), daemon=True,
+                w.process = ctx.Process(target=_serve, args=(make, slots, self._buffers, w.go, w.done, w.mailbox),
+                                        daemon=True,
                                         name=f"psvs_sim-vector-{slots.start}-{slots.stop - 1}")
                 w.process.start()
                 self._workers.append(w)
@@ -134,6 +147,16 @@ class PSVSVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         """Reset every env, or those of ``options["reset_mask"]``; ``seed``: one integer (env i
         gets ``seed + i``), one per env, or None."""
+        obs, infos = self.reset_each(seed=seed, options=options)
+        return obs, self._batch_infos(infos)
+
+    def step(self, actions):
+        obs, reward, terminated, truncated, infos = self.step_each(actions)
+        return obs, reward, terminated, truncated, self._batch_infos(infos)
+
+    def reset_each(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        """:meth:`reset` with the infos as a list of dicts, one per env (``{}`` for an env the
+        mask leaves alone): what per-env consumers such as Stable-Baselines3's vector envs take."""
         self._check_open()
         if seed is None:
             seeds = [None] * self.num_envs
@@ -154,9 +177,10 @@ class PSVSVectorEnv(VectorEnv):
         for w in self._workers:
             w.post(("reset", ([seeds[i] for i in w.slots], want[w.slots.start:w.slots.stop].tolist(), options)))
         infos = self._gather(CALL_TIMEOUT_S, "resetting")
-        return self._obs.copy(), self._batch_infos(infos)
+        return self._obs.copy(), infos
 
-    def step(self, actions):
+    def step_each(self, actions):
+        """:meth:`step` with the infos as a list of dicts, one per env."""
         self._check_open()
         actions = np.asarray(actions, dtype=self.single_action_space.dtype)
         if actions.shape != self.action_space.shape:
@@ -165,8 +189,31 @@ class PSVSVectorEnv(VectorEnv):
         for w in self._workers:
             w.post(None)
         infos = self._gather(CALL_TIMEOUT_S, "stepping")
-        return (self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(),
-                self._batch_infos(infos))
+        return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), infos
+
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        """Each env's attribute ``name`` (found through its wrappers), called with the arguments
+        when it is callable, as Gymnasium's vector envs' ``call``."""
+        return tuple(self._apply(_env_call, [(name, args, kwargs)] * self.num_envs, f"calling {name}"))
+
+    def get_attr(self, name: str) -> tuple:
+        """Each env's attribute ``name`` (found through its wrappers)."""
+        return tuple(self._apply(_env_get, [(name,)] * self.num_envs, f"getting {name}"))
+
+    def set_attr(self, name: str, values) -> None:
+        """Set ``name`` on each env (through its wrappers): one value for all, or a list of one per env."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise InvalidInputError(f"set_attr: {len(values)} values for {self.num_envs} envs")
+        self._apply(_env_set, [(name, v) for v in values], f"setting {name}")
+
+    def _apply(self, fn, per_env_args: list, doing: str) -> list:
+        """``fn(env, *args)`` in the workers, for each env with its own ``args``; the results."""
+        self._check_open()
+        for w in self._workers:
+            w.post(("apply", (fn, per_env_args[w.slots.start:w.slots.stop])))
+        return self._gather(CALL_TIMEOUT_S, doing)
 
     def close_extras(self, **kwargs) -> None:
         for w in self._workers:
@@ -272,8 +319,21 @@ def _views(buffers: dict) -> dict:
     return {name: np.frombuffer(raw, dtype=dtype).reshape(shape) for name, (raw, dtype, shape) in buffers.items()}
 
 
-def _serve(env_id: str, env_kwargs: dict, slots: range, buffers: dict, go, done, mailbox) -> None:
-    """One worker: builds the envs of ``slots`` and serves the main process's commands."""
+def _env_call(env, name: str, args, kwargs):
+    attr = env.get_wrapper_attr(name)
+    return attr(*args, **kwargs) if callable(attr) else attr
+
+
+def _env_get(env, name: str):
+    return env.get_wrapper_attr(name)
+
+
+def _env_set(env, name: str, value) -> None:
+    env.set_wrapper_attr(name, value)
+
+
+def _serve(make, slots: range, buffers: dict, go, done, mailbox) -> None:
+    """One worker: builds the envs of ``slots`` with ``make()`` and serves the main process's commands."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
     parent = mp.parent_process()
     v = _views(buffers)
@@ -287,7 +347,7 @@ def _serve(env_id: str, env_kwargs: dict, slots: range, buffers: dict, go, done,
         done.release()
 
     try:
-        envs = [gym.make(env_id, **env_kwargs) for _ in slots]
+        envs = [make() for _ in slots]
     except Exception as exc:  # the main process says what failed
         answer("error", f"{type(exc).__name__}: {exc}")
         return
@@ -321,6 +381,9 @@ def _serve(env_id: str, env_kwargs: dict, slots: range, buffers: dict, go, done,
                         terminated[i] = truncated[i] = autoreset[j] = False
                     infos.append(info)
                 answer("ok", infos)
+            elif command == "apply":
+                fn, per_env_args = payload
+                answer("ok", [fn(env, *args) for env, args in zip(envs, per_env_args)])
             elif command == "close":
                 break
         except Exception as exc:

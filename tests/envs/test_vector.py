@@ -4,6 +4,7 @@ SyncVectorEnv, the reference it must equal bitwise: observations, rewards, flags
 refusals and failures."""
 
 import multiprocessing as mp
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
@@ -82,6 +83,10 @@ def test_wrong_calls_a_dead_worker_and_close():
     with pytest.raises(InvalidInputError, match="3 seeds for 2 envs"):
         envs.reset(seed=[1, 2, 3])
     envs.step(np.zeros((2, 6), np.float32))  # still usable after refused calls
+    assert envs.get_attr("render_mode") == (None, None) and envs.call("action_mode") == ("twist", "twist")
+    envs.set_attr("operator_note", ["left", "right"])
+    assert envs.get_attr("operator_note") == ("left", "right")
+    assert envs.call("get_wrapper_attr", "operator_note") == ("left", "right")
     (worker,) = [p for p in mp.active_children() if p.name == "psvs_sim-vector-1-1"]  # env 1's worker
     worker.kill()
     worker.join()
@@ -90,3 +95,19 @@ def test_wrong_calls_a_dead_worker_and_close():
     assert envs.closed and not any(p.is_alive() for p in mp.active_children() if p.name.startswith("psvs_sim-vector"))
     with pytest.raises(PsvsSimError, match="closed"):
         envs.step(np.zeros((2, 6), np.float32))
+
+
+def test_a_callable_that_makes_the_env_gives_the_same_envs():
+    made = PSVSVectorEnv(partial(gym.make, "psvs_sim/Servo-v1", obs_mode="features"), 2)
+    sync = gym.make_vec("psvs_sim/Servo-v1", num_envs=2, vectorization_mode="sync", obs_mode="features")
+    try:
+        assert made.env_id == "psvs_sim/Servo-v1"
+        assert np.array_equal(made.reset(seed=4)[0], sync.reset(seed=4)[0])
+        for _ in range(3):
+            a = np.full((2, 6), 0.4, np.float32)
+            assert_same_step(made.step(a), sync.step(a))
+    finally:
+        made.close()
+        sync.close()
+    with pytest.raises(InvalidInputError, match="without keywords"):
+        PSVSVectorEnv(partial(gym.make, "psvs_sim/Servo-v1"), 2, obs_mode="features")
