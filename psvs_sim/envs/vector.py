@@ -19,10 +19,13 @@ with s + i, and ``options={"reset_mask": mask}`` resetting only some envs.
 
 Each env is ``gym.make(env_id, **kwargs)`` in its worker (the same wrappers and checks as a
 single env), or what a given callable makes. ``call``, ``get_attr`` and ``set_attr`` reach
-each env's attributes as in Gymnasium's vector envs; ``step_each`` and ``reset_each`` give
-the infos as one dict per env (for Stable-Baselines3, :mod:`psvs_sim.training.sb3`). A worker that fails (a bad keyword, an error in a step) makes the call raise
-:class:`~psvs_sim.errors.PsvsSimError` with the worker's message, and the vector env closes.
-Workers ignore Ctrl-C: the main process handles it and closes them.
+each env's attributes as in Gymnasium's vector envs, ``apply`` runs a function on some envs
+in their workers, and ``step_each`` and ``reset_each`` give the infos as one dict per env
+(Stable-Baselines3's form: :mod:`psvs_sim.training.sb3_vec_env`). A worker that fails (a bad
+keyword, an error in a step) makes the call raise :class:`~psvs_sim.errors.PsvsSimError` with
+the worker's message, and the vector env closes; an exception of an attribute call
+(``call``, ``get_attr``, ``apply``) is raised to the caller as it is, and the vector env
+stays open. Workers ignore Ctrl-C: the main process handles it and closes them.
 """
 
 from __future__ import annotations
@@ -194,11 +197,11 @@ class PSVSVectorEnv(VectorEnv):
     def call(self, name: str, *args, **kwargs) -> tuple:
         """Each env's attribute ``name`` (found through its wrappers), called with the arguments
         when it is callable, as Gymnasium's vector envs' ``call``."""
-        return tuple(self._apply(_env_call, [(name, args, kwargs)] * self.num_envs, f"calling {name}"))
+        return tuple(self.apply(_env_call, [(name, args, kwargs)] * self.num_envs))
 
     def get_attr(self, name: str) -> tuple:
         """Each env's attribute ``name`` (found through its wrappers)."""
-        return tuple(self._apply(_env_get, [(name,)] * self.num_envs, f"getting {name}"))
+        return tuple(self.apply(_env_get, [(name,)] * self.num_envs))
 
     def set_attr(self, name: str, values) -> None:
         """Set ``name`` on each env (through its wrappers): one value for all, or a list of one per env."""
@@ -206,14 +209,18 @@ class PSVSVectorEnv(VectorEnv):
             values = [values] * self.num_envs
         if len(values) != self.num_envs:
             raise InvalidInputError(f"set_attr: {len(values)} values for {self.num_envs} envs")
-        self._apply(_env_set, [(name, v) for v in values], f"setting {name}")
+        self.apply(_env_set, [(name, v) for v in values])
 
-    def _apply(self, fn, per_env_args: list, doing: str) -> list:
-        """``fn(env, *args)`` in the workers, for each env with its own ``args``; the results."""
+    def apply(self, fn, per_env_args: list) -> list:
+        """``fn(env, *per_env_args[i])`` on each env i in its worker, skipping the envs whose
+        entry is None (their result is None); ``fn`` must pickle (a module-level function).
+        The results, one per env."""
         self._check_open()
+        if len(per_env_args) != self.num_envs:
+            raise InvalidInputError(f"apply: {len(per_env_args)} argument tuples for {self.num_envs} envs")
         for w in self._workers:
             w.post(("apply", (fn, per_env_args[w.slots.start:w.slots.stop])))
-        return self._gather(CALL_TIMEOUT_S, doing)
+        return self._gather(CALL_TIMEOUT_S, f"applying {getattr(fn, '__name__', fn)!s}")
 
     def close_extras(self, **kwargs) -> None:
         for w in self._workers:
@@ -230,8 +237,10 @@ class PSVSVectorEnv(VectorEnv):
     # -- the workers ---------------------------------------------------------------------
     def _gather(self, timeout_s: float, doing: str) -> list:
         """The workers' answers, as one list over the envs; a failed, dead or silent worker
-        closes the vector env and raises."""
-        out = [None] * self.num_envs
+        closes the vector env and raises. An exception that a function of :meth:`apply` (an
+        attribute call) raised is raised again here, once every worker has answered; the
+        vector env stays open."""
+        out, raised = [None] * self.num_envs, None
         for w in self._workers:
             deadline = time.monotonic() + timeout_s
             where = f"the worker of envs {w.slots.start}-{w.slots.stop - 1}"
@@ -248,7 +257,12 @@ class PSVSVectorEnv(VectorEnv):
                 self.close()
                 raise PsvsSimError(f"vector env ({self.env_id}), envs {w.slots.start}-{w.slots.stop - 1}, "
                                    f"while {doing}: {payload}")
+            if status == "raised":
+                raised = raised or payload
+                continue
             out[w.slots.start:w.slots.stop] = payload
+        if raised is not None:
+            raise raised
         return out
 
     def _batch_infos(self, infos: list[dict]) -> dict:
@@ -341,7 +355,11 @@ def _serve(make, slots: range, buffers: dict, go, done, mailbox) -> None:
 
     def answer(status: str, payload) -> None:
         try:
-            _put(mailbox, pickle.dumps((status, payload)))
+            message = pickle.dumps((status, payload))
+        except Exception as exc:  # an exception (of "raised") that does not pickle: its text
+            message = pickle.dumps((status, PsvsSimError(f"{type(payload).__name__}: {payload} ({exc})")))
+        try:
+            _put(mailbox, message)
         except PsvsSimError as exc:
             _put(mailbox, pickle.dumps(("error", str(exc))))
         done.release()
@@ -383,7 +401,12 @@ def _serve(make, slots: range, buffers: dict, go, done, mailbox) -> None:
                 answer("ok", infos)
             elif command == "apply":
                 fn, per_env_args = payload
-                answer("ok", [fn(env, *args) for env, args in zip(envs, per_env_args)])
+                try:
+                    results = [None if args is None else fn(env, *args) for env, args in zip(envs, per_env_args)]
+                except Exception as exc:  # the caller's to handle (e.g. a missing attribute): raised there
+                    answer("raised", exc)
+                else:
+                    answer("ok", results)
             elif command == "close":
                 break
         except Exception as exc:

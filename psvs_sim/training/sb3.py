@@ -219,12 +219,12 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
         env = Monitor(plan.env.make())
         policy_record = plan.env.record(env.env, ALGOS[plan.algo])
     else:
-        from stable_baselines3.common.vec_env import SubprocVecEnv  # optional extra (rl)
+        from psvs_sim.training.sb3_vec_env import PSVSVecEnv  # needs the optional extra (rl)
 
         one = plan.env.make()
         policy_record = plan.env.record(one, ALGOS[plan.algo])
         one.close()
-        env = SubprocVecEnv([partial(_monitored, plan.env) for _ in range(plan.envs)], start_method="forkserver")
+        env = PSVSVecEnv(partial(_monitored, plan.env), plan.envs)
     if resume:
         model = algo_cls.load(str(ckpt_path), env=env, device="cpu")
         rows = [r for r in read_curve(curve_path) if r["timesteps"] <= model.num_timesteps] \
@@ -276,7 +276,7 @@ def train(plan: TrainPlan, out, resume: bool = False, finish_into=None, progress
 
 
 def _monitored(training_env: TrainingEnv):
-    """One env of a SubprocVecEnv (built in its worker process), with SB3's episode monitor."""
+    """One env of the vector env (built in its worker process), with SB3's episode monitor."""
     from stable_baselines3.common.monitor import Monitor  # optional extra (rl)
 
     return Monitor(training_env.make())

@@ -87,6 +87,9 @@ def test_wrong_calls_a_dead_worker_and_close():
     envs.set_attr("operator_note", ["left", "right"])
     assert envs.get_attr("operator_note") == ("left", "right")
     assert envs.call("get_wrapper_attr", "operator_note") == ("left", "right")
+    with pytest.raises(AttributeError, match="no_such_attribute"):  # the caller's error, as it was raised
+        envs.get_attr("no_such_attribute")
+    assert envs.get_attr("operator_note") == ("left", "right")  # and the envs go on
     (worker,) = [p for p in mp.active_children() if p.name == "psvs_sim-vector-1-1"]  # env 1's worker
     worker.kill()
     worker.join()
