@@ -65,6 +65,7 @@ KERNEL_MODULES = (
     "control/dls.py",
     "control/limits.py",
     "sim/loop.py",
+    "teach/smoothing.py",
 )
 
 

@@ -14,8 +14,9 @@ Two modes:
 * ``smooth=True`` (what replay uses): the recorded samples carry the hand's tremor and the
   sensor's noise, whose accelerations are far beyond an industrial arm's (0.2 mm at 10 Hz is
   0.8 m/s^2). Positions go through the cubic *smoothing* spline
-  (``scipy.interpolate.make_smoothing_spline``, its weight chosen per axis by generalised
-  cross-validation, i.e. from the data's own noise level), and the orientations are smoothed
+  (:func:`psvs_sim.teach.smoothing.smoothing_spline`, SciPy's ``make_smoothing_spline`` in
+  linear time, its weight chosen per axis by generalised cross-validation, i.e. from the
+  data's own noise level), and the orientations are smoothed
   as unit quaternions (signs made continuous, the components smoothed together, at least as
   much as generalised cross-validation asks and enough for an angular jerk below
   ``max_angular_jerk`` (0.3 rad/s^3: the orientation noise of rendered images, 0.4 deg, is
@@ -28,19 +29,24 @@ Two modes:
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline, make_smoothing_spline
+from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
+from psvs_sim.progress import Progress
+from psvs_sim.teach.smoothing import MIN_SAMPLES, SmoothingProblem, smoothing_spline
 from psvs_sim.validation import finite_array, positive
 
-#: Fewest samples the smoothing spline accepts (scipy's limit); shorter paths are interpolated.
-MIN_SMOOTHING_SAMPLES = 5
+#: Fewest samples the smoothing spline accepts; shorter paths are interpolated.
+MIN_SMOOTHING_SAMPLES = MIN_SAMPLES
+#: Steps of the smoothing in :func:`resample_poses`' progress: three positions, four
+#: quaternion components, the jerk-bounded orientation, the rotation spline.
+SMOOTHING_STEPS = 9
 
 
 def least_smoothing_spline(x, y, max_acceleration: float | None, max_jerk: float, lam0: float = 1e-12):
-    """The cubic smoothing spline of ``y(x)`` (``make_smoothing_spline``) with the smallest weight
-    ``lam >= lam0`` whose second derivative (at the knots) and third derivative (piecewise
-    constant, at the interval midpoints) stay within the bounds, for every column of ``y``.
+    """The cubic smoothing spline of ``y(x)`` (:mod:`psvs_sim.teach.smoothing`) with the smallest
+    weight ``lam >= lam0`` whose second derivative (at the knots) and third derivative
+    (piecewise constant) stay within the bounds, for every column of ``y``.
 
     ``lam`` is bisected in log10 between ``lam0`` and 1e6 (14 halvings: within 0.3 % of the
     boundary); if even 1e6 is not enough, that spline is returned. Fewer than
@@ -51,48 +57,56 @@ def least_smoothing_spline(x, y, max_acceleration: float | None, max_jerk: float
     y = np.asarray(y, dtype=float)
     if len(x) < MIN_SMOOTHING_SAMPLES:
         return CubicSpline(x, y)
-    mid = 0.5 * (x[1:] + x[:-1])
+    prob = SmoothingProblem(x)
+    cols = y.reshape(len(x), -1)
+    h = prob.h[:, None]
 
     def fit(lam):
-        sp = make_smoothing_spline(x, y, lam=lam)
-        ok = np.max(np.abs(sp(mid, 3))) <= max_jerk
+        # A cubic spline's second derivative is linear between the knots and its third
+        # constant: the knots' values and their differences are the extremes.
+        g, second = prob.knots(cols, lam)
+        ok = np.max(np.abs(np.diff(second, axis=0) / h)) <= max_jerk
         if max_acceleration is not None:
-            ok = ok and np.max(np.abs(sp(x, 2))) <= max_acceleration
-        return ok, sp
+            ok = ok and np.max(np.abs(second)) <= max_acceleration
+        return ok, (g, second)
 
     lo, hi = np.log10(lam0), 6.0
-    ok, sp = fit(10.0**lo)
-    if ok:
-        return sp
-    best = None
-    for _ in range(14):
-        m = 0.5 * (lo + hi)
-        ok, cand = fit(10.0**m)
-        if ok:
-            hi, best = m, cand
-        else:
-            lo = m
-    return best if best is not None else fit(10.0**hi)[1]
+    ok, best = fit(10.0**lo)
+    if not ok:
+        found = None
+        for _ in range(14):
+            m = 0.5 * (lo + hi)
+            ok, cand = fit(10.0**m)
+            if ok:
+                hi, found = m, cand
+            else:
+                lo = m
+        best = found if found is not None else fit(10.0**hi)[1]
+    g, second = best
+    return prob.spline(g.reshape(y.shape), second.reshape(y.shape))
 
 
 def _continuous_quaternions(q: np.ndarray) -> np.ndarray:
     """Flip signs so that consecutive quaternions lie in the same hemisphere (q and -q are one rotation)."""
-    q = q.copy()
-    for i in range(1, len(q)):
-        if q[i] @ q[i - 1] < 0:
-            q[i] = -q[i]
-    return q
+    # A sign changes whenever a neighbour's dot product is negative: the product of those
+    # changes so far is each quaternion's sign. (A dot product of exactly 0, a half turn
+    # between samples, keeps the sign: either choice is as near.)
+    flips = np.where(np.sum(q[1:] * q[:-1], axis=1) < 0, -1.0, 1.0)
+    return q * np.concatenate([[1.0], np.cumprod(flips)])[:, None]
 
 
 def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smooth: bool = False,
-                   max_angular_jerk: float = 0.3, at_samples: bool = False):
+                   max_angular_jerk: float = 0.3, at_samples: bool = False, progress: Progress | None = None):
     """(tau (M,), poses (M, 4, 4)) on the replay grid from recorded times (N,) and poses (N, 4, 4).
 
     ``tau`` starts at 0 (the first recorded sample). Without ``smooth`` both interpolants pass
     through the samples, so a grid point on a recorded time reproduces that recorded pose.
     ``at_samples``: also return the resampled path at the recorded samples' own times
-    (N, 4, 4), what a check of the smoothing against the samples needs.
+    (N, 4, 4), what a check of the smoothing against the samples needs. ``progress``: a
+    reporter that the smoothing advances by :data:`SMOOTHING_STEPS` steps (a long path's
+    fits take a while).
     """
+    bar = progress if progress is not None else Progress("resample", SMOOTHING_STEPS, enabled=False)
     t = finite_array(t_s, "t_s", (None,))
     P = finite_array(poses, "poses", (len(t), 4, 4))
     cycle = positive(cycle_s, "replay cycle_s")
@@ -105,17 +119,24 @@ def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smoot
         tq = np.concatenate([tq, tau_rec])
     rotations = Rotation.from_matrix(P[:, :3, :3])
     if smooth and len(t) >= MIN_SMOOTHING_SAMPLES:
-        pos_splines = [make_smoothing_spline(tau_rec, P[:, k, 3]) for k in range(3)]
-        positions = np.column_stack([s(tq) for s in pos_splines])
+        positions = np.empty((len(tq), 3))
+        for k in range(3):
+            positions[:, k] = smoothing_spline(tau_rec, P[:, k, 3])(tq)
+            bar.update(text=f"position {'xyz'[k]}")
         quat = _continuous_quaternions(rotations.as_quat())
-        gcv = np.column_stack([make_smoothing_spline(tau_rec, quat[:, k])(tau_rec) for k in range(4)])
+        gcv = np.empty_like(quat)
+        for k in range(4):
+            gcv[:, k] = smoothing_spline(tau_rec, quat[:, k])(tau_rec)
+            bar.update(text=f"quaternion {'xyzw'[k]}")
         # |d^3 q / dt^3| of a unit quaternion is about half the angular jerk (small rates), and
         # the bound holds per component: four components within j/4 keep the norm within j/2.
         stiff = least_smoothing_spline(tau_rec, quat, None, 0.25 * max_angular_jerk)(tau_rec)
+        bar.update(text="orientation within the jerk bound")
         # Whichever is smoother (farther from the data): GCV for noise, the bound for the arm.
         quat = stiff if np.sum((stiff - quat) ** 2) > np.sum((gcv - quat) ** 2) else gcv
         rotations = Rotation.from_quat(quat / np.linalg.norm(quat, axis=1, keepdims=True))
         orientations = RotationSpline(tau_rec, rotations)(tq)
+        bar.update(text="rotation spline")
     else:
         positions = CubicSpline(tau_rec, P[:, :3, 3], bc_type="clamped")(tq)
         orientations = Slerp(tau_rec, rotations)(tq)

@@ -76,6 +76,7 @@ def test_least_smoothing_spline_is_the_least_smoothing_within_the_bound_or_the_s
     # Documented: within 0.3 % of the boundary weight, on the side that keeps the bound (14
     # halvings of 18 decades: 0.25 %). On this seed 13 halvings would end 0.46 % above it.
     assert peak_jerk(10.0**hi * 1.003) <= got <= 0.01
-    # A bound no spline meets: the stiffest one tried (lam = 1e6) comes back.
+    # A bound no spline meets: the stiffest one tried (lam = 1e6) comes back. SciPy's own
+    # answer there is 3.5e-9 off the 50-digit solution of the same problem (mpmath; ours 3e-13).
     stiff = least_smoothing_spline(t, y, None, 0.0)
-    np.testing.assert_allclose(stiff(t), make_smoothing_spline(t, y, lam=1e6)(t), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(stiff(t), make_smoothing_spline(t, y, lam=1e6)(t), rtol=0, atol=1e-8)
