@@ -64,6 +64,7 @@ KERNEL_MODULES = (
     "perception/stereo.py",
     "control/dls.py",
     "control/limits.py",
+    "robot/ik.py",
     "sim/loop.py",
     "teach/smoothing.py",
 )

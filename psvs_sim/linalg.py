@@ -1,5 +1,5 @@
 """Small dense linear algebra as compiled kernels (:mod:`psvs_sim.jit`): what perception's
-pose fit and control's damped least squares share, written as loops because their
+pose fit, control's damped least squares and the inverse kinematics share, written as loops because their
 matrices are 3x3 to 6x6, where NumPy's and LAPACK's cost per call (about a microsecond)
 and not the arithmetic sets the time.
 
@@ -7,6 +7,7 @@ and not the arithmetic sets the time.
 * :func:`cholesky`, :func:`cholesky_solve` -- ``numpy.linalg.cholesky`` and the solve with it;
 * :func:`solve_into`, :func:`inverse_into` -- ``numpy.linalg.solve`` / ``inv`` in place;
 * :func:`exp_so3_into` -- Rodrigues' formula (``scipy.spatial.transform.Rotation.from_rotvec``);
+* :func:`log_so3_into` -- its inverse, the rotation vector (:func:`psvs_sim.geometry.theta_u`);
 * :func:`kabsch_planar_into` -- the weighted rigid fit of planar model points (Kabsch/Horn);
 * :func:`copy_into`, :func:`all_finite`, :func:`argmin`, :func:`sorts_before` -- the NumPy
   one-liners a kernel needs, as loops (slice assignment and fancy indexing compile far more code).
@@ -194,6 +195,35 @@ def exp_so3_into(w, E):
     E[2, 0] = -c1 * y + c2 * (x * z)
     E[1, 2] = -c1 * x + c2 * (y * z)
     E[2, 1] = c1 * x + c2 * (y * z)
+
+
+@njit
+def log_so3_into(R, w):
+    """w <- the rotation vector (axis times angle in [0, pi]) of the rotation matrix ``R``,
+    by :func:`psvs_sim.geometry.theta_u`'s branches: first order below 1e-6 rad, the axis
+    from the symmetric part within 1e-4 rad of pi, where the antisymmetric part vanishes."""
+    angle = math.acos(min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0, -1.0), 1.0))
+    wx, wy, wz = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    if angle < 1e-6:
+        w[0], w[1], w[2] = 0.5 * wx, 0.5 * wy, 0.5 * wz
+    elif math.pi - angle > 1e-4:
+        k = angle / (2.0 * math.sin(angle))
+        w[0], w[1], w[2] = k * wx, k * wy, k * wz
+    else:
+        i = 0  # the largest diagonal entry of B = (R + I) / 2, the first of equals
+        for j in range(1, 3):
+            if R[j, j] > R[i, i]:
+                i = j
+        root = math.sqrt(max((R[i, i] + 1.0) / 2.0, 1e-300))
+        ax = np.empty(3)
+        for j in range(3):
+            ax[j] = ((R[j, i] + (1.0 if j == i else 0.0)) / 2.0) / root
+        if ax[0] * wx + ax[1] * wy + ax[2] * wz < 0:
+            for j in range(3):
+                ax[j] = -ax[j]
+        norm = math.sqrt(ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2])
+        for j in range(3):
+            w[j] = angle * ax[j] / norm
 
 
 @njit

@@ -32,12 +32,27 @@ def finite_vector(value, name: str, length: int | None = None) -> np.ndarray:
 def pose_matrix(value, name: str, tol: float = 1e-6) -> np.ndarray:
     """A 4x4 homogeneous transform with an orthonormal, right-handed rotation."""
     T = finite_array(value, name, (4, 4))
-    R = T[:3, :3]
-    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0], atol=tol):
-        raise InvalidInputError(f"{name} must have last row [0, 0, 0, 1], got {T[3].tolist()}")
-    if not np.allclose(R.T @ R, np.eye(3), atol=tol) or np.linalg.det(R) < 0:
-        raise InvalidInputError(f"{name} rotation block is not a proper rotation matrix")
+    _check_poses(T[None], tol, lambda i: name)
     return T
+
+
+def pose_matrices(value, name: str, tol: float = 1e-6) -> np.ndarray:
+    """(N, 4, 4) transforms, each checked as :func:`pose_matrix` checks one; the error names
+    the first bad one."""
+    T = finite_array(value, name, (None, 4, 4))
+    _check_poses(T, tol, lambda i: f"{name}[{i}]")
+    return T
+
+
+def _check_poses(T: np.ndarray, tol: float, where) -> None:
+    bottom = np.all(np.isclose(T[:, 3], [0.0, 0.0, 0.0, 1.0], atol=tol), axis=1)
+    if not bottom.all():
+        i = int(np.argmin(bottom))
+        raise InvalidInputError(f"{where(i)} must have last row [0, 0, 0, 1], got {T[i, 3].tolist()}")
+    R = T[:, :3, :3]
+    proper = np.all(np.isclose(np.swapaxes(R, 1, 2) @ R, np.eye(3), atol=tol), axis=(1, 2)) & (np.linalg.det(R) >= 0)
+    if not proper.all():
+        raise InvalidInputError(f"{where(int(np.argmin(proper)))} rotation block is not a proper rotation matrix")
 
 
 def positive(value, name: str, strict: bool = True) -> float:

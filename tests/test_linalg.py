@@ -93,6 +93,27 @@ def test_exp_so3_is_rodrigues(angle):
     assert np.allclose(E, Rotation.from_rotvec(w).as_matrix(), atol=1e-15)
 
 
+@pytest.mark.parametrize("angle,tol", [(0.0, 0.0), (1e-9, 1e-22), (2e-6, 1e-21), (0.3, 2e-16), (3.1, 5e-13),
+                                       (np.pi - 5e-5, 2e-4), (np.pi, 3e-8)])
+def test_log_so3_is_theta_u_and_scipys_rotation_vector(angle, tol):
+    """Bitwise geometry.theta_u, whose statement it is; against SciPy within the measured
+    error of its branches (3 x): 7.7e-5 within 5e-5 rad of pi, where the axis comes from the
+    symmetric part and the antisymmetric one, of order pi - angle, is left out."""
+    from psvs_sim.geometry import theta_u
+
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        axis = rng.normal(size=3)
+        R = Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle).as_matrix()
+        w = np.empty(3)
+        linalg.log_so3_into(R, w)
+        assert np.array_equal(w, theta_u(R))
+        ref = Rotation.from_matrix(R).as_rotvec()
+        if angle == np.pi:  # w and -w are the same half turn
+            ref = ref if ref @ w >= 0 else -ref
+        assert np.max(np.abs(w - ref)) <= tol
+
+
 def test_kabsch_planar_is_the_svd_fit():
     rng = np.random.default_rng(4)
     m = np.array([[0.04, 0.0, 0.0], [-0.02, 0.03, 0.0], [-0.02, -0.03, 0.0]])

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from psvs_sim.errors import InvalidInputError, ModelError
 from psvs_sim.robot.model import DEFAULT_ROBOT, ROBOTS, JointLimits, load_limits, model_path, read_limits_file
-from psvs_sim.validation import finite_vector, pose_matrix
+from psvs_sim.validation import finite_array, finite_vector, pose_matrix
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _LOCAL = pin.ReferenceFrame.LOCAL
@@ -90,6 +90,16 @@ class Kinematics:
         fid = self.frame_id(frame)
         pin.forwardKinematics(self.model, self.data, self.check_q(q))
         return pin.updateFramePlacement(self.model, self.data, fid).homogeneous.copy()
+
+    def forward_many(self, qs, frame: str = "flange") -> np.ndarray:
+        """:meth:`forward` at each row of ``qs`` (N, nq): (N, 4, 4), the input checked once."""
+        fid = self.frame_id(frame)
+        qs = np.ascontiguousarray(finite_array(qs, f"q (joint angles, rad, N x {self.nq})", (None, self.nq)))
+        out = np.empty((len(qs), 4, 4))
+        for i in range(len(qs)):
+            pin.forwardKinematics(self.model, self.data, qs[i])
+            out[i] = pin.updateFramePlacement(self.model, self.data, fid).homogeneous
+        return out
 
     def jacobian(self, q, frame: str = "flange") -> np.ndarray:
         """(6, nq) world-aligned Jacobian [linear; angular] of the frame origin."""

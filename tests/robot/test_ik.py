@@ -66,3 +66,34 @@ def test_bad_q0_and_frame(kin):
         solve_ik(kin, np.eye(4), q0=[0, 0])
     with pytest.raises(InvalidInputError, match="unknown frame 'wrist'"):
         solve_ik(kin, np.eye(4), frame="wrist")
+
+
+def test_a_path_is_solved_from_neighbour_to_neighbour(kin):
+    """solve_ik_path along FK poses of a smooth joint motion: each solution checked by FK; a
+    target out of reach mid-path is reported, and the chain goes on from its best configuration."""
+    from psvs_sim.robot import solve_ik_path
+
+    s = np.linspace(0.0, 1.0, 50)[:, None]
+    q_true = np.radians([80, 50, -140, 10, -70, 30]) + 0.3 * s * np.array([1.0, -0.5, 0.4, 0.8, -0.6, 1.0])
+    targets = kin.forward_many(q_true)
+    assert np.array_equal(targets, [kin.forward(q) for q in q_true])
+    targets[20] = make_pose(rot_x(np.pi), [0.0, 3.0, 0.0])  # 3 m away
+    r = solve_ik_path(kin, targets, q0=q_true[0] + 0.01, position_tol=1e-9, orientation_tol=1e-9)
+    assert r.q.shape == (50, 6) and r.success.tolist() == [i != 20 for i in range(50)]
+    assert r.position_error_m[20] > 1.6
+    for q, T in zip(r.q[r.success], targets[r.success]):
+        F = kin.forward(q)  # the answer checked independently of the solver's residual
+        assert np.linalg.norm(F[:3, 3] - T[:3, 3]) < 1e-9 and rotation_angle(F[:3, :3].T @ T[:3, :3]) < 1e-9
+    assert np.max(np.abs(r.q[r.success] - q_true[r.success])) < 1e-6  # the same arm configuration
+    assert r.iterations < 50 * 10
+
+
+def test_a_bad_path_target_is_named(kin):
+    from psvs_sim.robot import solve_ik_path
+
+    targets = np.array([np.eye(4)] * 3)
+    targets[2, 3, 0] = 1.0
+    with pytest.raises(InvalidInputError, match=r"targets\[2\] must have last row"):
+        solve_ik_path(kin, targets)
+    with pytest.raises(InvalidInputError, match=r"targets must have shape \(N, 4, 4\)"):
+        solve_ik_path(kin, np.eye(4))
