@@ -89,7 +89,21 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
 def state_to_pose(state_mm_deg) -> np.ndarray:
     """The paper's state vector (x, y, z mm; thx, thy, thz deg) as a 4x4 pose in metres."""
     s = finite_vector(state_mm_deg, "state vector (x, y, z mm, thx, thy, thz deg)", 6)
-    return make_pose(rpy_to_matrix(*np.radians(s[3:])), s[:3] / 1000.0)
+    return states_to_poses(s[None])[0]
+
+
+def states_to_poses(states_mm_deg) -> np.ndarray:
+    """:func:`state_to_pose` of each row of an (N, 6) array: (N, 4, 4) poses in metres."""
+    s = finite_array(states_mm_deg, "state vectors (x, y, z mm, thx, thy, thz deg; N x 6)", (None, 6))
+    # Rz(thz) @ Ry(thy) @ Rx(thx) multiplied out (rpy_to_matrix), for all rows at once.
+    (cx, cy, cz), (sx, sy, sz) = np.cos(np.radians(s[:, 3:])).T, np.sin(np.radians(s[:, 3:])).T
+    T = np.zeros((len(s), 4, 4))
+    T[:, 0, 0], T[:, 0, 1], T[:, 0, 2] = cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx
+    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2] = sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx
+    T[:, 2, 0], T[:, 2, 1], T[:, 2, 2] = -sy, cy * sx, cy * cx
+    T[:, :3, 3] = s[:, :3] / 1000.0
+    T[:, 3, 3] = 1.0
+    return T
 
 
 def pose_to_state(T: np.ndarray) -> np.ndarray:

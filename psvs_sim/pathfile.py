@@ -33,7 +33,7 @@ import numpy as np
 
 from psvs_sim.errors import FileFormatError, InvalidInputError
 from psvs_sim.fileio import read_json_document, require, write_json_document
-from psvs_sim.geometry import pose_to_state, state_to_pose
+from psvs_sim.geometry import pose_to_state, states_to_poses
 from psvs_sim.validation import finite_array, positive
 
 SCHEMA = "psvs_sim.taught_path"
@@ -78,10 +78,10 @@ class TaughtPath:
 
     def poses(self) -> np.ndarray:
         """(N, 4, 4) poses in metres."""
-        return np.array([state_to_pose(s) for s in self.states])
+        return states_to_poses(self.states)
 
     def truth_poses(self) -> np.ndarray | None:
-        return None if self.truth_states is None else np.array([state_to_pose(s) for s in self.truth_states])
+        return None if self.truth_states is None else states_to_poses(self.truth_states)
 
     def __len__(self) -> int:
         return len(self.t_s)

@@ -83,3 +83,13 @@ def test_pose_error_is_the_distance_and_the_relative_rotation_angle():
     assert pose_error(T_b, T_a) == pytest.approx((pos, rot), abs=1e-15)
     P, R = pose_errors(np.array([T_a, T_b]), np.array([T_b, T_b]))
     assert np.array_equal(P, [pos, 0.0]) and R[0] == rot and abs(R[1]) < 1e-7
+
+
+def test_states_to_poses_is_state_to_pose_row_by_row():
+    rng = np.random.default_rng(3)
+    states = np.column_stack([rng.uniform(-1500, 1500, (200, 3)), rng.uniform(-180, 180, (200, 3))])
+    ref = np.array([g.make_pose(g.rpy_to_matrix(*np.radians(s[3:])), s[:3] / 1000.0) for s in states])
+    assert np.allclose(g.states_to_poses(states), ref, rtol=0, atol=3e-16)  # measured 1 ulp: 1.1e-16
+    assert np.array_equal(g.state_to_pose(states[7]), g.states_to_poses(states)[7])
+    with pytest.raises(InvalidInputError, match=r"N x 6"):
+        g.states_to_poses(states[:, :5])

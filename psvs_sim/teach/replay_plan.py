@@ -9,7 +9,7 @@
 2. **Resampling** to the replay cycle with smoothing (:func:`psvs_sim.teach.resample.resample_poses`,
    speed factor): the recorded tremor and sensor noise have jerks no arm has.
 3. **Inverse kinematics** of every replay sample, each warm-started from the previous solution
-   (Pinocchio, :func:`psvs_sim.robot.solve_ik`). A sample without a solution, or a joint jump
+   (Pinocchio, :func:`psvs_sim.robot.solve_ik_path`). A sample without a solution, or a joint jump
    between neighbours (a change of arm configuration), makes the whole path unreachable:
    :class:`~psvs_sim.errors.UnreachableError` lists the offending recorded samples (IK of the
    recorded samples themselves) or replay samples, and the arm never moves.
@@ -20,7 +20,9 @@
    speed factor fits, or to slow down). A run-up from rest (:func:`lead_in`) reaches the
    path's first state at tau = 0.
 
-The run is :mod:`psvs_sim.teach.replay`.
+The run is :mod:`psvs_sim.teach.replay`. Every step is linear in the path's length, in time and
+memory (the smoothing splines are banded solves, :mod:`psvs_sim.teach.smoothing`), and reports
+its progress when asked (``progress``): a long path takes a while before the arm moves.
 """
 
 from __future__ import annotations
@@ -36,15 +38,17 @@ from psvs_sim.geometry import invert_pose, make_pose, pose_errors
 from psvs_sim.optics import PSVSConfig
 from psvs_sim.pathfile import TaughtPath
 from psvs_sim.progress import Progress
-from psvs_sim.robot import Kinematics, solve_ik
+from psvs_sim.robot import Kinematics, solve_ik, solve_ik_path
 from psvs_sim.scenario import Scenario, load_scenario
 from psvs_sim.sim.world import build_world
-from psvs_sim.teach.resample import least_smoothing_spline, resample_poses
+from psvs_sim.teach.resample import SMOOTHING_STEPS, least_smoothing_spline, resample_poses
 from psvs_sim.validation import positive
 
 TOOLS = ("taught", "pin")
 #: Largest joint step (rad) between neighbouring IK samples accepted as the same arm configuration.
 MAX_JOINT_STEP_RAD = 0.5
+#: Replay samples solved between two progress reports (a few milliseconds of IK).
+_IK_CHUNK = 256
 #: The joint reference keeps within this fraction of the velocity, acceleration and jerk limits.
 LIMIT_MARGIN = 0.8
 #: A recorded sample farther than this from the smoothed path (position, orientation of the
@@ -95,25 +99,33 @@ class ReplayPlan:
 def _ik_chain(kin, targets, q_seed, what: str, times, progress: bool = False) -> tuple[np.ndarray, list[str]]:
     """Warm-started IK along a sequence of flange targets; returns (q (N, n), problems)."""
     qs = np.empty((len(targets), kin.nq))
-    problems: list[str] = []
+    ok = np.empty(len(targets), dtype=bool)
+    pos, rot = np.empty(len(targets)), np.empty(len(targets))
     q = np.asarray(q_seed, dtype=float)
     with Progress(f"replay: inverse kinematics of {what}s", len(targets), enabled=progress) as bar:
-        for i, T in enumerate(targets):
-            r = solve_ik(kin, T, "flange", q0=q, restarts=0, position_tol=1e-7, orientation_tol=1e-7)
-            if not r.success:
-                problems.append(f"{what} {i} (t = {times[i]:.3f} s): no inverse kinematics solution "
-                                f"(residual {r.position_error_m * 1000:.2f} mm, {np.degrees(r.orientation_error_rad):.2f} deg)")
-            elif np.max(np.abs(r.q - q)) > MAX_JOINT_STEP_RAD and i > 0:
-                j = int(np.argmax(np.abs(r.q - q)))
-                problems.append(f"{what} {i} (t = {times[i]:.3f} s): joint {j + 1} would jump by "
-                                f"{np.degrees(r.q[j] - q[j]):.1f} deg (the arm would change configuration)")
-            qs[i] = r.q
-            q = r.q
-            bar.update()
+        # In chunks, each seeded with the last solution of the one before: the same chain,
+        # with a progress report between chunks.
+        for start in range(0, len(targets), _IK_CHUNK):
+            stop = min(start + _IK_CHUNK, len(targets))
+            r = solve_ik_path(kin, targets[start:stop], "flange", q, position_tol=1e-7, orientation_tol=1e-7)
+            qs[start:stop], ok[start:stop], pos[start:stop], rot[start:stop] = (
+                r.q, r.success, r.position_error_m, r.orientation_error_rad)
+            q = r.q[-1]
+            bar.update(stop - start)
+    problems: list[str] = []
+    steps = np.abs(np.diff(np.vstack([np.asarray(q_seed, dtype=float), qs]), axis=0))
+    for i in np.flatnonzero(~ok | (np.max(steps, axis=1) > MAX_JOINT_STEP_RAD)):
+        if not ok[i]:
+            problems.append(f"{what} {i} (t = {times[i]:.3f} s): no inverse kinematics solution "
+                            f"(residual {pos[i] * 1000:.2f} mm, {np.degrees(rot[i]):.2f} deg)")
+        elif i > 0:
+            j = int(np.argmax(steps[i]))
+            problems.append(f"{what} {i} (t = {times[i]:.3f} s): joint {j + 1} would jump by "
+                            f"{np.degrees(qs[i, j] - qs[i - 1, j]):.1f} deg (the arm would change configuration)")
     return qs, problems
 
 
-def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int = 10):
+def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int = 10, progress: bool = False):
     """The smoothed, resampled path ``(tau, tool poses)``, after checking that every recorded
     sample lies on it (within :data:`MAX_SAMPLE_DEVIATION_M` and ``_DEG``).
 
@@ -125,7 +137,11 @@ def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int 
     keep = np.ones(len(t_s), dtype=bool)
     outliers: list[str] = []
     while True:
-        tau, grid, smoothed = resample_poses(t_s[keep], recorded_tool[keep], cycle_s, speed, smooth=True, at_samples=True)
+        again = f" again, without {len(outliers)} outlier{'s' * (len(outliers) > 1)}" if outliers else ""
+        with Progress(f"replay: smoothing {keep.sum()} recorded samples{again}", SMOOTHING_STEPS, unit="steps",
+                      enabled=progress) as bar:
+            tau, grid, smoothed = resample_poses(t_s[keep], recorded_tool[keep], cycle_s, speed, smooth=True,
+                                                 at_samples=True, progress=bar)
         rec = recorded_tool[keep]
         pos, ang = pose_errors(rec, smoothed)
         ang = np.degrees(ang)
@@ -159,11 +175,12 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
     speed = positive(speed, "speed factor")
     T_tool_flange = invert_pose(T_flange_tool)
     recorded_tool = taught.poses() @ T_tob_tool
-    tau, tool_targets = _check_outliers(taught.t_s, recorded_tool, cycle_s, speed)
+    tau, tool_targets = _check_outliers(taught.t_s, recorded_tool, cycle_s, speed, progress=progress)
     q, problems = _ik_chain(kin, tool_targets @ T_tool_flange, q_seed, "replay sample", tau, progress)
     if problems:
         # Name the recorded samples a user can look up in the file, when they are the cause.
-        _, rec_problems = _ik_chain(kin, recorded_tool @ T_tool_flange, q_seed, "recorded sample", taught.t_s)
+        _, rec_problems = _ik_chain(kin, recorded_tool @ T_tool_flange, q_seed, "recorded sample", taught.t_s,
+                                    progress)
         if rec_problems:
             _raise_problems(rec_problems, len(taught), "recorded samples")
         _raise_problems(problems, len(tau), "replay samples")
@@ -176,9 +193,13 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
             f"replay at speed factor {speed:g} needs joint {j + 1} at {ratio_v:.2f} times its velocity limit "
             f"at t = {tau[k]:.3f} s; the arm did not move (a speed factor of at most {speed * LIMIT_MARGIN / ratio_v:.3g} fits)"
         )
-    splines = [joint_reference(tau, q[:, j], lim.acceleration[j], lim.jerk[j]) for j in range(kin.nq)]
-    q_ref = np.column_stack([sp(tau) for sp in splines])
-    qd, qdd, qddd = (np.column_stack([sp(tau, nu) for sp in splines]) for nu in (1, 2, 3))
+    q_ref, qd, qdd, qddd = (np.empty_like(q) for _ in range(4))
+    with Progress("replay: joint reference", kin.nq, unit="joints", enabled=progress) as bar:
+        for j in range(kin.nq):
+            sp = joint_reference(tau, q[:, j], lim.acceleration[j], lim.jerk[j])
+            for out, nu in zip((q_ref, qd, qdd, qddd), range(4)):
+                out[:, j] = sp(tau, nu)
+            bar.update()
     ratios = {
         "velocity": float(np.max(np.abs(qd) / lim.velocity)),
         "acceleration": float(np.max(np.abs(qdd) / lim.acceleration)),
@@ -194,7 +215,7 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
             f"{v:.2f} times the joints' {k} limit; the arm did not move (try a smaller --speed or a longer path)"
         )
     # What the smoothing costs at the tool: too much means the path is too fast for the arm.
-    smoothed_tool = np.array([kin.forward(qq, "flange") for qq in q_ref]) @ T_flange_tool
+    smoothed_tool = kin.forward_many(q_ref, "flange") @ T_flange_tool
     dev = np.linalg.norm(smoothed_tool[:, :3, 3] - tool_targets[:, :3, 3], axis=1)
     ratios["smoothing_max_deviation_mm"] = float(dev.max() * 1000.0)
     if dev.max() > max_deviation_m:
