@@ -152,7 +152,9 @@ class SmoothingProblem:
         gamma = self._gamma(y, lam)
         resid = lam * self._q(gamma)
         free = lam * _trace_inverse_times(self._D, self._L1, self._L2, self.m0, self.m1, self.m2)
-        return float(resid[:, 0] @ resid[:, 0] / self.n) / (free / self.n) ** 2
+        # A sum, not a dot product: BLAS threads its long dot products, which on a busy
+        # machine costs more than the whole fit.
+        return float(np.sum(resid * resid) / self.n) / (free / self.n) ** 2
 
     def gcv_lam(self, y) -> float:
         """The weight GCV chooses for the column ``y`` (n,), searched as SciPy does
