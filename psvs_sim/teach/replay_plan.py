@@ -41,7 +41,7 @@ from psvs_sim.progress import Progress
 from psvs_sim.robot import Kinematics, solve_ik, solve_ik_path
 from psvs_sim.scenario import Scenario, load_scenario
 from psvs_sim.sim.world import build_world
-from psvs_sim.teach.resample import SMOOTHING_STEPS, least_smoothing_spline, resample_poses
+from psvs_sim.teach.resample import SMOOTHING_STEPS, grid_length, least_smoothing_spline, resample_poses
 from psvs_sim.validation import positive
 
 TOOLS = ("taught", "pin")
@@ -96,22 +96,22 @@ class ReplayPlan:
     lead: tuple = ()  # (q, qd, qdd) of the run-up before tau = 0 (see lead_in)
 
 
-def _ik_chain(kin, targets, q_seed, what: str, times, progress: bool = False) -> tuple[np.ndarray, list[str]]:
-    """Warm-started IK along a sequence of flange targets; returns (q (N, n), problems)."""
+def _ik_chain(kin, targets, q_seed, what: str, times, bar: Progress) -> tuple[np.ndarray, list[str]]:
+    """Warm-started IK along a sequence of flange targets; returns (q (N, n), problems).
+    ``bar`` advances by one step per :data:`_IK_CHUNK` targets."""
     qs = np.empty((len(targets), kin.nq))
     ok = np.empty(len(targets), dtype=bool)
     pos, rot = np.empty(len(targets)), np.empty(len(targets))
     q = np.asarray(q_seed, dtype=float)
-    with Progress(f"replay: inverse kinematics of {what}s", len(targets), enabled=progress) as bar:
-        # In chunks, each seeded with the last solution of the one before: the same chain,
-        # with a progress report between chunks.
-        for start in range(0, len(targets), _IK_CHUNK):
-            stop = min(start + _IK_CHUNK, len(targets))
-            r = solve_ik_path(kin, targets[start:stop], "flange", q, position_tol=1e-7, orientation_tol=1e-7)
-            qs[start:stop], ok[start:stop], pos[start:stop], rot[start:stop] = (
-                r.q, r.success, r.position_error_m, r.orientation_error_rad)
-            q = r.q[-1]
-            bar.update(stop - start)
+    # In chunks, each seeded with the last solution of the one before: the same chain, with a
+    # progress report between chunks.
+    for start in range(0, len(targets), _IK_CHUNK):
+        stop = min(start + _IK_CHUNK, len(targets))
+        r = solve_ik_path(kin, targets[start:stop], "flange", q, position_tol=1e-7, orientation_tol=1e-7)
+        qs[start:stop], ok[start:stop], pos[start:stop], rot[start:stop] = (
+            r.q, r.success, r.position_error_m, r.orientation_error_rad)
+        q = r.q[-1]
+        bar.update(text=f"inverse kinematics of {what}s: {stop}/{len(targets)}")
     problems: list[str] = []
     steps = np.abs(np.diff(np.vstack([np.asarray(q_seed, dtype=float), qs]), axis=0))
     for i in np.flatnonzero(~ok | (np.max(steps, axis=1) > MAX_JOINT_STEP_RAD)):
@@ -125,23 +125,20 @@ def _ik_chain(kin, targets, q_seed, what: str, times, progress: bool = False) ->
     return qs, problems
 
 
-def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int = 10, progress: bool = False):
+def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, bar: Progress, most: int = 10):
     """The smoothed, resampled path ``(tau, tool poses)``, after checking that every recorded
     sample lies on it (within :data:`MAX_SAMPLE_DEVIATION_M` and ``_DEG``).
 
     An outlier (a misread pose, an edited file) would be smoothed away unseen, and it drags
     the smoothing of its neighbours with it; so the worst sample beyond the limits is set
     aside and the rest smoothed again, up to ``most`` times, and the ones set aside are
-    refused by name before any IK.
+    refused by name before any IK. ``bar`` advances by :data:`SMOOTHING_STEPS` per smoothing.
     """
     keep = np.ones(len(t_s), dtype=bool)
     outliers: list[str] = []
     while True:
-        again = f" again, without {len(outliers)} outlier{'s' * (len(outliers) > 1)}" if outliers else ""
-        with Progress(f"replay: smoothing {keep.sum()} recorded samples{again}", SMOOTHING_STEPS, unit="steps",
-                      enabled=progress) as bar:
-            tau, grid, smoothed = resample_poses(t_s[keep], recorded_tool[keep], cycle_s, speed, smooth=True,
-                                                 at_samples=True, progress=bar)
+        tau, grid, smoothed = resample_poses(t_s[keep], recorded_tool[keep], cycle_s, speed, smooth=True,
+                                             at_samples=True, progress=bar)
         rec = recorded_tool[keep]
         pos, ang = pose_errors(rec, smoothed)
         ang = np.degrees(ang)
@@ -152,6 +149,7 @@ def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int 
         i = int(np.flatnonzero(keep)[j])
         outliers.append(f"samples[{i}] (t = {t_s[i]:.3f} s): {pos[j] * 1000:.1f} mm and {ang[j]:.1f} deg "
                         f"off the smoothed path")
+        bar.note(f"set aside {outliers[-1]}; smoothing the rest again")
         keep[i] = False
     if outliers:
         more = " (the first ones found; there are more)" if score[j] > 1.0 else ""
@@ -175,16 +173,42 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
     speed = positive(speed, "speed factor")
     T_tool_flange = invert_pose(T_flange_tool)
     recorded_tool = taught.poses() @ T_tob_tool
-    tau, tool_targets = _check_outliers(taught.t_s, recorded_tool, cycle_s, speed, progress=progress)
-    q, problems = _ik_chain(kin, tool_targets @ T_tool_flange, q_seed, "replay sample", tau, progress)
-    if problems:
-        # Name the recorded samples a user can look up in the file, when they are the cause.
-        _, rec_problems = _ik_chain(kin, recorded_tool @ T_tool_flange, q_seed, "recorded sample", taught.t_s,
-                                    progress)
-        if rec_problems:
-            _raise_problems(rec_problems, len(taught), "recorded samples")
-        _raise_problems(problems, len(tau), "replay samples")
-    lim = kin.limits
+    # One bar for the whole planning (a redrawn line, or a line per tenth in a log): the
+    # smoothing's steps, the IK's chunks, the joints and the deviation check.
+    chunks = -(-grid_length((taught.t_s[-1] - taught.t_s[0]) / speed, cycle_s) // _IK_CHUNK)
+    with Progress(f"replay: planning {len(taught)} samples", SMOOTHING_STEPS + chunks + kin.nq + 1, unit="steps",
+                  enabled=progress) as bar:
+        tau, tool_targets = _check_outliers(taught.t_s, recorded_tool, cycle_s, speed, bar)
+        q, problems = _ik_chain(kin, tool_targets @ T_tool_flange, q_seed, "replay sample", tau, bar)
+        if problems:
+            # Name the recorded samples a user can look up in the file, when they are the cause.
+            bar.note(f"{len(problems)} replay samples cannot be followed; solving the recorded samples to name them")
+            _, rec_problems = _ik_chain(kin, recorded_tool @ T_tool_flange, q_seed, "recorded sample", taught.t_s,
+                                        bar)
+            if rec_problems:
+                _raise_problems(rec_problems, len(taught), "recorded samples")
+            _raise_problems(problems, len(tau), "replay samples")
+        q, qd, qdd, ratios = _joint_reference(tau, q, kin.limits, speed, len(taught), bar)
+        # What the smoothing costs at the tool: too much means the path is too fast for the arm.
+        smoothed_tool = kin.forward_many(q, "flange") @ T_flange_tool
+        dev = np.linalg.norm(smoothed_tool[:, :3, 3] - tool_targets[:, :3, 3], axis=1)
+        bar.update(text="deviation check")
+    ratios["smoothing_max_deviation_mm"] = float(dev.max() * 1000.0)
+    if dev.max() > max_deviation_m:
+        k = int(np.argmax(dev))
+        raise UnreachableError(
+            f"at speed factor {speed:g} the path needs more joint acceleration or jerk than the limits allow: "
+            f"keeping within them would move the tool {dev[k] * 1000:.2f} mm off the path at t = {tau[k]:.3f} s "
+            f"(allowed {max_deviation_m * 1000:.2f} mm); the arm did not move (try a smaller --speed)"
+        )
+    lead = lead_in(q[0], qd[0], qdd[0], kin.limits, cycle_s)
+    return ReplayPlan(tau, tool_targets, q, qd, qdd, cycle_s, speed, np.asarray(T_flange_tool, dtype=float),
+                      (taught.t_s - taught.t_s[0]) / speed, recorded_tool, ratios, lead)
+
+
+def _joint_reference(tau, q, lim, speed: float, n_samples: int, bar: Progress):
+    """(q, qd, qdd, limit ratios) of the joint reference of the IK samples ``q``, after checking
+    the velocity before and every limit after the smoothing; ``bar`` advances per joint."""
     raw_qd = CubicSpline(tau, q)(tau, 1)
     ratio_v = float(np.max(np.abs(raw_qd) / lim.velocity))
     if ratio_v > LIMIT_MARGIN:
@@ -193,13 +217,13 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
             f"replay at speed factor {speed:g} needs joint {j + 1} at {ratio_v:.2f} times its velocity limit "
             f"at t = {tau[k]:.3f} s; the arm did not move (a speed factor of at most {speed * LIMIT_MARGIN / ratio_v:.3g} fits)"
         )
+    n = q.shape[1]
     q_ref, qd, qdd, qddd = (np.empty_like(q) for _ in range(4))
-    with Progress("replay: joint reference", kin.nq, unit="joints", enabled=progress) as bar:
-        for j in range(kin.nq):
-            sp = joint_reference(tau, q[:, j], lim.acceleration[j], lim.jerk[j])
-            for out, nu in zip((q_ref, qd, qdd, qddd), range(4)):
-                out[:, j] = sp(tau, nu)
-            bar.update()
+    for j in range(n):
+        sp = joint_reference(tau, q[:, j], lim.acceleration[j], lim.jerk[j])
+        for out, nu in zip((q_ref, qd, qdd, qddd), range(4)):
+            out[:, j] = sp(tau, nu)
+        bar.update(text=f"joint reference {j + 1}/{n}")
     ratios = {
         "velocity": float(np.max(np.abs(qd) / lim.velocity)),
         "acceleration": float(np.max(np.abs(qdd) / lim.acceleration)),
@@ -211,24 +235,10 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
     if over:
         k, v = max(over.items(), key=lambda kv: kv[1])
         raise UnreachableError(
-            f"at speed factor {speed:g} the path ({len(taught)} samples, {tau[-1]:.3f} s of replay) needs "
+            f"at speed factor {speed:g} the path ({n_samples} samples, {tau[-1]:.3f} s of replay) needs "
             f"{v:.2f} times the joints' {k} limit; the arm did not move (try a smaller --speed or a longer path)"
         )
-    # What the smoothing costs at the tool: too much means the path is too fast for the arm.
-    smoothed_tool = kin.forward_many(q_ref, "flange") @ T_flange_tool
-    dev = np.linalg.norm(smoothed_tool[:, :3, 3] - tool_targets[:, :3, 3], axis=1)
-    ratios["smoothing_max_deviation_mm"] = float(dev.max() * 1000.0)
-    if dev.max() > max_deviation_m:
-        k = int(np.argmax(dev))
-        raise UnreachableError(
-            f"at speed factor {speed:g} the path needs more joint acceleration or jerk than the limits allow: "
-            f"keeping within them would move the tool {dev[k] * 1000:.2f} mm off the path at t = {tau[k]:.3f} s "
-            f"(allowed {max_deviation_m * 1000:.2f} mm); the arm did not move (try a smaller --speed)"
-        )
-    q = q_ref
-    lead = lead_in(q[0], qd[0], qdd[0], kin.limits, cycle_s)
-    return ReplayPlan(tau, tool_targets, q, qd, qdd, cycle_s, speed, np.asarray(T_flange_tool, dtype=float),
-                      (taught.t_s - taught.t_s[0]) / speed, recorded_tool, ratios, lead)
+    return q_ref, qd, qdd, ratios
 
 
 def lead_in(q0, qd0, qdd0, limits, cycle_s: float, scale: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

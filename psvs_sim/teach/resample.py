@@ -95,6 +95,11 @@ def _continuous_quaternions(q: np.ndarray) -> np.ndarray:
     return q * np.concatenate([[1.0], np.cumprod(flips)])[:, None]
 
 
+def grid_length(duration_s: float, cycle_s: float) -> int:
+    """Points of the replay grid ``k * cycle_s`` over ``duration_s``: through the first at or past the end."""
+    return int(np.ceil(duration_s / cycle_s - 1e-9)) + 1
+
+
 def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smooth: bool = False,
                    max_angular_jerk: float = 0.3, at_samples: bool = False, progress: Progress | None = None):
     """(tau (M,), poses (M, 4, 4)) on the replay grid from recorded times (N,) and poses (N, 4, 4).
@@ -112,7 +117,7 @@ def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smoot
     cycle = positive(cycle_s, "replay cycle_s")
     speed = positive(speed, "speed factor")
     tau_rec = (t - t[0]) / speed
-    n = int(np.ceil(tau_rec[-1] / cycle - 1e-9)) + 1
+    n = grid_length(tau_rec[-1], cycle)
     tau = np.arange(n) * cycle
     tq = np.minimum(tau, tau_rec[-1])
     if at_samples:
@@ -122,21 +127,21 @@ def resample_poses(t_s, poses, cycle_s: float = 0.028, speed: float = 1.0, smoot
         positions = np.empty((len(tq), 3))
         for k in range(3):
             positions[:, k] = smoothing_spline(tau_rec, P[:, k, 3])(tq)
-            bar.update(text=f"position {'xyz'[k]}")
+            bar.update(text=f"smoothing: position {'xyz'[k]}")
         quat = _continuous_quaternions(rotations.as_quat())
         gcv = np.empty_like(quat)
         for k in range(4):
             gcv[:, k] = smoothing_spline(tau_rec, quat[:, k])(tau_rec)
-            bar.update(text=f"quaternion {'xyzw'[k]}")
+            bar.update(text=f"smoothing: quaternion {'xyzw'[k]}")
         # |d^3 q / dt^3| of a unit quaternion is about half the angular jerk (small rates), and
         # the bound holds per component: four components within j/4 keep the norm within j/2.
         stiff = least_smoothing_spline(tau_rec, quat, None, 0.25 * max_angular_jerk)(tau_rec)
-        bar.update(text="orientation within the jerk bound")
+        bar.update(text="smoothing: orientation within the jerk bound")
         # Whichever is smoother (farther from the data): GCV for noise, the bound for the arm.
         quat = stiff if np.sum((stiff - quat) ** 2) > np.sum((gcv - quat) ** 2) else gcv
         rotations = Rotation.from_quat(quat / np.linalg.norm(quat, axis=1, keepdims=True))
         orientations = RotationSpline(tau_rec, rotations)(tq)
-        bar.update(text="rotation spline")
+        bar.update(text="smoothing: rotation spline")
     else:
         positions = CubicSpline(tau_rec, P[:, :3, 3], bc_type="clamped")(tq)
         orientations = Slerp(tau_rec, rotations)(tq)

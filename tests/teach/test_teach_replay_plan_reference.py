@@ -93,3 +93,20 @@ def test_the_plan_is_the_scipy_planners_within_its_gcv_tolerance(kin, goal):
     assert np.max(np.abs(plan.q - q)) < 2.5e-8  # measured 9.8e-9 rad
     assert np.max(np.abs(plan.qd - qd)) < 1.2e-7  # measured 4.2e-8 rad/s
     assert np.max(np.abs(plan.qdd - qdd)) < 2e-6  # measured 7.6e-7 rad/s^2
+
+
+def test_planning_reports_its_steps_and_the_bench_path_is_the_taught_one_repeated(kin, goal, capsys):
+    from psvs_sim.benchmarks.teach import concatenated
+
+    q0, T_fc, T_goal = goal
+    taught = _path(T_goal)
+    thrice = concatenated(taught, 3)
+    assert np.allclose(thrice.t_s[200:] - thrice.t_s[:400], 200 * 0.07)
+    assert np.array_equal(thrice.states[400:], taught.states) and thrice.record_cycle_s == taught.record_cycle_s
+    plan = plan_replay(taught, kin, *tool_frames("taught", T_fc), q0, progress=True)
+    # Not a terminal: one bar, a line at the start and one per tenth; 9 smoothing steps, one
+    # per 256 IK samples, 6 joints, the deviation check.
+    lines = capsys.readouterr().err.splitlines()
+    total = 9 + -(-len(plan.tau_s) // 256) + 6 + 1
+    assert all(ln.startswith("replay: planning 200 samples [") for ln in lines) and 2 <= len(lines) <= 11
+    assert f"] {total}/{total} steps" in lines[-1] and lines[-1].endswith("deviation check")
