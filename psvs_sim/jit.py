@@ -64,7 +64,9 @@ KERNEL_MODULES = (
     "perception/stereo.py",
     "control/dls.py",
     "control/limits.py",
+    "robot/ik.py",
     "sim/loop.py",
+    "teach/smoothing.py",
 )
 
 

@@ -9,7 +9,7 @@
 2. **Resampling** to the replay cycle with smoothing (:func:`psvs_sim.teach.resample.resample_poses`,
    speed factor): the recorded tremor and sensor noise have jerks no arm has.
 3. **Inverse kinematics** of every replay sample, each warm-started from the previous solution
-   (Pinocchio, :func:`psvs_sim.robot.solve_ik`). A sample without a solution, or a joint jump
+   (Pinocchio, :func:`psvs_sim.robot.solve_ik_path`). A sample without a solution, or a joint jump
    between neighbours (a change of arm configuration), makes the whole path unreachable:
    :class:`~psvs_sim.errors.UnreachableError` lists the offending recorded samples (IK of the
    recorded samples themselves) or replay samples, and the arm never moves.
@@ -20,7 +20,9 @@
    speed factor fits, or to slow down). A run-up from rest (:func:`lead_in`) reaches the
    path's first state at tau = 0.
 
-The run is :mod:`psvs_sim.teach.replay`.
+The run is :mod:`psvs_sim.teach.replay`. Every step is linear in the path's length, in time and
+memory (the smoothing splines are banded solves, :mod:`psvs_sim.teach.smoothing`), and reports
+its progress when asked (``progress``): a long path takes a while before the arm moves.
 """
 
 from __future__ import annotations
@@ -36,15 +38,17 @@ from psvs_sim.geometry import invert_pose, make_pose, pose_errors
 from psvs_sim.optics import PSVSConfig
 from psvs_sim.pathfile import TaughtPath
 from psvs_sim.progress import Progress
-from psvs_sim.robot import Kinematics, solve_ik
+from psvs_sim.robot import Kinematics, solve_ik, solve_ik_path
 from psvs_sim.scenario import Scenario, load_scenario
 from psvs_sim.sim.world import build_world
-from psvs_sim.teach.resample import least_smoothing_spline, resample_poses
+from psvs_sim.teach.resample import SMOOTHING_STEPS, grid_length, least_smoothing_spline, resample_poses
 from psvs_sim.validation import positive
 
 TOOLS = ("taught", "pin")
 #: Largest joint step (rad) between neighbouring IK samples accepted as the same arm configuration.
 MAX_JOINT_STEP_RAD = 0.5
+#: Replay samples solved between two progress reports (a few milliseconds of IK).
+_IK_CHUNK = 256
 #: The joint reference keeps within this fraction of the velocity, acceleration and jerk limits.
 LIMIT_MARGIN = 0.8
 #: A recorded sample farther than this from the smoothed path (position, orientation of the
@@ -92,40 +96,49 @@ class ReplayPlan:
     lead: tuple = ()  # (q, qd, qdd) of the run-up before tau = 0 (see lead_in)
 
 
-def _ik_chain(kin, targets, q_seed, what: str, times, progress: bool = False) -> tuple[np.ndarray, list[str]]:
-    """Warm-started IK along a sequence of flange targets; returns (q (N, n), problems)."""
+def _ik_chain(kin, targets, q_seed, what: str, times, bar: Progress) -> tuple[np.ndarray, list[str]]:
+    """Warm-started IK along a sequence of flange targets; returns (q (N, n), problems).
+    ``bar`` advances by one step per :data:`_IK_CHUNK` targets."""
     qs = np.empty((len(targets), kin.nq))
-    problems: list[str] = []
+    ok = np.empty(len(targets), dtype=bool)
+    pos, rot = np.empty(len(targets)), np.empty(len(targets))
     q = np.asarray(q_seed, dtype=float)
-    with Progress(f"replay: inverse kinematics of {what}s", len(targets), enabled=progress) as bar:
-        for i, T in enumerate(targets):
-            r = solve_ik(kin, T, "flange", q0=q, restarts=0, position_tol=1e-7, orientation_tol=1e-7)
-            if not r.success:
-                problems.append(f"{what} {i} (t = {times[i]:.3f} s): no inverse kinematics solution "
-                                f"(residual {r.position_error_m * 1000:.2f} mm, {np.degrees(r.orientation_error_rad):.2f} deg)")
-            elif np.max(np.abs(r.q - q)) > MAX_JOINT_STEP_RAD and i > 0:
-                j = int(np.argmax(np.abs(r.q - q)))
-                problems.append(f"{what} {i} (t = {times[i]:.3f} s): joint {j + 1} would jump by "
-                                f"{np.degrees(r.q[j] - q[j]):.1f} deg (the arm would change configuration)")
-            qs[i] = r.q
-            q = r.q
-            bar.update()
+    # In chunks, each seeded with the last solution of the one before: the same chain, with a
+    # progress report between chunks.
+    for start in range(0, len(targets), _IK_CHUNK):
+        stop = min(start + _IK_CHUNK, len(targets))
+        r = solve_ik_path(kin, targets[start:stop], "flange", q, position_tol=1e-7, orientation_tol=1e-7)
+        qs[start:stop], ok[start:stop], pos[start:stop], rot[start:stop] = (
+            r.q, r.success, r.position_error_m, r.orientation_error_rad)
+        q = r.q[-1]
+        bar.update(text=f"inverse kinematics of {what}s: {stop}/{len(targets)}")
+    problems: list[str] = []
+    steps = np.abs(np.diff(np.vstack([np.asarray(q_seed, dtype=float), qs]), axis=0))
+    for i in np.flatnonzero(~ok | (np.max(steps, axis=1) > MAX_JOINT_STEP_RAD)):
+        if not ok[i]:
+            problems.append(f"{what} {i} (t = {times[i]:.3f} s): no inverse kinematics solution "
+                            f"(residual {pos[i] * 1000:.2f} mm, {np.degrees(rot[i]):.2f} deg)")
+        elif i > 0:
+            j = int(np.argmax(steps[i]))
+            problems.append(f"{what} {i} (t = {times[i]:.3f} s): joint {j + 1} would jump by "
+                            f"{np.degrees(qs[i, j] - qs[i - 1, j]):.1f} deg (the arm would change configuration)")
     return qs, problems
 
 
-def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int = 10):
+def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, bar: Progress, most: int = 10):
     """The smoothed, resampled path ``(tau, tool poses)``, after checking that every recorded
     sample lies on it (within :data:`MAX_SAMPLE_DEVIATION_M` and ``_DEG``).
 
     An outlier (a misread pose, an edited file) would be smoothed away unseen, and it drags
     the smoothing of its neighbours with it; so the worst sample beyond the limits is set
     aside and the rest smoothed again, up to ``most`` times, and the ones set aside are
-    refused by name before any IK.
+    refused by name before any IK. ``bar`` advances by :data:`SMOOTHING_STEPS` per smoothing.
     """
     keep = np.ones(len(t_s), dtype=bool)
     outliers: list[str] = []
     while True:
-        tau, grid, smoothed = resample_poses(t_s[keep], recorded_tool[keep], cycle_s, speed, smooth=True, at_samples=True)
+        tau, grid, smoothed = resample_poses(t_s[keep], recorded_tool[keep], cycle_s, speed, smooth=True,
+                                             at_samples=True, progress=bar)
         rec = recorded_tool[keep]
         pos, ang = pose_errors(rec, smoothed)
         ang = np.degrees(ang)
@@ -136,6 +149,7 @@ def _check_outliers(t_s, recorded_tool, cycle_s: float, speed: float, most: int 
         i = int(np.flatnonzero(keep)[j])
         outliers.append(f"samples[{i}] (t = {t_s[i]:.3f} s): {pos[j] * 1000:.1f} mm and {ang[j]:.1f} deg "
                         f"off the smoothed path")
+        bar.note(f"set aside {outliers[-1]}; smoothing the rest again")
         keep[i] = False
     if outliers:
         more = " (the first ones found; there are more)" if score[j] > 1.0 else ""
@@ -159,15 +173,42 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
     speed = positive(speed, "speed factor")
     T_tool_flange = invert_pose(T_flange_tool)
     recorded_tool = taught.poses() @ T_tob_tool
-    tau, tool_targets = _check_outliers(taught.t_s, recorded_tool, cycle_s, speed)
-    q, problems = _ik_chain(kin, tool_targets @ T_tool_flange, q_seed, "replay sample", tau, progress)
-    if problems:
-        # Name the recorded samples a user can look up in the file, when they are the cause.
-        _, rec_problems = _ik_chain(kin, recorded_tool @ T_tool_flange, q_seed, "recorded sample", taught.t_s)
-        if rec_problems:
-            _raise_problems(rec_problems, len(taught), "recorded samples")
-        _raise_problems(problems, len(tau), "replay samples")
-    lim = kin.limits
+    # One bar for the whole planning (a redrawn line, or a line per tenth in a log): the
+    # smoothing's steps, the IK's chunks, the joints and the deviation check.
+    chunks = -(-grid_length((taught.t_s[-1] - taught.t_s[0]) / speed, cycle_s) // _IK_CHUNK)
+    with Progress(f"replay: planning {len(taught)} samples", SMOOTHING_STEPS + chunks + kin.nq + 1, unit="steps",
+                  enabled=progress) as bar:
+        tau, tool_targets = _check_outliers(taught.t_s, recorded_tool, cycle_s, speed, bar)
+        q, problems = _ik_chain(kin, tool_targets @ T_tool_flange, q_seed, "replay sample", tau, bar)
+        if problems:
+            # Name the recorded samples a user can look up in the file, when they are the cause.
+            bar.note(f"{len(problems)} replay samples cannot be followed; solving the recorded samples to name them")
+            _, rec_problems = _ik_chain(kin, recorded_tool @ T_tool_flange, q_seed, "recorded sample", taught.t_s,
+                                        bar)
+            if rec_problems:
+                _raise_problems(rec_problems, len(taught), "recorded samples")
+            _raise_problems(problems, len(tau), "replay samples")
+        q, qd, qdd, ratios = _joint_reference(tau, q, kin.limits, speed, len(taught), bar)
+        # What the smoothing costs at the tool: too much means the path is too fast for the arm.
+        smoothed_tool = kin.forward_many(q, "flange") @ T_flange_tool
+        dev = np.linalg.norm(smoothed_tool[:, :3, 3] - tool_targets[:, :3, 3], axis=1)
+        bar.update(text="deviation check")
+    ratios["smoothing_max_deviation_mm"] = float(dev.max() * 1000.0)
+    if dev.max() > max_deviation_m:
+        k = int(np.argmax(dev))
+        raise UnreachableError(
+            f"at speed factor {speed:g} the path needs more joint acceleration or jerk than the limits allow: "
+            f"keeping within them would move the tool {dev[k] * 1000:.2f} mm off the path at t = {tau[k]:.3f} s "
+            f"(allowed {max_deviation_m * 1000:.2f} mm); the arm did not move (try a smaller --speed)"
+        )
+    lead = lead_in(q[0], qd[0], qdd[0], kin.limits, cycle_s)
+    return ReplayPlan(tau, tool_targets, q, qd, qdd, cycle_s, speed, np.asarray(T_flange_tool, dtype=float),
+                      (taught.t_s - taught.t_s[0]) / speed, recorded_tool, ratios, lead)
+
+
+def _joint_reference(tau, q, lim, speed: float, n_samples: int, bar: Progress):
+    """(q, qd, qdd, limit ratios) of the joint reference of the IK samples ``q``, after checking
+    the velocity before and every limit after the smoothing; ``bar`` advances per joint."""
     raw_qd = CubicSpline(tau, q)(tau, 1)
     ratio_v = float(np.max(np.abs(raw_qd) / lim.velocity))
     if ratio_v > LIMIT_MARGIN:
@@ -176,9 +217,13 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
             f"replay at speed factor {speed:g} needs joint {j + 1} at {ratio_v:.2f} times its velocity limit "
             f"at t = {tau[k]:.3f} s; the arm did not move (a speed factor of at most {speed * LIMIT_MARGIN / ratio_v:.3g} fits)"
         )
-    splines = [joint_reference(tau, q[:, j], lim.acceleration[j], lim.jerk[j]) for j in range(kin.nq)]
-    q_ref = np.column_stack([sp(tau) for sp in splines])
-    qd, qdd, qddd = (np.column_stack([sp(tau, nu) for sp in splines]) for nu in (1, 2, 3))
+    n = q.shape[1]
+    q_ref, qd, qdd, qddd = (np.empty_like(q) for _ in range(4))
+    for j in range(n):
+        sp = joint_reference(tau, q[:, j], lim.acceleration[j], lim.jerk[j])
+        for out, nu in zip((q_ref, qd, qdd, qddd), range(4)):
+            out[:, j] = sp(tau, nu)
+        bar.update(text=f"joint reference {j + 1}/{n}")
     ratios = {
         "velocity": float(np.max(np.abs(qd) / lim.velocity)),
         "acceleration": float(np.max(np.abs(qdd) / lim.acceleration)),
@@ -190,24 +235,10 @@ def plan_replay(taught: TaughtPath, kin, T_flange_tool, T_tob_tool, q_seed, cycl
     if over:
         k, v = max(over.items(), key=lambda kv: kv[1])
         raise UnreachableError(
-            f"at speed factor {speed:g} the path ({len(taught)} samples, {tau[-1]:.3f} s of replay) needs "
+            f"at speed factor {speed:g} the path ({n_samples} samples, {tau[-1]:.3f} s of replay) needs "
             f"{v:.2f} times the joints' {k} limit; the arm did not move (try a smaller --speed or a longer path)"
         )
-    # What the smoothing costs at the tool: too much means the path is too fast for the arm.
-    smoothed_tool = np.array([kin.forward(qq, "flange") for qq in q_ref]) @ T_flange_tool
-    dev = np.linalg.norm(smoothed_tool[:, :3, 3] - tool_targets[:, :3, 3], axis=1)
-    ratios["smoothing_max_deviation_mm"] = float(dev.max() * 1000.0)
-    if dev.max() > max_deviation_m:
-        k = int(np.argmax(dev))
-        raise UnreachableError(
-            f"at speed factor {speed:g} the path needs more joint acceleration or jerk than the limits allow: "
-            f"keeping within them would move the tool {dev[k] * 1000:.2f} mm off the path at t = {tau[k]:.3f} s "
-            f"(allowed {max_deviation_m * 1000:.2f} mm); the arm did not move (try a smaller --speed)"
-        )
-    q = q_ref
-    lead = lead_in(q[0], qd[0], qdd[0], kin.limits, cycle_s)
-    return ReplayPlan(tau, tool_targets, q, qd, qdd, cycle_s, speed, np.asarray(T_flange_tool, dtype=float),
-                      (taught.t_s - taught.t_s[0]) / speed, recorded_tool, ratios, lead)
+    return q_ref, qd, qdd, ratios
 
 
 def lead_in(q0, qd0, qdd0, limits, cycle_s: float, scale: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
