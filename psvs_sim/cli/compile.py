@@ -3,8 +3,8 @@ command or test run after an install (or an edit of a kernel module) starts at o
 
 The kernels compile lazily, each on its first call (:mod:`psvs_sim.jit`), and the first
 process after an install pays for all it calls; this command calls them on the main paths
-(Servo-v1 from the LED centroids and from rendered images, the exact projection, the
-reconstruction, the batched pose fits), which writes them to the disk cache, and says how
+(Servo-v1 from the LED centroids and from rendered images, Replay-v1 with its planning, the
+exact projection, the reconstruction, the batched pose fits), which writes them to the disk cache, and says how
 many it compiled and how many the cache already held.
 """
 
@@ -30,12 +30,12 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print JSON for machines")
 
 
-def _servo(obs_mode: str) -> None:
-    env = gym.make("psvs_sim/Servo-v1", obs_mode=obs_mode)
+def _episode_start(env_id: str, **kwargs) -> None:
+    env = gym.make(env_id, **kwargs)
     try:
         env.reset(seed=0)
         for _ in range(3):
-            env.step(np.zeros(6, dtype=np.float32))
+            env.step(np.zeros(env.action_space.shape, dtype=env.action_space.dtype))
     finally:
         env.close()
 
@@ -72,10 +72,11 @@ def _kernel_signatures() -> tuple[int, int]:
 
 
 def run(args) -> int:
-    stages = [("Servo-v1 from the LED centroids", lambda: _servo("pose")), ("the exact projection and reconstruction", _optics),
-              ("the batched pose fits", _pose_fits)]
+    stages = [("Servo-v1 from the LED centroids", lambda: _episode_start("psvs_sim/Servo-v1")),
+              ("Replay-v1 and its planning", lambda: _episode_start("psvs_sim/Replay-v1")),
+              ("the exact projection and reconstruction", _optics), ("the batched pose fits", _pose_fits)]
     if not args.no_image:
-        stages.append(("Servo-v1 from rendered images", lambda: _servo("image")))
+        stages.append(("Servo-v1 from rendered images", lambda: _episode_start("psvs_sim/Servo-v1", obs_mode="image")))
     t0 = time.perf_counter()
     skipped = []
     with Progress("compile", len(stages), unit="paths", enabled=not args.json) as bar:
