@@ -4,8 +4,10 @@
 A psvs_sim step costs about a millisecond, so what a vector env adds per step matters.
 Gymnasium's ``AsyncVectorEnv`` gives each env a process, pickles every env's info dict
 through its own pipe and merges the dicts key by key in the main process; its
-``SyncVectorEnv`` runs all envs on one core. Here ``workers`` processes (default: one per
-core this process may use, at most N) each step a contiguous block of the N envs. Actions,
+``SyncVectorEnv`` runs all envs on one core. Here the N envs are cut into contiguous
+blocks, one per core this process may use (at most N): the main process steps the first
+block itself while ``workers`` worker processes step the others (its core would otherwise
+wait for theirs). Actions,
 observations, rewards and the episode flags live in shared memory; a step is one semaphore
 release per worker and one back (cheaper than a pipe's round trip, ``psvs-sim bench --only
 vector`` compares), and each worker leaves its envs' info dicts, pickled, in a shared
@@ -77,20 +79,22 @@ def _cores() -> int:
 class PSVSVectorEnv(VectorEnv):
     """``num_envs`` copies of ``gym.make(env, **env_kwargs)`` (``env`` a registered id), or of
     ``env()`` (``env`` a picklable callable that makes one, e.g. a training env with its
-    wrappers), in ``workers`` processes (module docstring). ``context``: the multiprocessing
-    start method (``forkserver`` where the platform has it: no GL context or thread of this
-    process is inherited)."""
+    wrappers), in blocks: the first in this process, one more in each of ``workers`` worker
+    processes (default: one fewer than the cores this process may use, at most N - 1; 0 steps
+    every env here) (module docstring). ``context``: the multiprocessing start method
+    (``forkserver`` where the platform has it: no GL context or thread of this process is
+    inherited)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, env, num_envs: int, workers: int | None = None, context: str | None = None, **env_kwargs):
-        self._workers, self.closed = [], False  # what close() needs, whatever fails below
+        self._workers, self._local, self.closed = [], None, False  # what close() needs, whatever fails below
         self._info_layouts = {}
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive integer, got {num_envs!r}")
-        workers = min(num_envs, _cores()) if workers is None else workers
-        if not isinstance(workers, int) or isinstance(workers, bool) or not 1 <= workers <= num_envs:
-            raise InvalidInputError(f"workers must be an integer from 1 to num_envs = {num_envs}, got {workers!r}")
+        workers = min(num_envs, _cores()) - 1 if workers is None else workers
+        if not isinstance(workers, int) or isinstance(workers, bool) or not 0 <= workers < num_envs:
+            raise InvalidInputError(f"workers must be an integer from 0 to num_envs - 1 = {num_envs - 1}, got {workers!r}")
         if context is None:
             context = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         elif context not in mp.get_all_start_methods():
@@ -131,16 +135,17 @@ class PSVSVectorEnv(VectorEnv):
         }
         self._obs, self._action, self._reward, self._terminated, self._truncated = (
             _views(self._buffers)[k] for k in ("obs", "action", "reward", "terminated", "truncated"))
-        bounds = np.linspace(0, num_envs, workers + 1).round().astype(int)
-        self._slots = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        bounds = np.linspace(0, num_envs, workers + 2).round().astype(int)
+        local, *remote = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         try:
-            for slots in self._slots:
+            for slots in remote:
                 w = _Worker(slots, ctx)
                 w.process = ctx.Process(target=_serve, args=(make, slots, self._buffers, w.go, w.done, w.mailbox),
                                         daemon=True,
                                         name=f"psvs_sim-vector-{slots.start}-{slots.stop - 1}")
                 w.process.start()
                 self._workers.append(w)
+            self._local = _Block(make, local, _views(self._buffers))  # built while the workers build theirs
             self._gather(START_TIMEOUT_S, "starting")
         except BaseException:
             self.close()
@@ -177,9 +182,8 @@ class PSVSVectorEnv(VectorEnv):
                 raise InvalidInputError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) "
                                         f"with some True, got {mask.dtype} {mask.shape}")
         want = np.ones(self.num_envs, bool) if mask is None else mask
-        for w in self._workers:
-            w.post(("reset", ([seeds[i] for i in w.slots], want[w.slots.start:w.slots.stop].tolist(), options)))
-        infos = self._gather(CALL_TIMEOUT_S, "resetting")
+        infos = self._dispatch("reset", lambda slots: ([seeds[i] for i in slots], want[slots.start:slots.stop].tolist(),
+                                                       options), "resetting")
         return self._obs.copy(), infos
 
     def step_each(self, actions):
@@ -189,9 +193,7 @@ class PSVSVectorEnv(VectorEnv):
         if actions.shape != self.action_space.shape:
             raise InvalidInputError(f"actions must have shape {self.action_space.shape}, got {actions.shape}")
         self._action[:] = actions
-        for w in self._workers:
-            w.post(None)
-        infos = self._gather(CALL_TIMEOUT_S, "stepping")
+        infos = self._dispatch("step", None, "stepping")
         return self._obs.copy(), self._reward.copy(), self._terminated.copy(), self._truncated.copy(), infos
 
     def call(self, name: str, *args, **kwargs) -> tuple:
@@ -218,11 +220,13 @@ class PSVSVectorEnv(VectorEnv):
         self._check_open()
         if len(per_env_args) != self.num_envs:
             raise InvalidInputError(f"apply: {len(per_env_args)} argument tuples for {self.num_envs} envs")
-        for w in self._workers:
-            w.post(("apply", (fn, per_env_args[w.slots.start:w.slots.stop])))
-        return self._gather(CALL_TIMEOUT_S, f"applying {getattr(fn, '__name__', fn)!s}")
+        return self._dispatch("apply", lambda slots: (fn, per_env_args[slots.start:slots.stop]),
+                              f"applying {getattr(fn, '__name__', fn)!s}")
 
     def close_extras(self, **kwargs) -> None:
+        if self._local is not None:
+            self._local.close()
+            self._local = None
         for w in self._workers:
             if w.process is not None and w.process.is_alive():
                 w.post(("close", None))
@@ -235,6 +239,27 @@ class PSVSVectorEnv(VectorEnv):
         self._workers = []
 
     # -- the workers ---------------------------------------------------------------------
+    def _dispatch(self, command: str, payload_of, doing: str) -> list:
+        """``command`` on every block, the workers' first (the payload of a block from
+        ``payload_of(its slots)``, None for a step), then this process's; the results, one per
+        env. An error closes the vector env; an exception of an attribute call is raised once
+        every block has answered (:meth:`_gather`)."""
+        for w in self._workers:
+            w.post(None if payload_of is None else (command, payload_of(w.slots)))
+        slots = self._local.slots
+        try:
+            status, local = self._local.run(command, None if payload_of is None else payload_of(slots))
+        except Exception as exc:
+            self._gather(CALL_TIMEOUT_S, doing)  # the workers' answers, so that they stay in step
+            self.close()
+            raise PsvsSimError(f"vector env ({self.env_id}), envs {slots.start}-{slots.stop - 1}, while {doing}: "
+                               f"{type(exc).__name__}: {exc}") from exc
+        out = self._gather(CALL_TIMEOUT_S, doing)
+        if status == "raised":
+            raise local
+        out[slots.start:slots.stop] = local
+        return out
+
     def _gather(self, timeout_s: float, doing: str) -> list:
         """The workers' answers, as one list over the envs; a failed, dead or silent worker
         closes the vector env and raises. An exception that a function of :meth:`apply` (an
@@ -346,12 +371,57 @@ def _env_set(env, name: str, value) -> None:
     env.set_wrapper_attr(name, value)
 
 
+class _Block:
+    """A contiguous block of the envs (``slots``) and the commands on them, in a worker process
+    or in the main one; the envs write into the shared arrays ``views``."""
+
+    def __init__(self, make, slots: range, views: dict):
+        self.slots, self.views = slots, views
+        self.envs = [make() for _ in slots]
+        self.autoreset = [False] * len(self.envs)
+
+    def run(self, command: str, payload):
+        """("ok", one result per env) or ("raised", the exception of an attribute call); any
+        other exception is the caller's (a failed env)."""
+        v = self.views
+        obs, action, reward, terminated, truncated = v["obs"], v["action"], v["reward"], v["terminated"], v["truncated"]
+        infos = []
+        if command == "step":
+            for j, (env, i) in enumerate(zip(self.envs, self.slots)):
+                if self.autoreset[j]:
+                    obs[i], info = env.reset()
+                    reward[i], terminated[i], truncated[i] = 0.0, False, False
+                else:
+                    obs[i], reward[i], terminated[i], truncated[i], info = env.step(action[i].copy())
+                self.autoreset[j] = bool(terminated[i] or truncated[i])
+                infos.append(info)
+        elif command == "reset":
+            seeds, want, options = payload
+            for j, (env, i) in enumerate(zip(self.envs, self.slots)):
+                info = {}
+                if want[j]:
+                    obs[i], info = env.reset(seed=seeds[j], options=options or None)
+                    terminated[i] = truncated[i] = self.autoreset[j] = False
+                infos.append(info)
+        elif command == "apply":
+            fn, per_env_args = payload
+            try:
+                infos = [None if args is None else fn(env, *args) for env, args in zip(self.envs, per_env_args)]
+            except Exception as exc:  # the caller's to handle (e.g. a missing attribute): raised there
+                return "raised", exc
+        else:
+            raise ValueError(f"unknown command {command!r}")
+        return "ok", infos
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
 def _serve(make, slots: range, buffers: dict, go, done, mailbox) -> None:
     """One worker: builds the envs of ``slots`` with ``make()`` and serves the main process's commands."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
     parent = mp.parent_process()
-    v = _views(buffers)
-    obs, action, reward, terminated, truncated = (v[k] for k in ("obs", "action", "reward", "terminated", "truncated"))
 
     def answer(status: str, payload) -> None:
         try:
@@ -365,51 +435,21 @@ def _serve(make, slots: range, buffers: dict, go, done, mailbox) -> None:
         done.release()
 
     try:
-        envs = [make() for _ in slots]
+        block = _Block(make, slots, _views(buffers))
     except Exception as exc:  # the main process says what failed
         answer("error", f"{type(exc).__name__}: {exc}")
         return
-    autoreset = [False] * len(envs)
-    answer("ok", [None] * len(envs))
+    answer("ok", [None] * len(slots))
     while True:
         while not go.acquire(timeout=1.0):
             if parent is not None and not parent.is_alive():  # the main process is gone
                 return
         message = _get(mailbox)
         command, payload = ("step", None) if message is None else message
+        if command == "close":
+            break
         try:
-            if command == "step":
-                infos = []
-                for j, (env, i) in enumerate(zip(envs, slots)):
-                    if autoreset[j]:
-                        obs[i], info = env.reset()
-                        reward[i], terminated[i], truncated[i] = 0.0, False, False
-                    else:
-                        obs[i], reward[i], terminated[i], truncated[i], info = env.step(action[i].copy())
-                    autoreset[j] = bool(terminated[i] or truncated[i])
-                    infos.append(info)
-                answer("ok", infos)
-            elif command == "reset":
-                seeds, want, options = payload
-                infos = []
-                for j, (env, i) in enumerate(zip(envs, slots)):
-                    info = {}
-                    if want[j]:
-                        obs[i], info = env.reset(seed=seeds[j], options=options or None)
-                        terminated[i] = truncated[i] = autoreset[j] = False
-                    infos.append(info)
-                answer("ok", infos)
-            elif command == "apply":
-                fn, per_env_args = payload
-                try:
-                    results = [None if args is None else fn(env, *args) for env, args in zip(envs, per_env_args)]
-                except Exception as exc:  # the caller's to handle (e.g. a missing attribute): raised there
-                    answer("raised", exc)
-                else:
-                    answer("ok", results)
-            elif command == "close":
-                break
+            answer(*block.run(command, payload))
         except Exception as exc:
             answer("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=-3)}")
-    for env in envs:
-        env.close()
+    block.close()

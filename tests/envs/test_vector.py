@@ -67,8 +67,8 @@ def test_the_native_vector_env_equals_gymnasiums_sync_one(env_id, kwargs):
 
 def test_bad_input_is_refused_before_any_worker_starts():
     before = len(mp.active_children())
-    for kwargs, words in [({"num_envs": 0}, "num_envs"), ({"num_envs": 2, "workers": 3}, "workers"),
-                          ({"num_envs": 2, "workers": 0}, "workers"), ({"num_envs": 2, "context": "telepathy"}, "context"),
+    for kwargs, words in [({"num_envs": 0}, "num_envs"), ({"num_envs": 2, "workers": 2}, "workers"),
+                          ({"num_envs": 2, "workers": -1}, "workers"), ({"num_envs": 2, "context": "telepathy"}, "context"),
                           ({"num_envs": 2, "obs_mode": "bogus"}, "obs_mode")]:
         with pytest.raises(InvalidInputError, match=words):
             PSVSVectorEnv("psvs_sim/Servo-v1", **kwargs)
@@ -76,7 +76,7 @@ def test_bad_input_is_refused_before_any_worker_starts():
 
 
 def test_wrong_calls_a_dead_worker_and_close():
-    envs = gym.make_vec("psvs_sim/Servo-v1", num_envs=2, workers=2)
+    envs = gym.make_vec("psvs_sim/Servo-v1", num_envs=2, workers=1)  # env 0 here, env 1 in the worker
     envs.reset(seed=0)
     with pytest.raises(InvalidInputError, match=r"actions must have shape \(2, 6\)"):
         envs.step(np.zeros((3, 6), np.float32))
@@ -101,7 +101,7 @@ def test_wrong_calls_a_dead_worker_and_close():
 
 
 def test_a_callable_that_makes_the_env_gives_the_same_envs():
-    made = PSVSVectorEnv(partial(gym.make, "psvs_sim/Servo-v1", obs_mode="features"), 2)
+    made = PSVSVectorEnv(partial(gym.make, "psvs_sim/Servo-v1", obs_mode="features"), 2, workers=0)  # all here
     sync = gym.make_vec("psvs_sim/Servo-v1", num_envs=2, vectorization_mode="sync", obs_mode="features")
     try:
         assert made.env_id == "psvs_sim/Servo-v1"
