@@ -20,7 +20,8 @@ from psvs_sim.errors import InvalidInputError
 
 
 class PSVSVecEnv(VecEnv):
-    """``num_envs`` envs made by ``make()`` (picklable) in ``workers`` processes (default one per core)."""
+    """``num_envs`` envs made by ``make()`` (picklable): a block per core, the first in this process,
+    the others in ``workers`` worker processes (default cores - 1; :class:`PSVSVectorEnv`)."""
 
     def __init__(self, make, num_envs: int, workers: int | None = None):
         self.envs = PSVSVectorEnv(make, num_envs, workers=workers)
