@@ -76,6 +76,84 @@ def test_least_smoothing_spline_is_the_least_smoothing_within_the_bound_or_the_s
     # Documented: within 0.3 % of the boundary weight, on the side that keeps the bound (14
     # halvings of 18 decades: 0.25 %). On this seed 13 halvings would end 0.46 % above it.
     assert peak_jerk(10.0**hi * 1.003) <= got <= 0.01
+    # Exactly the weight of the 14-halving grid (steps of 18 / 2^14 decades from 1e-12) just
+    # above the boundary: on this seed 15 halvings would end one half-step lower.
+    step = 18.0 / 2**14
+    m14 = -12.0 + step * np.ceil((hi + 12.0) / step)
+    np.testing.assert_allclose(least_smoothing_spline(t, y, None, 0.01)(t),
+                               make_smoothing_spline(t, y, lam=10.0**m14)(t), rtol=0, atol=1e-15)
     # A bound no spline meets: the stiffest one tried (lam = 1e6) comes back.
     stiff = least_smoothing_spline(t, y, None, 0.0)
     np.testing.assert_allclose(stiff(t), make_smoothing_spline(t, y, lam=1e6)(t), rtol=0, atol=1e-15)
+
+
+def test_least_smoothing_spline_interpolates_paths_too_short_to_smooth():
+    from scipy.interpolate import CubicSpline
+
+    from psvs_sim.teach.resample import MIN_SMOOTHING_SAMPLES, least_smoothing_spline
+
+    # Documented: fewer than 5 samples get the interpolating cubic spline, bounds unchecked
+    # (a zero jerk bound no cubic through these samples meets); 5 are smoothed to the bound.
+    rng = np.random.default_rng(3)
+    for n in (2, 3, MIN_SMOOTHING_SAMPLES - 1):
+        t = np.arange(n) * 0.07
+        y = rng.normal(0.0, 1e-3, n)
+        sp = least_smoothing_spline(t, y, 0.0, 0.0)
+        np.testing.assert_allclose(sp(t), y, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(sp(t + 0.01), CubicSpline(t, y)(t + 0.01), rtol=0, atol=1e-15)
+    t = np.arange(MIN_SMOOTHING_SAMPLES) * 0.07
+    y = rng.normal(0.0, 1e-3, t.size)
+    mid = 0.5 * (t[1:] + t[:-1])
+    assert np.max(np.abs(CubicSpline(t, y)(mid, 3))) > 1.0  # the interpolant's jerk is far off the bound
+    assert np.max(np.abs(least_smoothing_spline(t, y, None, 1.0)(mid, 3))) <= 1.0
+
+
+def test_least_smoothing_spline_keeps_the_least_weight_when_the_bounds_hold():
+    from scipy.interpolate import make_smoothing_spline
+
+    from psvs_sim.teach.resample import least_smoothing_spline
+
+    # Bounds every spline meets: the result is the spline of the least weight lam0 = 1e-12
+    # itself (a weight 3x smaller moves it by 1e-11 here).
+    t = np.arange(0, 120) * 0.07
+    y = 0.01 * np.sin(2 * np.pi * 0.1 * t) + np.random.default_rng(8).normal(0, 1e-4, t.size)
+    got = least_smoothing_spline(t, y, 1e9, 1e9)(t)
+    np.testing.assert_allclose(got, make_smoothing_spline(t, y, lam=1e-12)(t), rtol=0, atol=1e-15)
+    assert np.max(np.abs(make_smoothing_spline(t, y, lam=1e-12 / 3)(t) - got)) > 1e-12
+    # The bounds are inclusive: peaks exactly at them are within them (the same spline again).
+    mid = 0.5 * (t[1:] + t[:-1])
+    least = make_smoothing_spline(t, y, lam=1e-12)
+    acc, jerk = np.max(np.abs(least(t, 2))), np.max(np.abs(least(mid, 3)))
+    for bounds in ((acc, 1e9), (None, jerk), (acc, jerk)):
+        np.testing.assert_array_equal(least_smoothing_spline(t, y, *bounds)(t), least(t))
+
+
+def test_least_smoothing_spline_meets_an_acceleration_bound_alone():
+    from scipy.interpolate import CubicSpline
+
+    from psvs_sim.teach.resample import least_smoothing_spline
+
+    # The jerk bound out of play (1e9): the acceleration bound alone decides the weight. The
+    # true peak acceleration is 0.01 (0.2 pi)^2 = 3.9e-3; the 1e-4 noise gives the
+    # interpolant far more.
+    t = np.arange(0, 120) * 0.07
+    truth = 0.01 * np.sin(2 * np.pi * 0.1 * t)
+    y = truth + np.random.default_rng(8).normal(0, 1e-4, t.size)
+    assert np.max(np.abs(CubicSpline(t, y)(t, 2))) > 0.1
+    sp = least_smoothing_spline(t, y, 0.01, 1e9)
+    assert np.max(np.abs(sp(t, 2))) <= 0.01
+    assert np.sqrt(np.mean((sp(t) - truth) ** 2)) < 1e-4  # it smoothed the noise, not the motion
+
+
+def test_replay_grid_starts_at_the_first_sample_with_the_28_ms_default_cycle():
+    # A recording whose clock starts at 12.6 s: tau counts from the first sample (documented),
+    # so the replay is the one of the same recording timed from 0, on the 28 ms default grid.
+    t = np.arange(0, 51) * 0.07
+    P = _motion(t)
+    tau, poses = resample_poses(t + 12.6, P)
+    tau0, poses0 = resample_poses(t, P, 0.028)
+    assert tau[0] == 0.0 and np.allclose(np.diff(tau), 0.028, rtol=0, atol=1e-12)
+    assert len(tau) == len(tau0) and np.allclose(poses, poses0, atol=1e-9)
+    for smooth in (False, True):
+        tau2, poses2 = resample_poses(t + 12.6, P, 0.035, speed=0.5, smooth=smooth)
+        assert tau2[-1] == pytest.approx(7.0) and np.allclose(poses2[-1], P[-1], atol=1e-3)

@@ -120,3 +120,29 @@ def test_paths_shorter_than_the_smoothing_spline_needs_are_interpolated(n):
         assert np.degrees(dev.max()) < 1e-9
     else:
         assert np.degrees(dev.max()) > 0.05  # the 0.4 deg noise is smoothed away
+
+
+def test_a_turn_past_half_a_revolution_from_the_first_sample_stays_continuous():
+    # 0.2 -> 4.37 rad at 0.5 rad/s: after 3.14 rad from the first orientation the quaternions
+    # change hemisphere relative to the first one (q . q0 < 0), while consecutive samples stay
+    # 2 deg apart. Signs must follow the previous sample, not the first: a flip against the
+    # first would put a 180 deg jump into the smoothed path. Measured 0.11 deg (the natural
+    # spline's ends on a constant-rate turn).
+    rate, n = 0.5, 120
+    t = np.arange(n) * 0.07
+    poses = np.array([make_pose(r, [0.0, 0.0, 0.5]) for r in Rotation.from_rotvec(np.outer(0.2 + rate * t, AXIS)).as_matrix()])
+    tau, out = resampled(t, poses)
+    truth = Rotation.from_rotvec(np.outer(0.2 + rate * tau[: len(out)], AXIS))
+    err = (truth.inv() * Rotation.from_matrix(out[:, :3, :3])).magnitude()
+    assert np.degrees(err.max()) < 0.5
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_smoothed_positions_are_closer_to_the_motion_than_the_noisy_samples(seed):
+    # The positions' 0.1 mm noise per axis: the smoothing spline at the samples' own times is
+    # nearer the true motion (measured rms 0.040 / 0.038 mm against 0.105 / 0.094 mm).
+    t, noisy, true, _ = rotating_path(60, 0.3, seed)
+    _, _, at = resample_poses(t, noisy, 0.028, smooth=True, at_samples=True)
+    rms = np.sqrt(np.mean((at[:, :3, 3] - true[:, :3, 3]) ** 2))
+    assert rms < 0.6 * np.sqrt(np.mean((noisy[:, :3, 3] - true[:, :3, 3]) ** 2))
+    assert np.abs(at[:, :3, 3] - true[:, :3, 3]).max() < 5e-4
