@@ -39,3 +39,48 @@ def test_skipped_guard_checks_change_nothing(seed):
     assert np.array_equal(every, proven)  # ... and the motion is bitwise the same
     assert np.all(every[:, :3] >= LO) and np.all(every[:, :3] <= HI)
     assert braked > 0  # the guard did brake near a limit in these runs
+
+
+def test_a_check_after_a_lapsed_proof_is_not_skipped():
+    # Short holds (13, 3 and 14 steps): checks right after a proven horizon ends, or after one
+    # that proved nothing, must run; skipping any of them here changes the reference (found on
+    # this seed: a brake 0.12 rad/s late).
+    rng = np.random.default_rng(12)
+    signs = np.repeat(rng.choice([-1.0, 1.0], size=(6, 3)), 10, axis=0)
+    targets = signs * V * rng.uniform(0.2, 1.2, (60, 3))
+    every, _, braked = trajectory(targets, prove=False, steps_between=(13, 3, 14))
+    proven, skipped, _ = trajectory(targets, prove=True, steps_between=(13, 3, 14))
+    assert skipped > 50 and braked > 0
+    assert np.array_equal(every, proven)
+
+
+def test_the_proven_horizon_holds_against_ruckigs_motion_at_full_push():
+    """``_prove_clear``'s claim against Ruckig's own motion: from states near the upper limit
+    (at rest, moving either way, accelerating either way), pushed toward the limit at full
+    speed, no check skipped on the strength of the proof would have braked (the joint with
+    the largest jerk: its acceleration grows fastest)."""
+    from ruckig import ControlInterface, InputParameter, OutputParameter, Ruckig
+
+    from psvs_sim.control.limits import _stopping_distance
+
+    v_max, a_max, j_max = 2.0, 5.0, 60.0
+    lim = JointLimiter([-1.0], [1.0], [v_max], [a_max], [j_max], DT, hold_time=0.028)
+    proofs = 0
+    for q0 in np.linspace(0.5, 0.95, 10):
+        for v0 in np.linspace(-v_max, v_max, 5):
+            for a0 in np.linspace(-a_max, a_max, 5):
+                room = np.array([1.0 - q0, q0 + 1.0]) - v_max * DT
+                skipped = lim._prove_clear(np.array([v0, -v0]), np.array([a0, -a0]), room)
+                proofs += skipped > 0
+                otg, inp, out = Ruckig(1, DT), InputParameter(1), OutputParameter(1)
+                inp.control_interface = ControlInterface.Velocity
+                inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v_max], [a_max], [j_max]
+                inp.current_position, inp.current_velocity, inp.current_acceleration = [q0], [v0], [a0]
+                inp.target_velocity, inp.target_acceleration = [v_max], [0.0]
+                for _ in range(skipped):
+                    otg.update(inp, out)
+                    out.pass_to_input(inp)
+                    (q,), (v,), (a,) = inp.current_position, inp.current_velocity, inp.current_acceleration
+                    d = _stopping_distance(np.array([v]), np.array([a]), np.array([a_max]), np.array([j_max]))[0]
+                    assert d < 1.0 - q - v_max * DT, (q0, v0, a0, skipped)
+    assert proofs > 50  # 66 of these 250 states prove some steps clear

@@ -100,3 +100,140 @@ def test_bad_inputs():
         JointLimiter(HI, LO, V, A, J, DT)
     with pytest.raises(InvalidInputError, match="velocity"):
         JointLimiter(LO, HI, -V, A, J, DT)
+    with pytest.raises(InvalidInputError, match="scale"):
+        JointLimiter(LO, HI, V, A, J, DT, scale=1.5)
+    with pytest.raises(InvalidInputError, match="upper"):  # an empty range
+        JointLimiter(LO, np.array([2.0, -1.0, 3.0]), V, A, J, DT)
+    for k, name in enumerate(("velocity", "acceleration", "jerk")):
+        limits = [V.copy(), A.copy(), J.copy()]
+        limits[k][1] = 0.0
+        with pytest.raises(InvalidInputError, match=f"{name} limits must be > 0"):
+            JointLimiter(LO, HI, *limits, DT)
+    # the limits themselves are inside
+    for q in (LO, HI):
+        lim.reset(q)
+        np.testing.assert_array_equal(lim.q, q)
+
+
+def test_from_limits_is_the_limiter_of_those_limits_at_full_scale():
+    from types import SimpleNamespace
+
+    limits = SimpleNamespace(lower=LO, upper=HI, velocity=V, acceleration=A, jerk=J)
+    a, b = JointLimiter.from_limits(limits, DT, hold_time=0.028), make()
+    a.reset([0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(a.v_max, V)
+    np.testing.assert_array_equal(a.a_max, A)
+    np.testing.assert_array_equal(run(a, [V * 5] * 30)[1], run(b, [V * 5] * 30)[1])
+    np.testing.assert_array_equal(JointLimiter.from_limits(limits, DT, scale=0.5).v_max, 0.5 * V)
+
+
+def test_a_new_limiter_rests_inside_any_valid_range():
+    # Ranges away from 0 and 1 rad (a joint whose travel is [2, 3] rad): the limiter is built at
+    # rest inside them, before any reset.
+    lo, hi = np.array([2.0, -3.0, 0.1]), np.array([3.0, -2.5, 0.2])
+    lim = JointLimiter(lo, hi, V, A, J, DT)
+    assert np.all(lim.q >= lo) and np.all(lim.q <= hi) and lim.at_rest
+
+
+def test_at_rest_means_speed_and_acceleration_strictly_below_1e_9():
+    lim = make()
+    for qd, qdd, rest in ((0.0, 0.0, True), (0.0, 0.5e-9, True), (0.5e-9, 0.0, True),
+                          (0.0, 1e-9, False), (1e-9, 0.0, False), (0.0, -2e-9, False)):
+        lim.reset([0.0, 0.0, 0.0], [qd, 0.0, 0.0], [0.0, qdd, 0.0])
+        assert lim.at_rest is rest
+
+
+def test_brake_bound_is_the_speed_that_stops_jerk_limited_within_the_room():
+    # Documented: near a limit the target is clamped to the speed v from which a joint at zero
+    # acceleration stops, jerk-limited, within the room less the margin (the travel at full
+    # speed while the target holds, plus one step): d(v) = v^2 / (2 a) + v a / (2 j).
+    hold = 0.028
+    lim = JointLimiter(LO, HI, V, A, J, DT, hold_time=hold)
+    q = HI - np.array([0.15, 0.3, 0.08])  # rooms within which full speed could not stop
+    lim.reset(q)
+    used = lim.set_target(V)
+    room = HI - q - V * (hold + DT)
+    assert np.all(used < V)
+    np.testing.assert_allclose(used ** 2 / (2 * A) + used * A / (2 * J), room, rtol=1e-12)
+    lim.reset(LO + (HI - q))  # the same rooms toward the lower limits
+    np.testing.assert_allclose(lim.set_target(-V), -used, rtol=1e-12)
+
+
+def test_scale_shrinks_the_velocity_and_acceleration_limits():
+    lim = JointLimiter(-10 * HI, 10 * HI, V, A, J, DT, scale=0.5, hold_time=0.028)
+    lim.reset([0.0, 0.0, 0.0])
+    qs, qd, qdd = run(lim, [V * 5] * 60)
+    np.testing.assert_allclose(qd[-1], 0.5 * V, atol=1e-9)  # the velocity limit halved
+    # Never past the halved acceleration limit, reached by the joint whose profile is the longest
+    # (joint 1: Ruckig stretches the others to its duration).
+    assert np.max(np.abs(qdd) / (0.5 * A)) == pytest.approx(1.0, abs=1e-9)
+    assert np.all(np.abs(np.diff(qdd, axis=0)) / DT <= J * (1 + 1e-6))  # the jerk limit is not scaled
+
+
+def test_stopping_distance_bounds_ruckigs_own_braking():
+    """``_stopping_distance`` against Ruckig's time-optimal braking to rest (velocity interface)
+    from states that move toward +, or move away but accelerate toward + (they reverse)."""
+    from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
+
+    from psvs_sim.control.limits import _stopping_distance
+
+    a, j = 3.0, 30.0
+    for v, acc in [(1.0, 0.0), (0.5, 2.0), (0.3, -2.0), (-0.05, 3.0), (0.0, 1.5), (-0.08, 3.0)]:
+        otg, inp, out = Ruckig(1, DT), InputParameter(1), OutputParameter(1)
+        inp.control_interface = ControlInterface.Velocity
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0], [a], [j]
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [v], [acc]
+        inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+        farthest = 0.0
+        while otg.update(inp, out) == Result.Working:
+            out.pass_to_input(inp)
+            farthest = max(farthest, inp.current_position[0])
+        out.pass_to_input(inp)
+        farthest = max(farthest, inp.current_position[0])
+        d = _stopping_distance(np.array([v]), np.array([acc]), np.array([a]), np.array([j]))[0]
+        assert 0.0 < farthest <= d  # every state here travels toward +: a bound of 0 would be wrong
+    # The documented bound by hand (a = 3, j = 30): v_peak = max(v, 0) + max(acc, 0)^2 / (2 j),
+    # d = v_peak (max(acc, 0) + a) / j + v_peak^2 / (2 a).
+    states = np.array([(1.0, 0.0), (-0.05, 3.0), (0.3, -0.5), (0.5, 1.5)])
+    by_hand = [1.0 * 3 / 30 + 1.0 / 6,  # v_peak 1
+               0.15 * 6 / 30 + 0.15**2 / 6,  # v_peak 9 / 60
+               0.3 * 3 / 30 + 0.3**2 / 6,  # a braking joint: counted as at zero acceleration
+               0.5375 * 4.5 / 30 + 0.5375**2 / 6]  # v_peak 0.5 + 2.25 / 60
+    np.testing.assert_allclose(_stopping_distance(states[:, 0], states[:, 1], np.full(4, a), np.full(4, j)),
+                               by_hand, rtol=1e-14)
+    # at rest, or moving away and not accelerating toward +: no travel toward + at all
+    np.testing.assert_array_equal(_stopping_distance(np.array([0.0, -0.5, -0.5]), np.array([0.0, 0.0, -1.0]),
+                                                     np.full(3, a), np.full(3, j)), 0.0)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_guard_brakes_a_joint_whose_acceleration_would_carry_it_past_the_limit(side):
+    # Joint 0 (1 rad/s, 3 rad/s^2, 30 rad/s^3) 0.32 rad from a limit at 0.8 rad/s toward it and
+    # still accelerating at 3 rad/s^2: the target clamp (which assumes zero acceleration) lets
+    # a full-speed target through, but this motion needs 0.288 rad to stop (Ruckig's own
+    # time-optimal brake below). Documented: the guard makes its target zero and it brakes on
+    # its own, time-optimally, to rest inside the limit; the resting joints stay at rest.
+    from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
+
+    limit = HI[0] if side > 0 else LO[0]
+    q0 = limit - side * 0.32
+    lim = JointLimiter(LO, HI, V, A, J, DT, hold_time=0.028)
+    lim.reset([q0, 0.3, -0.4], [side * 0.8, 0.0, 0.0], [side * 3.0, 0.0, 0.0])
+    used = lim.set_target([side * 1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(used, 0.0)
+    steps = 0
+    while not lim.at_rest:
+        lim.step()
+        steps += 1
+        assert side * (lim.q[0] - limit) <= 0.0 and steps < 2000
+    otg, inp, out = Ruckig(1, DT), InputParameter(1), OutputParameter(1)
+    inp.control_interface = ControlInterface.Velocity
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [V[0]], [A[0]], [J[0]]
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [q0], [side * 0.8], [side * 3.0]
+    inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+    while otg.update(inp, out) == Result.Working:
+        out.pass_to_input(inp)
+    out.pass_to_input(inp)
+    assert lim.q[0] == pytest.approx(inp.current_position[0], abs=1e-9)
+    assert side * (inp.current_position[0] - q0) == pytest.approx(0.2879, abs=1e-4)
+    np.testing.assert_allclose(lim.q[1:], [0.3, -0.4], atol=1e-12)
