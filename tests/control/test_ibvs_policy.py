@@ -55,3 +55,31 @@ def test_brakes_unless_all_six_features_are_valid_and_batches_work():
         policy(np.zeros(20))
     with pytest.raises(InvalidInputError, match="interaction"):
         IBVSPolicy(CONFIG, LEDS, DESIRED, interaction="middle")
+
+
+def test_brakes_on_pixels_that_cannot_be_a_target_in_front():
+    policy = IBVSPolicy(CONFIG, LEDS, DESIRED, twist_scale=SCALE)
+    obs = features_obs(make_pose(t=[0.003, 0.0, 0.6]))
+    assert np.any(policy(obs) != 0)
+    for led in range(3):
+        # a non-finite pixel, flagged valid
+        bad = obs.copy()
+        bad[2 * led + 1] = np.nan
+        np.testing.assert_array_equal(policy(bad), 0.0)
+        # no disparity, or a negative one: the right view's u at or past the left view's
+        for shift in (0.0, 5.0):
+            bad = obs.copy()
+            bad[6 + 2 * led] = bad[2 * led] + shift
+            np.testing.assert_array_equal(policy(bad), 0.0)
+    # validity flags are 0 or 1: half-valid is not valid
+    half = obs.copy()
+    half[12:] = 0.5
+    np.testing.assert_array_equal(policy(half), 0.0)
+
+
+def test_needs_the_three_leds_of_the_tob():
+    four = np.vstack([LEDS, LEDS.mean(axis=0)])
+    with pytest.raises(InvalidInputError, match="three LEDs"):
+        IBVSPolicy(CONFIG, four, DESIRED)
+    with pytest.raises(InvalidInputError, match="twist_scale"):
+        IBVSPolicy(CONFIG, LEDS, DESIRED, twist_scale=(0.05, -0.05, 0.05, 0.05, 0.05, 0.05))

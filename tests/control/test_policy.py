@@ -40,3 +40,33 @@ def test_untracked_target_gives_zero_action_and_batches_work():
     assert out.shape == (2, 6) and np.all(out[1] == 0) and out[0, 2] > 0  # advance toward the TOB
     with pytest.raises(InvalidInputError, match="pose"):
         policy(np.zeros(3))
+
+
+def test_bad_scales_and_observations_are_named_and_non_finite_errors_brake():
+    with pytest.raises(InvalidInputError, match="twist_scale"):
+        PBVSPolicy(twist_scale=(0.05, 0.05, 0.0, 0.05, 0.05, 0.05))
+    policy = PBVSPolicy(twist_scale=SCALE)
+    with pytest.raises(InvalidInputError, match="pose"):
+        policy(np.zeros(6))  # no tracked flag
+    assert policy(np.zeros(7)).shape == (6,)  # error and flag are all it reads
+    obs = pose_obs(make_pose(t=[0.01, 0.0, 0.6]))
+    assert np.any(policy(obs) != 0)
+    for k in range(6):
+        bad = obs.copy()
+        bad[k] = np.nan
+        np.testing.assert_array_equal(policy(bad), 0.0)
+
+
+def test_for_env_takes_the_envs_twist_scale_and_needs_pose_and_twist():
+    import gymnasium as gym
+
+    env = gym.make("psvs_sim/Servo-v1", max_linear_speed=0.02, max_angular_speed=0.1)
+    policy = PBVSPolicy.for_env(env, gain=0.6)
+    np.testing.assert_array_equal(policy.twist_scale, [0.02] * 3 + [0.1] * 3)
+    assert policy.gain == 0.6
+    env.close()
+    for kwargs in ({"obs_mode": "features"}, {"action_mode": "joint"}):
+        env = gym.make("psvs_sim/Servo-v1", **kwargs)
+        with pytest.raises(InvalidInputError, match="obs_mode='pose' and action_mode='twist'"):
+            PBVSPolicy.for_env(env)
+        env.close()
