@@ -92,6 +92,9 @@ def test_nonfinite_target_brakes_and_is_flagged():
 
 def test_bad_inputs():
     lim = make()
+    assert not lim.last_nonfinite and not JointLimiter(LO, HI, V, A, J, DT).last_nonfinite
+    with pytest.raises(InvalidInputError, match="shape"):
+        lim.set_target([0.0, 0.0, 0.0, 0.0])
     with pytest.raises(InvalidInputError, match="shape"):
         lim.set_target([0.0, 0.0])
     with pytest.raises(InvalidInputError, match="within the joint limits"):
@@ -206,19 +209,21 @@ def test_stopping_distance_bounds_ruckigs_own_braking():
                                                      np.full(3, a), np.full(3, j)), 0.0)
 
 
-@pytest.mark.parametrize("side", [1.0, -1.0])
-def test_guard_brakes_a_joint_whose_acceleration_would_carry_it_past_the_limit(side):
-    # Joint 0 (1 rad/s, 3 rad/s^2, 30 rad/s^3) 0.32 rad from a limit at 0.8 rad/s toward it and
-    # still accelerating at 3 rad/s^2: the target clamp (which assumes zero acceleration) lets
-    # a full-speed target through, but this motion needs 0.288 rad to stop (Ruckig's own
+@pytest.mark.parametrize("side, room, v0, travel", [(1.0, 0.32, 0.8, 0.2879), (-1.0, 0.32, 0.8, 0.2879),
+                                                    (1.0, 0.45, 1.0, 0.3879)])
+def test_guard_brakes_a_joint_whose_acceleration_would_carry_it_past_the_limit(side, room, v0, travel):
+    # Joint 0 (1 rad/s, 3 rad/s^2, 30 rad/s^3) ``room`` from a limit at v0 toward it and still
+    # accelerating at 3 rad/s^2: the target clamp (which assumes zero acceleration) lets a
+    # full-speed target through, but this motion needs ``travel`` to stop (Ruckig's own
     # time-optimal brake below). Documented: the guard makes its target zero and it brakes on
-    # its own, time-optimally, to rest inside the limit; the resting joints stay at rest.
+    # its own, time-optimally, to rest inside the limit; the resting joints stay at rest. At
+    # 0.45 rad (full speed and acceleration) the room is the guard's bound exactly.
     from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
 
     limit = HI[0] if side > 0 else LO[0]
-    q0 = limit - side * 0.32
+    q0 = limit - side * room
     lim = JointLimiter(LO, HI, V, A, J, DT, hold_time=0.028)
-    lim.reset([q0, 0.3, -0.4], [side * 0.8, 0.0, 0.0], [side * 3.0, 0.0, 0.0])
+    lim.reset([q0, 0.3, -0.4], [side * v0, 0.0, 0.0], [side * 3.0, 0.0, 0.0])
     used = lim.set_target([side * 1.0, 0.0, 0.0])
     np.testing.assert_array_equal(used, 0.0)
     steps = 0
@@ -229,11 +234,30 @@ def test_guard_brakes_a_joint_whose_acceleration_would_carry_it_past_the_limit(s
     otg, inp, out = Ruckig(1, DT), InputParameter(1), OutputParameter(1)
     inp.control_interface = ControlInterface.Velocity
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [V[0]], [A[0]], [J[0]]
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [q0], [side * 0.8], [side * 3.0]
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [q0], [side * v0], [side * 3.0]
     inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
     while otg.update(inp, out) == Result.Working:
         out.pass_to_input(inp)
     out.pass_to_input(inp)
     assert lim.q[0] == pytest.approx(inp.current_position[0], abs=1e-9)
-    assert side * (inp.current_position[0] - q0) == pytest.approx(0.2879, abs=1e-4)
+    assert side * (inp.current_position[0] - q0) == pytest.approx(travel, abs=1e-4)
     np.testing.assert_allclose(lim.q[1:], [0.3, -0.4], atol=1e-12)
+
+
+def test_only_the_braking_joint_leaves_the_time_synchronisation():
+    # Joint 0 braked by the guard (the first case above) while joints 1 and 2 speed up from
+    # rest to 1.0 and 0.3 rad/s (time-optimal alone: 1 / 5 + 5 / 60 = 0.283 s and
+    # 2 sqrt(0.3 / 10) = 0.346 s). Joint 0 brakes on its own; the other two stay synchronised
+    # with each other (Ruckig's time synchronisation): they reach their targets on one step.
+    lim = JointLimiter(LO, HI, V, A, J, DT, hold_time=0.028)
+    lim.reset([HI[0] - 0.32, 0.3, -0.4], [0.8, 0.0, 0.0], [3.0, 0.0, 0.0])
+    used = lim.set_target([1.0, 1.0, 0.3])
+    np.testing.assert_array_equal(used, [0.0, 1.0, 0.3])
+    reached = [None] * 3
+    for k in range(1, 600):
+        lim.step()
+        for i, t in enumerate(used):
+            if reached[i] is None and abs(lim.qd[i] - t) < 1e-9 and abs(lim.qdd[i]) < 1e-9:
+                reached[i] = k
+    assert reached[1] == reached[2] and reached[2] * DT >= 0.346 - DT
+    assert lim.q[0] < HI[0]
