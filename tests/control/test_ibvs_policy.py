@@ -83,3 +83,39 @@ def test_needs_the_three_leds_of_the_tob():
         IBVSPolicy(CONFIG, four, DESIRED)
     with pytest.raises(InvalidInputError, match="twist_scale"):
         IBVSPolicy(CONFIG, LEDS, DESIRED, twist_scale=(0.05, -0.05, 0.05, 0.05, 0.05, 0.05))
+
+
+def test_defaults_and_observation_shapes():
+    import gymnasium as gym
+
+    policy = IBVSPolicy(CONFIG, LEDS, DESIRED)
+    env = gym.make("psvs_sim/Servo-v1", obs_mode="features")
+    assert policy.gain == 1.0 and policy.interaction == "current"
+    np.testing.assert_array_equal(policy.twist_scale, env.unwrapped.twist_scale)
+    env.close()
+    for bad in (np.zeros(12), np.zeros(20), np.zeros(()), np.zeros((2, 3, 18))):
+        with pytest.raises(InvalidInputError, match="features"):
+            policy(bad)
+    with pytest.raises(InvalidInputError, match="three LEDs of the TOB, got 2"):
+        IBVSPolicy(CONFIG, LEDS[:2], DESIRED)
+    with pytest.raises(InvalidInputError, match="three LEDs of the TOB, got 4"):
+        IBVSPolicy(CONFIG, np.vstack([LEDS, LEDS.mean(axis=0)]), DESIRED)
+
+
+def test_each_validity_flag_counts_even_with_its_pixel_in_place():
+    policy = IBVSPolicy(CONFIG, LEDS, DESIRED, twist_scale=SCALE)
+    obs = features_obs(make_pose(t=[0.003, 0.0, 0.6]))
+    for k in range(6):
+        bad = obs.copy()
+        bad[12 + k] = 0.0  # flagged invalid, the pixel left as it was
+        np.testing.assert_array_equal(policy(bad), 0.0)
+
+
+def test_an_led_on_the_top_pixel_row_is_a_valid_feature():
+    # The TOB 65.5 mm up: LED 2 at v = 0.3 px in both views, inside the image. Pixels are not
+    # flags: the policy servos toward the goal (its y twist saturated), it does not brake.
+    T = make_pose(t=[0.0, (0.3 - 164.38) / 2504, 0.6])
+    obs = features_obs(T)
+    assert obs[11] == pytest.approx(0.3, abs=1e-6) and project_pinhole(CONFIG, transform_points(T, LEDS)).visible.all()
+    a = IBVSPolicy(CONFIG, LEDS, DESIRED, twist_scale=SCALE)(obs)
+    assert a[1] == pytest.approx(-1.0) and a[2] > 0

@@ -70,3 +70,28 @@ def test_for_env_takes_the_envs_twist_scale_and_needs_pose_and_twist():
         with pytest.raises(InvalidInputError, match="obs_mode='pose' and action_mode='twist'"):
             PBVSPolicy.for_env(env)
         env.close()
+
+
+def test_defaults_are_gain_1_and_the_default_envs_twist_scale():
+    import gymnasium as gym
+
+    env = gym.make("psvs_sim/Servo-v1")
+    for policy in (PBVSPolicy(), PBVSPolicy.for_env(env)):
+        assert policy.gain == 1.0
+        np.testing.assert_array_equal(policy.twist_scale, env.unwrapped.twist_scale)
+    env.close()
+    # modes built at run time (e.g. read from a file) are the same modes
+    env = gym.make("psvs_sim/Servo-v1", obs_mode="".join(["po", "se"]), action_mode="".join(["tw", "ist"]))
+    assert PBVSPolicy.for_env(env).gain == 1.0
+    env.close()
+    env = gym.make("psvs_sim/Servo-v1", obs_mode="state")
+    with pytest.raises(InvalidInputError, match="obs_mode='pose'"):
+        PBVSPolicy.for_env(env)
+    env.close()
+
+
+def test_observations_of_other_ranks_are_named():
+    policy = PBVSPolicy(twist_scale=SCALE)
+    for bad in (np.zeros(()), np.zeros((2, 3, 20))):
+        with pytest.raises(InvalidInputError, match="pose"):
+            policy(bad)
