@@ -41,17 +41,47 @@ def test_skipped_guard_checks_change_nothing(seed):
     assert braked > 0  # the guard did brake near a limit in these runs
 
 
-def test_a_check_after_a_lapsed_proof_is_not_skipped():
-    # Short holds (13, 3 and 14 steps): checks right after a proven horizon ends, or after one
-    # that proved nothing, must run; skipping any of them here changes the reference (found on
-    # this seed: a brake 0.12 rad/s late).
-    rng = np.random.default_rng(12)
+class CheckedEveryStep(JointLimiter):
+    """The reference: the guard checked at every set_target and before every step, whatever
+    the skip count says (the skip logic of ``step`` bypassed)."""
+
+    def set_target(self, qd_target):
+        self._clear_steps = 0
+        return super().set_target(qd_target)
+
+    def step(self):
+        if self._guarded:
+            self._clear_steps = 0
+            self._guard_limits()
+        self._clear_steps = 10**9  # step's own check skipped: done above
+        try:
+            return super().step()
+        finally:
+            self._clear_steps = 0
+
+
+@pytest.mark.parametrize("seed, steps_between", [(12, (13, 3, 14)), (0, (14, 5, 40)), (1, (7, 1, 14))])
+def test_a_check_after_a_lapsed_proof_is_not_skipped(seed, steps_between):
+    # Against the guard checked at every step: checks right after a proven horizon ends, or
+    # after one that proved nothing, must run (on seed 12, skipping one brakes 0.12 rad/s late),
+    # and set_target returns the braked target.
+    rng = np.random.default_rng(seed)
     signs = np.repeat(rng.choice([-1.0, 1.0], size=(6, 3)), 10, axis=0)
     targets = signs * V * rng.uniform(0.2, 1.2, (60, 3))
-    every, _, braked = trajectory(targets, prove=False, steps_between=(13, 3, 14))
-    proven, skipped, _ = trajectory(targets, prove=True, steps_between=(13, 3, 14))
-    assert skipped > 50 and braked > 0
-    assert np.array_equal(every, proven)
+    runs = []
+    for cls in (CheckedEveryStep, JointLimiter):
+        lim = cls(LO, HI, V, A, J, DT, hold_time=0.028)
+        lim.reset([0.0, 0.0, 0.0])
+        out, used = [], []
+        for k, t in enumerate(targets):
+            used.append(lim.set_target(t).copy())
+            for _ in range(steps_between[k % len(steps_between)]):
+                lim.step()
+                out.append(np.concatenate([lim.q, lim.qd, lim.qdd]))
+        runs.append((np.array(out), np.array(used)))
+    (ref, ref_used), (got, got_used) = runs
+    assert np.array_equal(ref, got) and np.array_equal(ref_used, got_used)
+    assert np.any(ref_used != targets)  # the clamps and the guard did act
 
 
 def test_the_proven_horizon_holds_against_ruckigs_motion_at_full_push():

@@ -209,21 +209,25 @@ def test_stopping_distance_bounds_ruckigs_own_braking():
                                                      np.full(3, a), np.full(3, j)), 0.0)
 
 
-@pytest.mark.parametrize("side, room, v0, travel", [(1.0, 0.32, 0.8, 0.2879), (-1.0, 0.32, 0.8, 0.2879),
-                                                    (1.0, 0.45, 1.0, 0.3879)])
-def test_guard_brakes_a_joint_whose_acceleration_would_carry_it_past_the_limit(side, room, v0, travel):
+@pytest.mark.parametrize("side, room, v0, travel, rest", [(1.0, 0.32, 0.8, 0.2879, (0.5, 2.7)),
+                                                          (-1.0, 0.32, 0.8, 0.2879, (-0.5, -2.7)),
+                                                          (1.0, 0.451, 1.0, 0.3879, (0.0, -0.4))])
+def test_guard_brakes_a_joint_whose_acceleration_would_carry_it_past_the_limit(side, room, v0, travel, rest):
     # Joint 0 (1 rad/s, 3 rad/s^2, 30 rad/s^3) ``room`` from a limit at v0 toward it and still
     # accelerating at 3 rad/s^2: the target clamp (which assumes zero acceleration) lets a
     # full-speed target through, but this motion needs ``travel`` to stop (Ruckig's own
     # time-optimal brake below). Documented: the guard makes its target zero and it brakes on
     # its own, time-optimally, to rest inside the limit; the resting joints stay at rest. At
-    # 0.45 rad (full speed and acceleration) the room is the guard's bound exactly.
+    # 0.451 rad (full speed and acceleration: a bound of 0.45 rad) the room is just within the
+    # guard's reach (0.45 + one step), and the joint just beyond the clamp's guard distance.
     from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig
 
     limit = HI[0] if side > 0 else LO[0]
     q0 = limit - side * room
     lim = JointLimiter(LO, HI, V, A, J, DT, hold_time=0.028)
-    lim.reset([q0, 0.3, -0.4], [side * v0, 0.0, 0.0], [side * 3.0, 0.0, 0.0])
+    # the resting joints near the same side's limits too (within the guard's reach, no brake
+    # needed), or far from both (only joint 0 within reach)
+    lim.reset([q0, *rest], [side * v0, 0.0, 0.0], [side * 3.0, 0.0, 0.0])
     used = lim.set_target([side * 1.0, 0.0, 0.0])
     np.testing.assert_array_equal(used, 0.0)
     steps = 0
@@ -241,7 +245,7 @@ def test_guard_brakes_a_joint_whose_acceleration_would_carry_it_past_the_limit(s
     out.pass_to_input(inp)
     assert lim.q[0] == pytest.approx(inp.current_position[0], abs=1e-9)
     assert side * (inp.current_position[0] - q0) == pytest.approx(travel, abs=1e-4)
-    np.testing.assert_allclose(lim.q[1:], [0.3, -0.4], atol=1e-12)
+    np.testing.assert_allclose(lim.q[1:], rest, atol=1e-12)
 
 
 def test_only_the_braking_joint_leaves_the_time_synchronisation():
