@@ -20,7 +20,7 @@ The equivalents file holds one row per equivalent mutant:
 ``| module | line | operator | mutant | why it changes nothing |`` (``line`` is 1-based; the
 operator is Cosmic Ray's name, e.g. ``core/NumberReplacer``; ``mutant`` is the mutated
 line's code as in the diff, which is what identifies a row when several mutants share a
-line and operator).
+line and operator; a ``|`` in it is written ``\|``).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ import argparse
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -93,7 +94,8 @@ def _equivalents() -> list[tuple[str, int, str, str]]:
     rows = []
     if EQUIVALENTS.exists():
         for line in EQUIVALENTS.read_text().splitlines():
-            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            # cells split at unescaped pipes: a mutant's own `|` is written `\|` in the table
+            cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
             if len(cells) >= 5 and cells[1].isdigit():
                 rows.append((cells[0].strip("`"), int(cells[1]), cells[2].strip("`"), cells[3].strip("`")))
     return rows

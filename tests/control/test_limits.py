@@ -181,7 +181,7 @@ def test_stopping_distance_bounds_ruckigs_own_braking():
     from psvs_sim.control.limits import _stopping_distance
 
     a, j = 3.0, 30.0
-    for v, acc in [(1.0, 0.0), (0.5, 2.0), (0.3, -2.0), (-0.05, 3.0), (0.0, 1.5), (-0.08, 3.0)]:
+    for v, acc in [(1.0, 0.0), (0.5, 2.0), (0.3, -2.0), (-0.05, 3.0), (0.0, 1.5), (-0.08, 3.0), (0.0, 0.8)]:
         otg, inp, out = Ruckig(1, DT), InputParameter(1), OutputParameter(1)
         inp.control_interface = ControlInterface.Velocity
         inp.max_velocity, inp.max_acceleration, inp.max_jerk = [10.0], [a], [j]
