@@ -92,6 +92,6 @@ def test_defaults_are_gain_1_and_the_default_envs_twist_scale():
 
 def test_observations_of_other_ranks_are_named():
     policy = PBVSPolicy(twist_scale=SCALE)
-    for bad in (np.zeros(()), np.zeros((2, 3, 20))):
+    for bad in (np.zeros(()), np.zeros((8, 2, 20))):
         with pytest.raises(InvalidInputError, match="pose"):
             policy(bad)
