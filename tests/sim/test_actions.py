@@ -74,13 +74,23 @@ def test_nonfinite_actions_stop_the_loop_and_are_reported(mode, setup):
         rec = Recorder(setup.world)
         a, nonfinite = apply_action(rec, setup.resolver, np.array(bad), mode, SCALE, VLIM)
         assert nonfinite and rec.stops == 1 and rec.commands == []
-        np.testing.assert_array_equal(a, 0.0)
+        np.testing.assert_array_equal(a, np.zeros(6))
 
 
 def test_wrong_actions_are_named(setup):
     rec = Recorder(setup.world)
-    for bad, match in ((np.zeros(5), r"shape \(6,\)"), (np.zeros((1, 6)), "shape"), (np.zeros(6) + 1j, "real numbers"),
+    for bad, match in ((np.zeros(5), r"shape \(6,\)"), (np.zeros(7), r"shape \(6,\)"), (np.zeros((1, 6)), "shape"),
+                       (np.zeros(6) + 1j, "real numbers"),
                        (np.array(["a"] * 6), "real numbers"), (np.array([None] * 6), "real numbers")):
         with pytest.raises(InvalidInputError, match=match):
             apply_action(rec, setup.resolver, bad, "twist", SCALE, VLIM)
     assert rec.commands == [] and rec.stops == 0
+
+
+def test_a_mode_built_at_run_time_is_the_same_mode(setup):
+    # e.g. read from a file: equal to "twist", not the same object
+    mode = "".join(["tw", "ist"])
+    rec = Recorder(setup.world)
+    apply_action(rec, setup.resolver, np.full(6, 0.5), mode, SCALE, VLIM)
+    np.testing.assert_allclose(camera_twist(setup.resolver, setup.world.q, rec.commands[-1]), 0.5 * SCALE,
+                               rtol=1e-6, atol=1e-9)
