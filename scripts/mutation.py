@@ -20,7 +20,7 @@ The equivalents file holds one row per equivalent mutant:
 ``| module | line | operator | mutant | why it changes nothing |`` (``line`` is 1-based; the
 operator is Cosmic Ray's name, e.g. ``core/NumberReplacer``; ``mutant`` is the mutated
 line's code as in the diff, which is what identifies a row when several mutants share a
-line and operator).
+line and operator; a ``|`` in it is written ``\|``).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ import argparse
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -44,6 +45,11 @@ TESTS = {
     "psvs_sim/teach/resample.py": ["tests/teach/test_teach_resample.py", "tests/teach/test_teach_resample_rotation.py"],
     "psvs_sim/control/pbvs.py": ["tests/control/test_pbvs.py"],
     "psvs_sim/control/dls.py": ["tests/control/test_dls.py"],
+    "psvs_sim/control/limits.py": ["tests/control/test_limits.py", "tests/control/test_limiter_guard_proof.py",
+                                   "tests/control/test_limiter_sampling.py"],
+    "psvs_sim/control/policy.py": ["tests/control/test_policy.py", "tests/control/test_ibvs_policy.py"],
+    "psvs_sim/control/ibvs.py": ["tests/control/test_ibvs.py", "tests/control/test_ibvs_policy.py"],
+    "psvs_sim/sim/actions.py": ["tests/sim/test_actions.py"],
     "psvs_sim/optics/reconstruction.py": ["tests/optics/test_reconstruction.py"],
     "psvs_sim/optics/refraction.py": ["tests/optics/test_refraction.py"],
     "psvs_sim/optics/mirrors.py": ["tests/optics/test_mirrors.py"],
@@ -88,7 +94,8 @@ def _equivalents() -> list[tuple[str, int, str, str]]:
     rows = []
     if EQUIVALENTS.exists():
         for line in EQUIVALENTS.read_text().splitlines():
-            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            # cells split at unescaped pipes: a mutant's own `|` is written `\|` in the table
+            cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
             if len(cells) >= 5 and cells[1].isdigit():
                 rows.append((cells[0].strip("`"), int(cells[1]), cells[2].strip("`"), cells[3].strip("`")))
     return rows
