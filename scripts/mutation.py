@@ -44,6 +44,10 @@ EQUIVALENTS = REPO / "tests" / "mutation_equivalents.md"
 TESTS = {
     "psvs_sim/teach/resample.py": ["tests/teach/test_teach_resample.py", "tests/teach/test_teach_resample_rotation.py"],
     "psvs_sim/control/pbvs.py": ["tests/control/test_pbvs.py"],
+    "psvs_sim/teach/replay.py": ["tests/teach/test_teach_replay.py", "tests/teach/test_teach_replay_rotation.py",
+                                 "tests/teach/test_teach_must_show.py"],
+    "psvs_sim/teach/streamer.py": ["tests/teach/test_teach_replay.py", "tests/teach/test_teach_replay_rotation.py",
+                                   "tests/teach/test_teach_must_show.py"],
     "psvs_sim/control/dls.py": ["tests/control/test_dls.py"],
     "psvs_sim/control/limits.py": ["tests/control/test_limits.py", "tests/control/test_limiter_guard_proof.py",
                                    "tests/control/test_limiter_sampling.py"],

@@ -60,3 +60,48 @@ def test_short_path_is_tracked_within_limits(kin, goal):
     assert s["peak_velocity_ratio"] <= 1.0 and s["reference_peak_acceleration_ratio"] <= 1.0
     assert s["reference_peak_jerk_ratio"] <= 1.0 + 1e-6
     assert s["samples"] == 60 and s["replay_samples"] == len(plan.tau_s)
+
+
+def _errors_mm_deg(A, B):
+    """Position (mm) and rotation (deg) errors of pose stacks, from the translation difference and
+    from |R_A - R_B|_F = 2 sqrt(2) sin(theta / 2) (a second statement of geometry.pose_errors,
+    exact for the micro-degree angles here, where the trace's arccos is not)."""
+    pos = np.sqrt(((A[:, :3, 3] - B[:, :3, 3]) ** 2).sum(axis=1)) * 1000.0
+    chord = np.sqrt(((A[:, :3, :3] - B[:, :3, :3]) ** 2).sum(axis=(1, 2)))
+    return pos, np.degrees(2.0 * np.arcsin(chord / (2.0 * np.sqrt(2.0))))
+
+
+def test_replay_figures_and_tracked_poses_against_a_recomputation(kin, goal, capsys):
+    """Two measurements of one run that must agree: the tool pose sampled at the end of each
+    replay cycle (from the arm's joints then) and the one interpolated at each recorded
+    sample's time from the joints at every physics step. At speed 1 a recorded sample every
+    70 ms falls on every 2.5th replay cycle of 28 ms: recorded sample 2m is replay sample 5m.
+    The summary's figures are recomputed from the poses it reports, its counts from the plan."""
+    from psvs_sim.sim.world import build_world
+
+    q, T_fc, T_goal = goal
+    plan = plan_replay(_line_path(T_goal), kin, *tool_frames("taught", T_fc), q)
+    res = run_replay(plan, build_world(), kin)
+    assert capsys.readouterr().err == ""  # progress is off unless asked for
+    at_rec, tracked = res.tracked_at_recorded, res.tracked_tool
+    n = min(len(at_rec[::2]), len(tracked[::5]))
+    np.testing.assert_allclose(at_rec[::2][:n], tracked[::5][:n], rtol=0, atol=1e-12)
+    s = res.summary
+    pos, ang = _errors_mm_deg(at_rec, plan.recorded_tool)
+    pos_ref, ang_ref = _errors_mm_deg(tracked, plan.tool_targets)
+    for key, value in [("rms_error_mm", np.sqrt(np.mean(pos**2))), ("max_error_mm", pos.max()),
+                       ("rms_orientation_error_deg", np.sqrt(np.mean(ang**2))), ("max_orientation_error_deg", ang.max()),
+                       ("reference_rms_error_mm", np.sqrt(np.mean(pos_ref**2))), ("reference_max_error_mm", pos_ref.max())]:
+        assert s[key] == pytest.approx(value, rel=1e-9, abs=0), key
+    assert s["reference_rms_error_mm"] > 0 and s["rms_error_mm"] > 0  # nonzero: the figures can tell errors apart
+    lead = len(plan.lead[0])
+    settle = int(np.ceil(0.5 / plan.cycle_s))  # the default settle_s
+    assert s["cycles"] == lead + len(plan.q) + settle - 1
+    assert s["simulated_time_s"] == pytest.approx(s["cycles"] * plan.cycle_s, abs=1e-9)
+    assert s["duration_s"] == plan.tau_s[-1] == (len(plan.tau_s) - 1) * plan.cycle_s
+    assert s["realtime_factor"] == pytest.approx(s["simulated_time_s"] / s["wall_time_s"])
+    assert s["replay_cycle_s"] == 0.028 and s["speed_factor"] == 1.0 and s["feedforward"] is True
+    assert s["planned_peak_ratios"] == plan.ratios
+    # asked for, the progress bar counts every cycle of the run
+    run_replay(plan, build_world(), kin, progress=True)
+    assert f"{s['cycles']}/{s['cycles']} cycles" in capsys.readouterr().err
