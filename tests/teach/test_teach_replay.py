@@ -105,3 +105,29 @@ def test_replay_figures_and_tracked_poses_against_a_recomputation(kin, goal, cap
     # asked for, the progress bar counts every cycle of the run
     run_replay(plan, build_world(), kin, progress=True)
     assert f"{s['cycles']}/{s['cycles']} cycles" in capsys.readouterr().err
+
+
+def test_a_plan_without_run_up_and_settling_starts_and_ends_on_its_own_samples(kin, goal):
+    """No run-up (the arm placed at the first sample) and no settling: the first tracked pose and
+    the first recorded sample's are the first sample's, measured before any cycle (against
+    forward kinematics of the reference), and the run ends with the path (no settling cycles).
+    The wall time lies within the call's."""
+    import dataclasses
+    import time
+
+    from psvs_sim.sim.world import build_world
+
+    q, T_fc, T_goal = goal
+    plan = plan_replay(_line_path(T_goal), kin, *tool_frames("taught", T_fc), q)
+    empty = np.empty((0, kin.nq))
+    bare = dataclasses.replace(plan, lead=(empty, empty, empty))
+    t0 = time.perf_counter()
+    res = run_replay(bare, build_world(), kin, settle_s=0.0)
+    outer = time.perf_counter() - t0
+    first = kin.forward(plan.q[0], "flange") @ plan.T_flange_tool
+    # (2e-7: 5x the 4e-8 measured; the loop's reset settles the arm in MuJoCo; one cycle's
+    # travel is 3e-4 m)
+    np.testing.assert_allclose(res.tracked_tool[0], first, rtol=0, atol=2e-7)
+    np.testing.assert_allclose(res.tracked_at_recorded[0], first, rtol=0, atol=2e-7)
+    assert res.summary["cycles"] == len(plan.q) - 1
+    assert 0.0 < res.summary["wall_time_s"] <= outer
