@@ -3,8 +3,8 @@
 * ``vector_single_env_steps_per_s``: one ``psvs_sim/Servo-v1`` (pose mode, zero actions),
   env-steps per wall second.
 * ``vector_native{N}_env_steps_per_s``: ``gym.make_vec("psvs_sim/Servo-v1", num_envs=N)``,
-  psvs_sim's own vector env (:mod:`psvs_sim.envs.vector`: C worker processes), with N = C
-  and 2 C envs, C the cores this process may use (at least 2); ``vector_async{C}_...`` and
+  psvs_sim's own vector env (:mod:`psvs_sim.envs.vector`: a block of envs per core), with
+  N = C, 2 C and 4 C envs, C the cores this process may use (at least 2); ``vector_async{C}_...`` and
   ``vector_sync{C}_...`` Gymnasium's ``AsyncVectorEnv`` (a process per env) and
   ``SyncVectorEnv`` (all in this process) of C envs: env-steps (N per vector step) per wall
   second.
@@ -54,8 +54,8 @@ def _vector_block(envs, steps: int) -> float:
 def run(quick: bool) -> dict:
     steps, rounds = (200, 3) if quick else (1200, 7)
     c = max(2, _cores())
-    layouts = {f"native{c}": (c, None), f"native{2 * c}": (2 * c, None), f"async{c}": (c, "async"),
-               f"sync{c}": (c, "sync")}
+    layouts = {f"native{c}": (c, None), f"native{2 * c}": (2 * c, None), f"native{4 * c}": (4 * c, None),
+               f"async{c}": (c, "async"), f"sync{c}": (c, "sync")}
     single = gym.make(ENV_ID)
     single.reset(seed=0)
     vectors = {}
