@@ -41,13 +41,18 @@ def test_peaks_are_those_of_the_streamed_reference(world, kin):
     prev = np.vstack([np.zeros((1, 6)), qdd[:-1]])
     want = {"velocity": np.max(np.abs(qd) / lim.velocity), "acceleration": np.max(np.abs(qdd) / lim.acceleration),
             "jerk": np.max(np.abs(qdd - prev) / (DT * lim.jerk))}
-    for key, value in want.items():
-        assert streamer.peak_reference[key] == pytest.approx(value, rel=1e-12), key
+    for key, value in want.items():  # the same operations in the same order: equal to the last bit
+        assert streamer.peak_reference[key] == value, key
     # the scale: velocity and acceleration stay within 0.95 of the limits, and the time-optimal
     # motion runs at one of them
     assert want["velocity"] <= 0.95 + 1e-9 and want["acceleration"] <= 0.95 + 1e-9
     assert max(want["velocity"], want["acceleration"]) > 0.94
     assert want["jerk"] <= 1.0 + 1e-9
+    # a target velocity beyond the limit (clipped to 0.95 of it) on a target out of reach: the
+    # reference runs at exactly 0.95 of the velocity limit
+    fast = (q0 + np.array([2.0, 0, 0, 0, 0, 0]), np.array([10.0, 0, 0, 0, 0, 0]), np.zeros(6))
+    _, qd, _ = _stream(streamer, q0, [fast] * 200)
+    assert np.max(np.abs(qd[:, 0])) / lim.velocity[0] == pytest.approx(0.95, abs=1e-9)
     streamer.reset(q0)  # a reset forgets the peaks and stands still until a target comes
     assert streamer.peak_reference == {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0}
     streamer.step()
