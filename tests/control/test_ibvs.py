@@ -154,3 +154,29 @@ def test_bad_input_is_named():
         ibvs_twist(config, uv[::-1], goal)  # views swapped: negative disparities
     with pytest.raises(InvalidInputError, match="outside a view"):
         IBVSGoal.at_pose(config, LEDS, make_pose(t=[0.5, 0.0, 0.55]))
+
+
+def test_each_interaction_choice_is_the_law_of_the_module_docstring():
+    """Off the goal (rotated and displaced, so that L and L* differ), v = -lambda L^+ (s - s*) with
+    L the current interaction matrix, the desired one L*, or their mean, written out from the
+    public interaction_matrix; lambda 0.5 by default. The goal is frozen."""
+    import dataclasses
+
+    config = CONFIGS[1]
+    goal = IBVSGoal.at_pose(config, LEDS, DESIRED)
+    T = make_pose(rotation_from_theta_u([0.05, -0.08, 0.1]), DESIRED[:3, 3] + [0.02, -0.01, 0.06])
+    p = transform_points(T, LEDS)
+    uv = project_pinhole(config, p).uv
+    xy = normalised(config, uv)
+    e = (xy - goal.xy).ravel()
+    L = interaction_matrix(config, xy, view_depths(config, p))
+    assert np.abs(L - goal.L).max() > 0.05  # the choices differ here
+    # the names also as strings built at run time (equal, not the same objects as the literals)
+    built = {name: "".join(list(name)) for name in ("current", "desired", "mean")}
+    for interaction, M in (("current", L), ("desired", goal.L), ("mean", 0.5 * (L + goal.L)),
+                           (built["desired"], goal.L), (built["mean"], 0.5 * (L + goal.L))):
+        np.testing.assert_allclose(ibvs_twist(config, uv, goal, gain=0.7, interaction=interaction),
+                                   -0.7 * np.linalg.pinv(M) @ e, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(ibvs_twist(config, uv, goal), ibvs_twist(config, uv, goal, gain=0.5))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        goal.L = L
