@@ -90,6 +90,21 @@ def eigh3(C, e, V):
 
 
 @njit
+def gram(J):
+    """``J J^T`` (m, m) of ``J`` (m, n): the normal matrix of the damped least-squares solves
+    (control's camera twist, the IK's step), each entry summed over k in order, mirrored."""
+    m, n = J.shape
+    A = np.empty((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[i, k] * J[j, k]
+            A[i, j] = A[j, i] = s
+    return A
+
+
+@njit
 def cholesky(A):
     """Lower Cholesky factor of the symmetric matrix ``A`` and the product of its diagonal
     (``sqrt(det A)``); that product is 0 when ``A`` is not positive definite."""

@@ -58,6 +58,15 @@ def test_eigh3_is_numpys_eigh():
         assert np.allclose(V.T @ V, np.eye(3), atol=1e-14)
 
 
+def test_gram_is_j_times_its_transpose():
+    rng = np.random.default_rng(4)
+    for m, n in ((6, 6), (6, 7), (3, 5)):
+        J = rng.normal(size=(m, n))
+        A = linalg.gram(J)
+        np.testing.assert_allclose(A, J @ J.T, rtol=1e-13, atol=1e-14)
+        assert np.array_equal(A, A.T)  # mirrored exactly
+
+
 def test_cholesky_and_its_solve_are_numpys():
     rng = np.random.default_rng(1)
     for n in (2, 3, 6):

@@ -41,7 +41,7 @@ import numpy as np
 
 from psvs_sim.geometry import invert_pose, skew
 from psvs_sim.jit import kernel_input, njit
-from psvs_sim.linalg import cholesky, cholesky_solve
+from psvs_sim.linalg import cholesky, cholesky_solve, gram
 from psvs_sim.validation import finite_vector
 
 
@@ -72,13 +72,7 @@ def manipulability(J: np.ndarray) -> float:
 @njit
 def _dls(J, x, w0, mu_max):
     m, n = J.shape
-    A = np.empty((m, m))
-    for i in range(m):
-        for j in range(i + 1):
-            s = 0.0
-            for k in range(n):
-                s += J[i, k] * J[j, k]
-            A[i, j] = A[j, i] = s
+    A = gram(J)
     L, w = cholesky(A)  # w = sqrt(det(J J^T)), 0 when singular
     if w < w0:
         damping = mu_max * mu_max * (1.0 - w / w0) ** 2

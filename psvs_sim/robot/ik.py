@@ -18,7 +18,7 @@ import numpy as np
 
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import kernel_input, njit
-from psvs_sim.linalg import log_so3_into, solve_into
+from psvs_sim.linalg import gram, log_so3_into, solve_into
 from psvs_sim.validation import int_in_range, pose_matrices, pose_matrix, positive
 
 
@@ -148,13 +148,8 @@ def _step(J, err, lam, q, max_step, lower, upper):
     """The damped least-squares step ``dq = J^T (J J^T + lam I)^-1 err`` from ``q``, its norm
     capped at ``max_step``; returns ``q + dq`` clipped to the limits."""
     m, n = J.shape
-    A = np.empty((m, m))
+    A = gram(J)
     for i in range(m):
-        for j in range(i + 1):
-            s = 0.0
-            for k in range(n):
-                s += J[i, k] * J[j, k]
-            A[i, j] = A[j, i] = s
         A[i, i] += lam
     y = np.empty((m, 1))
     for i in range(m):
