@@ -4,10 +4,12 @@
 
 Why Cosmic Ray: it mutates the source file on disk and runs any test command, so it also
 mutates the bodies of the ``@njit`` kernels (mutmut 3 instruments undecorated functions
-only, which would skip most of optics, perception and control). Each mutant runs its test
-subset with ``NUMBA_DISABLE_JIT=1``: the kernels run as the same Python (the suites pass that
-way), without a 15 s recompilation per mutant (the kernel cache is keyed by every source
-file's stamp).
+only, which would skip most of optics, perception and control). A mutant of a module that
+defines kernels (``psvs_sim.jit.KERNEL_MODULES``) runs its test subset with
+``NUMBA_DISABLE_JIT=1``: the kernels run as the same Python (the suites pass that way),
+without a 30 s recompilation per mutant (the kernel cache is keyed by those modules'
+contents). A mutant of any other module leaves that key alone, so its tests run the compiled
+kernels from a cache that the first run of the subset fills (in the copy, removed after).
 
 The mutants are made in a copy of the repository (its tracked files, plus the working
 tree's changes), never in this checkout, so a run can go on while one works here. Per
@@ -26,10 +28,12 @@ line and operator; a ``|`` in it is written ``\|``).
 from __future__ import annotations
 
 import argparse
+import ast
 import hashlib
 import json
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -60,6 +64,9 @@ TESTS = {
     "psvs_sim/optics/complex_image.py": ["tests/optics/test_complex_image.py"],
     "psvs_sim/optics/projection.py": ["tests/optics/test_projection.py"],
     "psvs_sim/perception/stereo.py": ["tests/perception/test_pose_and_reconstruction.py"],
+    "psvs_sim/envs/cache.py": ["tests/envs/test_env_cache.py"],
+    "psvs_sim/envs/base.py": ["tests/envs/test_servo_env.py", "tests/envs/test_track_replay_envs.py"],
+    "psvs_sim/envs/track.py": ["tests/envs/test_track_replay_envs.py", "tests/envs/test_servo_rewards.py"],
 }
 
 #: Operators left out: bitwise and shift operators on floats raise TypeError at once (a
@@ -110,9 +117,23 @@ def _mutated_line(diff: str) -> str:
     return added[0] if added else ""
 
 
+def _test_command(tests: list[str]) -> list[str]:
+    return [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:randomly", "-p", "no:cacheprovider",
+            "-m", "not slow", *tests]
+
+
+def _kernel_modules(work: Path) -> set[str]:
+    """``psvs_sim.jit.KERNEL_MODULES`` of the copy, read from its source (importing it would
+    import Numba into this process)."""
+    tree = ast.parse((work / "psvs_sim" / "jit.py").read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "KERNEL_MODULES" for t in node.targets):
+            return set(ast.literal_eval(node.value))
+    raise SystemExit("psvs_sim/jit.py defines no KERNEL_MODULES")
+
+
 def _config(module: str, tests: list[str], timeout: float) -> str:
-    command = " ".join([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:randomly", "-p", "no:cacheprovider",
-                        "-m", "'not slow'", *tests])
+    command = " ".join(shlex.quote(a) for a in _test_command(tests))
     excluded = ", ".join(json.dumps(e) for e in EXCLUDED_OPERATORS)
     return (f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
             f"test-command = {json.dumps(command)}\n\n[cosmic-ray.distributor]\nname = \"local\"\n\n"
@@ -193,10 +214,14 @@ def mutate_module(module: str, tests: list[str], work: Path, out: Path, timeout:
     cfg = out / f"{name}.toml"
     db = out / f"{name}.sqlite"
     tests = [t for t in tests if (work / t.split("::")[0]).exists()]  # an older --rev may lack some
+    compiled = module.removeprefix("psvs_sim/") not in _kernel_modules(work)
+    os.environ["NUMBA_DISABLE_JIT"] = "0" if compiled else "1"
     cfg.write_text(_config(module, tests, timeout))
     sha = hashlib.sha256((work / module).read_bytes()).hexdigest()
     carried = 0
     with (out / f"{name}.log").open("a" if resume else "w") as log:
+        if compiled:  # the unmutated subset once, untimed: it fills the kernel cache the mutants load
+            subprocess.run(_test_command(tests), cwd=work, stdout=log, stderr=subprocess.STDOUT)
         if not (resume and db.exists()):
             db.unlink(missing_ok=True)
             _run(["cosmic-ray", "init", str(cfg), str(db)], work, log)
@@ -251,7 +276,6 @@ def main(argv=None) -> int:
     ap.add_argument("--rev", help="mutate the tree of this commit (e.g. the score before a change of the tests)")
     args = ap.parse_args(argv)
     os.nice(max(0, 19 - os.nice(0)))  # a shared machine: the lowest priority
-    os.environ["NUMBA_DISABLE_JIT"] = "1"
     os.environ.setdefault("MUJOCO_GL", "egl")
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -263,6 +287,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="psvs_mutation_") as tmp:
         work = Path(tmp)
         _copy_repository(work, args.rev)
+        os.environ["NUMBA_CACHE_DIR"] = str(work / ".numba_cache")
         for m in args.modules:
             previous = Path(args.previous).resolve() if args.previous else None
             s = mutate_module(m, args.tests or TESTS[m], work, out, args.timeout, previous, args.sample, args.resume)

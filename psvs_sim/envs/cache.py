@@ -8,9 +8,12 @@ from collections import OrderedDict
 
 
 class EnvCache:
-    """At most ``size`` envs by key, the least recently used closed when one more is made."""
+    """At most ``size`` envs by key, the least recently used closed when one more is made (or
+    when ``size`` was lowered since)."""
 
-    def __init__(self, size: int = 4):
+    def __init__(self, size: int):
+        if not (isinstance(size, int) and size >= 1):
+            raise ValueError(f"EnvCache keeps at least one env: size must be an integer >= 1, got {size!r}")
         self.size = size
         self._envs: OrderedDict = OrderedDict()
 
