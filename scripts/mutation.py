@@ -66,7 +66,17 @@ TESTS = {
     "psvs_sim/perception/stereo.py": ["tests/perception/test_pose_and_reconstruction.py"],
     "psvs_sim/envs/cache.py": ["tests/envs/test_env_cache.py"],
     "psvs_sim/envs/base.py": ["tests/envs/test_servo_env.py", "tests/envs/test_track_replay_envs.py"],
-    "psvs_sim/envs/track.py": ["tests/envs/test_track_replay_envs.py", "tests/envs/test_servo_rewards.py"],
+    "psvs_sim/envs/track.py": ["tests/envs/test_track_replay_envs.py",
+                               "tests/envs/test_servo_rewards.py::test_reward_terms_are_the_true_errors_and_sum_to_the_reward"],
+    # the rewards' tests without the 20-seed comparison with PBVS (28 s), which asserts an ordering only
+    "psvs_sim/envs/servo.py": ["tests/envs/test_servo_env.py"] + [
+        f"tests/envs/test_servo_rewards.py::{t}" for t in (
+            "test_reward_terms_are_the_true_errors_and_sum_to_the_reward", "test_reward_weights_scale_their_terms",
+            "test_state_observation_at_reset_is_the_new_episodes_truth",
+            "test_losing_the_target_costs_the_remaining_steps_at_the_start_error")],
+    "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
+    "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
+    "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
 }
 
 #: Operators left out: bitwise and shift operators on floats raise TypeError at once (a

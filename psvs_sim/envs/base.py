@@ -76,7 +76,8 @@ def frame_rate(control_dt: float) -> float:
 class BaseEnv(gym.Env):
     """Shared pieces of the tasks: metadata per instance and the overview render."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": frame_rate(0.028)}
+    # No class-level render_fps: it is the scenario's control rate, which only an instance knows.
+    metadata = {"render_modes": ["rgb_array"]}
 
     def _set_render_fps(self, control_dt: float) -> None:
         self.metadata = {**type(self).metadata, "render_fps": frame_rate(control_dt)}
