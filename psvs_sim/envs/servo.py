@@ -116,6 +116,7 @@ from __future__ import annotations
 import math
 
 import cv2
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
@@ -284,7 +285,9 @@ class ServoEnv(BaseEnv):
     def _steps_left(self) -> int:
         horizon = self._horizon
         if horizon is None:
-            horizon = self.spec.max_episode_steps if self.spec is not None and self.spec.max_episode_steps else 500
+            # gym.make gives the env a spec without the step limit (TimeLimit holds it): the registry has it
+            registered = gym.spec(self.spec.id).max_episode_steps if self.spec is not None else None
+            horizon = registered or 500
         return max(horizon - self._steps, 0)
 
     def _pose_cost(self, pos: float, rot: float) -> float:

@@ -36,7 +36,10 @@ and the final error's position and orientation terms once per step left).
 
 The arm at rest at the paper's final state (the servo goal of paradigm 1), the TOB at the
 start of the path (at the goal, up to the hand's tremor and wobble). Each ``reset(seed=s)``
-draws a new operator motion from ``s``. ``options={"q0": q}`` starts from joint angles.
+draws a new operator motion from ``s``: the one :func:`psvs_sim.teach.teach.make_operator` makes
+with the seed ``np.random.default_rng(s).integers(2**63 - 1)`` (the first draw of the env's
+generator), so any episode's motion can be rebuilt from its seed. ``options={"q0": q}``
+starts from joint angles.
 
 ## Episode end
 
@@ -60,7 +63,8 @@ scales, weights, ``lost_timeout_s``).
 ## Version History
 
 * v1: scenarios; the moving target is a loop hook (v0 wrapped the loop); reward terms in
-  ``info`` and a penalty for losing the TOB; Servo-v1's observation changes;
+  ``info`` and a penalty for losing the TOB (counted to the registered 1300 steps, as
+  documented; until 2026-12 it counted to 500); Servo-v1's observation changes;
   ``render_fps`` = 1 / step (v0 said 36 fps for 70 ms steps, so its videos played 2.5x fast).
 * v0: initial release.
 """
@@ -91,8 +95,7 @@ class TrackEnv(ServoEnv):
             kwargs["disturbances"] = {**kwargs.get("disturbances", {}),
                                       "target_motion": {"kind": "operator", "shape": shape}}
         self._motion = OperatorMotion()
-        # Servo's convergence success can never happen here (tolerance 1 nm): Track ends with the path.
-        super().__init__(scenario, success_tol_mm=1e-6, success_bonus=0.0, motion=self._motion, **kwargs)
+        super().__init__(scenario, motion=self._motion, **kwargs)
         motion = self.scenario.disturbances.target_motion
         if motion.kind != "operator":
             raise InvalidInputError(f"Track-v1 needs a scenario whose target_motion is 'operator', got {motion.kind!r}")
@@ -120,6 +123,9 @@ class TrackEnv(ServoEnv):
         self._make_operator(int(self.np_random.integers(2**63 - 1)))
         # ServoEnv.reset would reseed the generator again from ``seed``: pass None to keep the stream.
         return super().reset(seed=None, options=options)
+
+    def _success(self, t: float) -> bool:
+        return False  # no convergence success: Track ends with the path (step)
 
     def _terms(self, errors, effort: float, success: bool, steps_left: int) -> dict:
         terms = super()._terms(errors, effort, success, 0)

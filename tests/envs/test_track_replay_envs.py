@@ -11,6 +11,10 @@ from psvs_sim.envs.track import TrackEnv
 from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import make_pose
 from psvs_sim.pathfile import TaughtPath
+from psvs_sim.teach.operator import OperatorParams
+from psvs_sim.teach.teach import make_operator
+
+REWARD_TERMS = ("reward_position", "reward_orientation", "reward_effort", "reward_success", "reward_lost")
 
 
 def _rollout(env, seed, n=15):
@@ -50,15 +54,81 @@ def test_track_pbvs_keeps_the_moving_target_to_the_end():
     obs, info = env.reset(seed=0)
     assert info["true_position_error_mm"] < 5.0  # at the goal up to the wobble about the 126 mm pin
     policy = psvs_sim.PBVSPolicy.for_env(env)
+    duration, dt = env.unwrapped.operator.duration, env.unwrapped.scenario.timing.control_dt
     worst = 0.0
     for _ in range(1000):
         obs, r, term, trunc, info = env.step(policy(obs))
         worst = max(worst, info["true_position_error_mm"])
+        t = info["sim_time_s"]
+        assert info["path_time_s"] == t and info["path_duration_s"] == duration
+        assert info["path_progress"] == pytest.approx(min(t / duration, 1.0), rel=1e-15)
+        assert r == pytest.approx(sum(info[k] for k in REWARD_TERMS), rel=1e-12, abs=1e-12)
+        assert info["reward_lost"] == 0.0
         if term or trunc:
             break
+        # no success (and no bonus) before the operator's last step, however close PBVS keeps the TOB
+        assert not info["is_success"] and info["reward_success"] == 0.0
     assert term and info["is_success"] and info["path_progress"] == 1.0
+    assert info["reward_success"] == 10.0  # completion_bonus's documented default
+    assert t >= duration > t - dt  # it ends on the first step at or after the operator's end
     assert 1.0 < worst < 60.0  # the target moves; PBVS lags but never loses it
     env.close()
+
+
+def test_track_losing_the_target_costs_the_remaining_steps_at_the_larger_of_start_and_final_cost():
+    env = gym.make("psvs_sim/Track-v1", shape="circle", completion_bonus=3.0)
+    _, info0 = env.reset(seed=1)
+    start_cost = -(info0["reward_position"] + info0["reward_orientation"])
+    away = np.array([0.0, 0.0, -1.0, 1.0, 0.0, 0.0], dtype=np.float32)
+    steps = 0
+    while True:
+        _, r, term, trunc, info = env.step(away)
+        steps += 1
+        if term or trunc:
+            break
+        assert info["reward_lost"] == 0.0
+    final_cost = -(info["reward_position"] + info["reward_orientation"])
+    assert info["lost"] and term and not info["is_success"] and info["reward_success"] == 0.0
+    assert info["reward_lost"] == pytest.approx(-max(start_cost, final_cost) * (1300 - steps), rel=1e-12)
+    assert r == pytest.approx(sum(info[k] for k in REWARD_TERMS), rel=1e-12)
+    env.close()
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+def test_track_seed_draws_the_operator_that_make_operator_gives_for_its_first_draw(track, seed):
+    """The documented rule that rebuilds any episode's operator from its seed."""
+    track.reset(seed=seed)
+    expected = make_operator(track.session.world.model, track.session.T_world_tob, "circle", OperatorParams(),
+                             int(np.random.default_rng(seed).integers(2**63 - 1)))[0]
+    assert track.operator.duration == expected.duration
+    t = np.linspace(0.0, expected.duration, 7)
+    np.testing.assert_array_equal(track.operator.poses(t), expected.poses(t))
+
+
+def test_track_seeds_give_distinct_operators(track):
+    durations = set()
+    for seed in range(20):
+        track.reset(seed=seed)
+        durations.add(track.operator.duration)
+    assert len(durations) == 20
+
+
+def test_track_runs_the_operator_it_is_given():
+    slow = OperatorParams(speed_mps=0.006)
+    env = gym.make("psvs_sim/Track-v1", shape="circle", operator=slow).unwrapped
+    env.reset(seed=2)
+    assert env.operator_params is slow
+    expected = make_operator(env.session.world.model, env.session.T_world_tob, "circle", slow,
+                             int(np.random.default_rng(2).integers(2**63 - 1)))[0]
+    assert env.operator.duration == expected.duration
+    env.close()
+
+
+def test_track_arguments_are_keyword_only(track):
+    with pytest.raises(TypeError):
+        TrackEnv(None, "circle")
+    with pytest.raises(TypeError):
+        track.reset(3)
 
 
 def test_track_image_observations_see_the_moving_target():
@@ -93,6 +163,10 @@ def test_track_bad_arguments(track):
         TrackEnv(success_tol_mm=1.0)
     with pytest.raises(InvalidInputError, match="reset options"):
         track.reset(options={"initial_state": "paper"})
+    # kinds that sort before and after "operator"
+    for motion in ({"kind": "none"}, {"kind": "random_walk", "sigma_mm_per_sqrt_s": 1.0}):
+        with pytest.raises(InvalidInputError, match="needs a scenario whose target_motion is 'operator'"):
+            TrackEnv(disturbances={"target_motion": motion})
 
 
 # ---------------------------------------------------------------- Replay-v1
