@@ -69,7 +69,7 @@ TESTS = {
     "psvs_sim/envs/track.py": ["tests/envs/test_track_replay_envs.py",
                                "tests/envs/test_servo_rewards.py::test_reward_terms_are_the_true_errors_and_sum_to_the_reward"],
     # the rewards' tests without the 20-seed comparison with PBVS (28 s), which asserts an ordering only
-    "psvs_sim/envs/servo.py": ["tests/envs/test_servo_env.py"] + [
+    "psvs_sim/envs/servo.py": ["tests/envs/test_servo_env.py", "tests/envs/test_servo_episode.py"] + [
         f"tests/envs/test_servo_rewards.py::{t}" for t in (
             "test_reward_terms_are_the_true_errors_and_sum_to_the_reward", "test_reward_weights_scale_their_terms",
             "test_state_observation_at_reset_is_the_new_episodes_truth",
