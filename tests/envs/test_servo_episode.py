@@ -117,3 +117,68 @@ def test_features_observation_is_the_frames_pixels_clipped_with_validity_flags()
             break
     assert term and unseen > 20  # the drive-away lost the LEDs (about 35 steps before it ends lost)
     env.close()
+
+
+def test_the_spaces_are_the_documented_tables():
+    env = gym.make(ENV_ID)
+    base = env.unwrapped
+    lim = base.session.limits
+    lo_q, hi_q, v = (np.asarray(x, dtype=float) for x in (lim.lower, lim.upper, lim.velocity))
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
+    space = env.observation_space
+    inf3, pi3 = np.full(3, np.inf), np.full(3, np.pi)
+    np.testing.assert_array_equal(space.low, np.r_[-inf3, -pi3, 0.0, 0.0, lo_q, -v])
+    np.testing.assert_array_equal(space.high, np.r_[inf3, pi3, 1.0, np.inf, hi_q, v])
+    env.close()
+    env = gym.make(ENV_ID, obs_mode="features")
+    cfg = env.unwrapped.session.world.config
+    np.testing.assert_array_equal(env.observation_space.low, np.r_[np.full(12, -0.5), np.zeros(6)])
+    np.testing.assert_array_equal(env.observation_space.high,
+                                  np.r_[np.tile([cfg.width_px - 0.5, cfg.height_px - 0.5], 6), np.ones(6)])
+    env.close()
+
+
+def test_modes_given_as_strings_built_at_run_time_are_compared_by_value():
+    """As read from a file or a command line: equal to the literals, other objects."""
+    env = gym.make(ENV_ID, obs_mode="".join(["ima", "ge"]), render_mode="".join(["rgb_", "array"]),
+                   render_camera="".join(["ps", "vs"]))
+    obs, _ = env.reset(seed=0)
+    assert obs.dtype == np.uint8 and obs.ndim == 3
+    img = env.render()
+    assert img.shape[2] == 3 and np.array_equal(img[..., 0], img[..., 2])  # the grey complex image, as RGB
+    env.close()
+
+
+def test_sensor_fast_overrides_a_scenario_that_renders():
+    from psvs_sim.scenario import load_scenario
+
+    scenario = load_scenario("paradigm1_random", sensor={"mode": "image"})
+    env = gym.make(ENV_ID, scenario=scenario, sensor="fast")
+    assert env.unwrapped.scenario.sensor.mode == "fast"
+    env.close()
+
+
+def test_a_start_inside_the_joint_limits_is_taken_as_given():
+    env = gym.make(ENV_ID)
+    base = env.unwrapped
+    lim = base.session.limits
+    q0 = 0.5 * (np.asarray(lim.lower) + np.asarray(lim.upper)) + 0.01
+    env.reset(seed=0, options={"q0": q0})
+    np.testing.assert_allclose(base.session.world.q, q0, rtol=0, atol=1e-12)
+    env.close()
+
+
+def test_an_env_made_without_the_registry_counts_the_lost_penalty_to_500_steps():
+    from psvs_sim.envs.servo import ServoEnv
+
+    env = ServoEnv(lost_timeout_s=0.3)
+    assert env.spec is None
+    _, info0 = env.reset(seed=2)
+    start_cost = -(info0["reward_position"] + info0["reward_orientation"])
+    away = np.array([0.0, 0.0, -1.0, 1.0, 0.0, 0.0], dtype=np.float32)
+    for steps in range(1, 500):
+        *_, term, _, info = env.step(away)
+        if term:
+            break
+    assert info["lost"] and info["reward_lost"] == pytest.approx(-start_cost * (500 - steps), rel=1e-12)
+    env.close()
