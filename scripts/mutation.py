@@ -68,12 +68,14 @@ TESTS = {
     "psvs_sim/envs/base.py": ["tests/envs/test_servo_env.py", "tests/envs/test_track_replay_envs.py"],
     "psvs_sim/envs/track.py": ["tests/envs/test_track_replay_envs.py",
                                "tests/envs/test_servo_rewards.py::test_reward_terms_are_the_true_errors_and_sum_to_the_reward"],
-    # the rewards' tests without the 20-seed comparison with PBVS (28 s), which asserts an ordering only
-    "psvs_sim/envs/servo.py": ["tests/envs/test_servo_env.py", "tests/envs/test_servo_episode.py"] + [
+    # the rewards' tests without the 20-seed comparison with PBVS (28 s), which asserts an ordering only;
+    # the fast, exact checks first (-x stops a killed mutant's run at its first failure)
+    "psvs_sim/envs/servo.py": [
         f"tests/envs/test_servo_rewards.py::{t}" for t in (
             "test_reward_terms_are_the_true_errors_and_sum_to_the_reward", "test_reward_weights_scale_their_terms",
             "test_state_observation_at_reset_is_the_new_episodes_truth",
-            "test_losing_the_target_costs_the_remaining_steps_at_the_start_error")],
+            "test_losing_the_target_costs_the_remaining_steps_at_the_start_error")
+    ] + ["tests/envs/test_servo_episode.py", "tests/envs/test_servo_env.py"],
     "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
