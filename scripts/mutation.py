@@ -57,6 +57,7 @@ TESTS = {
     "psvs_sim/sim/disturbances.py": ["tests/sim/test_disturbances_motions.py", "tests/sim/test_disturbances.py"],
     "psvs_sim/sim/world.py": ["tests/sim/test_world.py"],
     "psvs_sim/sim/report.py": ["tests/sim/test_report.py"],
+    "psvs_sim/sim/sensing.py": ["tests/sim/test_sensing.py"],
     "psvs_sim/optics/reconstruction.py": ["tests/optics/test_reconstruction.py"],
     "psvs_sim/optics/refraction.py": ["tests/optics/test_refraction.py"],
     "psvs_sim/optics/mirrors.py": ["tests/optics/test_mirrors.py"],
