@@ -58,8 +58,8 @@ def axial_shift_eq11(thickness: float, theta_i: float, n_glass: float) -> float:
     d = positive(thickness, "thickness", strict=False)
     theta_r = snell_angle(theta_i, _index(n_glass, "n_glass"))
     phi1 = np.pi / 2 - theta_i
-    if abs(np.cos(phi1)) < 1e-15:  # grazing plate: eq. 11 diverges
-        raise InvalidInputError("axial_shift_eq11: theta_i = 90 deg (ray parallel to the plate)")
+    if abs(np.cos(phi1)) < 1e-15:  # normal incidence: tan(phi1) in eq. 11 diverges
+        raise InvalidInputError("axial_shift_eq11: theta_i = 0 (normal incidence: phi1 = 90 deg, where tan(phi1) diverges)")
     return float(d / np.cos(theta_r) * (1.0 - np.sin(phi1 + theta_r) + np.cos(phi1 + theta_r) * np.tan(phi1)))
 
 
