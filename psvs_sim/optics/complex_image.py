@@ -10,7 +10,7 @@ from psvs_sim.errors import InvalidInputError
 def _image(img, name: str) -> np.ndarray:
     a = np.asarray(img)
     if a.dtype == np.uint8:
-        return a.astype(np.float32)
+        return a.astype(np.float64)
     if a.dtype == bool or not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
         raise InvalidInputError(f"{name} must be a uint8 or real-valued image, got dtype {a.dtype}")
     a = a.astype(np.float64)
