@@ -26,12 +26,17 @@ def _run(env, policy, seed, steps, **reset):
     return out
 
 
-def test_success_comes_after_the_hold_time_inside_both_tolerances():
-    env = gym.make(ENV_ID, success_tol_mm=2.0, success_tol_deg=0.8, success_hold_s=0.14)
+@pytest.mark.parametrize("tol_mm, tol_deg", [(2.0, 0.8), (6.0, 0.1)])  # the second: the position is inside first
+def test_success_comes_after_the_hold_time_inside_both_tolerances(tol_mm, tol_deg):
+    env = gym.make(ENV_ID, success_tol_mm=tol_mm, success_tol_deg=tol_deg, success_hold_s=0.14)
+    assert env.unwrapped.success_tol_m == tol_mm / 1e3 and env.unwrapped.success_tol_rad == math.radians(tol_deg)
     run = _run(env, psvs_sim.PBVSPolicy.for_env(env), 4, 500)
+    reset_info = run[0][1]
+    assert not (reset_info["lost"] or reset_info["is_success"] or reset_info["action_nonfinite"])
     since, expected = None, None
     for k, (_, info, r, term) in enumerate(run[1:], 1):
-        inside = info["true_position_error_mm"] < 2.0 and info["true_orientation_error_deg"] < 0.8
+        assert info["reward_lost"] == 0.0
+        inside = info["true_position_error_mm"] < tol_mm and info["true_orientation_error_deg"] < tol_deg
         since = (since if since is not None else info["sim_time_s"]) if inside else None
         if since is not None and info["sim_time_s"] - since >= 0.14 - 1e-9:
             expected = k
@@ -42,7 +47,43 @@ def test_success_comes_after_the_hold_time_inside_both_tolerances():
     assert not any(info["is_success"] for _, info, _, _ in before)
     assert all(info["reward_success"] == 0.0 for _, info, _, _ in before)
     # 0.14 s is 5 steps of 28 ms: inside on the first step of the hold and on 5 more
-    assert all(info["true_position_error_mm"] < 2.0 for _, info, _, _ in run[-6:])
+    assert all(info["true_position_error_mm"] < tol_mm for _, info, _, _ in run[-6:])
+    env.close()
+
+
+def test_a_zero_hold_time_succeeds_on_the_first_step_inside():
+    env = gym.make(ENV_ID, success_tol_mm=3.0, success_tol_deg=1.0, success_hold_s=0.0)
+    run = _run(env, psvs_sim.PBVSPolicy.for_env(env), 4, 500)
+    _, last, _, term = run[-1]
+    assert term and last["is_success"]
+    assert last["true_position_error_mm"] < 3.0 and last["true_orientation_error_deg"] < 1.0
+    assert not any(i["true_position_error_mm"] < 3.0 and i["true_orientation_error_deg"] < 1.0 for _, i, _, _ in run[1:-1])
+    env.close()
+
+
+def test_a_start_without_the_target_in_view_observes_no_estimate():
+    hidden = [{"led": k, "view": "both", "start_s": 0.0, "end_s": 1.0} for k in range(3)]
+    env = gym.make(ENV_ID, disturbances={"occlusions": hidden})
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (20,) and env.observation_space.contains(obs)
+    assert not info["tracked"] and obs[6] == 0.0
+    np.testing.assert_array_equal(obs[:6], np.zeros(6))
+    env.close()
+
+
+def test_the_state_observation_holds_the_tob_and_flange_poses_of_the_simulation():
+    from scipy.spatial.transform import Rotation
+
+    env = gym.make(ENV_ID, obs_mode="state")
+    obs, _ = env.reset(seed=1)
+    obs, *_ = env.step(np.full(6, 0.3, dtype=np.float32))
+    w = env.unwrapped.session.world
+    for at, T in ((18, w.T_world_tob), (25, w.T_world_flange())):
+        np.testing.assert_allclose(obs[at:at + 3], T[:3, 3], rtol=0, atol=1e-12)
+        q = obs[at + 3:at + 7]
+        # SciPy's (x, y, z, w) against MuJoCo's (w, x, y, z), up to the sign
+        expected = np.roll(Rotation.from_matrix(T[:3, :3]).as_quat(), 1)
+        assert min(np.abs(q - expected).max(), np.abs(q + expected).max()) < 1e-12
     env.close()
 
 
@@ -140,6 +181,9 @@ def test_the_spaces_are_the_documented_tables():
 
 def test_modes_given_as_strings_built_at_run_time_are_compared_by_value():
     """As read from a file or a command line: equal to the literals, other objects."""
+    env = gym.make(ENV_ID, obs_mode="".join(["po", "se"]))
+    assert env.reset(seed=0)[0].shape == (20,)
+    env.close()
     env = gym.make(ENV_ID, obs_mode="".join(["ima", "ge"]), render_mode="".join(["rgb_", "array"]),
                    render_camera="".join(["ps", "vs"]))
     obs, _ = env.reset(seed=0)

@@ -68,26 +68,31 @@ def _scalar(name):
     return next(s for s in SCALARS if s.name == name)
 
 
-@pytest.mark.parametrize("name", ["mirror3_offset_m", "mirror2_tilt_rad about Y", "sensor_tilt_rad tau_x"])
+#: SI per display unit, written out here rather than read from the Scalars under test
+SI_PER_UNIT = {"mm": 1e-3, "mrad": 1e-3, "1": 1.0}
+
+
+@pytest.mark.parametrize("name", ["mirror3_offset_m", "mirror2_tilt_rad about Y", "sensor_tilt_rad tau_x",
+                                  "splitter_thickness_error_m", "lens_distortion k1"])
 def test_a_row_is_its_definition_from_the_errors_of_the_built_psvs(rows, name):
     """The row restated from :func:`errors`: the central difference at h = |p| (p < 0, p > 0
     here), the first order S p and the simulated E(p) - E(0), in mm and degrees."""
     preset = PSVSConfig.realistic()
     drawing, s, z = preset.nominal(), _scalar(name), 0.5
-    p = s.value(preset)
+    p, si = s.value(preset), SI_PER_UNIT[s.unit]
     E = lambda v: errors(s.set(drawing, v), z, drawing)  # noqa: E731
     S = (E(abs(p)) - E(-abs(p))) / (2 * abs(p))
     first, simulated = S * p, E(p) - errors(drawing, z, drawing)
     deg, norm = np.degrees, np.linalg.norm
     expected = {
-        "unit": s.unit, "depth_mm": 500.0, "realistic_value": p / s.si_per_unit,
-        "depth_sensitivity_mm_per_unit": S[0] * s.si_per_unit * 1e3,
+        "unit": s.unit, "depth_mm": 500.0, "realistic_value": p / si,
+        "depth_sensitivity_mm_per_unit": S[0] * si * 1e3,
         "depth_first_order_mm": first[0] * 1e3, "depth_simulated_mm": simulated[0] * 1e3,
-        "pose_depth_sensitivity_mm_per_unit": S[3] * s.si_per_unit * 1e3,
+        "pose_depth_sensitivity_mm_per_unit": S[3] * si * 1e3,
         "pose_depth_first_order_mm": first[3] * 1e3, "pose_depth_simulated_mm": simulated[3] * 1e3,
         "pose_translation_first_order_mm": norm(first[1:4]) * 1e3,
         "pose_translation_simulated_mm": norm(simulated[1:4]) * 1e3,
-        "rotation_sensitivity_deg_per_unit": deg(norm(S[4:] * s.si_per_unit)),
+        "rotation_sensitivity_deg_per_unit": deg(norm(S[4:] * si)),
         "rotation_first_order_deg": deg(norm(first[4:])), "rotation_simulated_deg": deg(norm(simulated[4:])),
     }
     row = _row(rows, name, 500.0)
@@ -134,5 +139,9 @@ def test_the_steps_where_a_tolerance_is_zero_give_the_realistic_values_sensitivi
 
 def test_the_default_depths_and_the_scalars_are_fixed():
     assert DEPTHS_M == (0.5, 0.7, 0.9, 1.1, 1.3)  # the 500-1300 mm of the module docstring and the README
+    names = [s.name for s in SCALARS]
+    assert len(set(names)) == len(names) == 19  # every scalar tolerance of PSVSConfig, once
+    assert {"mirror2_offset_m", "mirror3_offset_m", "mirror4_offset_m", "sensor_tilt_rad tau_x",
+            "sensor_tilt_rad tau_y", "lens_distortion k3"} <= set(names)
     with pytest.raises(dataclasses.FrozenInstanceError):
         SCALARS[0].step = 1.0
