@@ -182,7 +182,7 @@ def test_the_spaces_are_the_documented_tables():
 def test_modes_given_as_strings_built_at_run_time_are_compared_by_value():
     """As read from a file or a command line: equal to the literals, other objects."""
     env = gym.make(ENV_ID, obs_mode="".join(["po", "se"]))
-    assert env.reset(seed=0)[0].shape == (20,)
+    assert env.observation_space.shape == env.reset(seed=0)[0].shape == (20,)
     env.close()
     env = gym.make(ENV_ID, obs_mode="".join(["ima", "ge"]), render_mode="".join(["rgb_", "array"]),
                    render_camera="".join(["ps", "vs"]))
