@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
+from psvs_sim.errors import InvalidInputError
+
 
 class EnvCache:
     """At most ``size`` envs by key, the least recently used closed when one more is made (or
@@ -13,7 +15,7 @@ class EnvCache:
 
     def __init__(self, size: int):
         if not (isinstance(size, int) and size >= 1):
-            raise ValueError(f"EnvCache keeps at least one env: size must be an integer >= 1, got {size!r}")
+            raise InvalidInputError(f"EnvCache keeps at least one env: size must be an integer >= 1, got {size!r}")
         self.size = size
         self._envs: OrderedDict = OrderedDict()
 
