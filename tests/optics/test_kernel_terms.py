@@ -39,6 +39,9 @@ def test_pair_terms_are_the_virtual_centres_of_each_case():
         # B: the right centre's x from the left centre's plane x = -b/2; l: its z above the left centre's
         assert np.isclose(B, o2[0] - o1[0]) and np.isclose(l, o2[2] - o1[2], atol=1e-15)
         assert (l == 0.0) == (case == 2)
+    # built: the unfolded centres leave the drawing's planes, yet case 2's l stays 0 (B = b + m + l)
+    f, cx, cy, b, B, l = (built := PSVSConfig.realistic(case=2)).pair_terms
+    assert l == 0.0 and B == built.effective_baseline_m and built.centres_m["right"][2] != -b / 2
 
 
 def test_kernel_K_is_a_contiguous_copy_of_K():
@@ -113,3 +116,65 @@ def test_each_face_crosses_the_real_axis_at_its_optical_path():
         assert (f.u_min[i, 0], f.u_max[i, 0], f.half_height[i, 0]) == (mr.u_min, mr.u_max, mr.half_height)
         assert np.array_equal(f.normal[i], mr.normal) and np.array_equal(f.axis_u[i], mr.axis_u)
     assert f.offset.shape == (len(names), 1) and f.u_centre.shape == (len(names), 1)
+    # a name is matched by value: one built at run time (not the interned literal) is the same face
+    back = faces(cfg, ("".join(["plate", "_back"]),))
+    assert np.array_equal(back.offset, f.offset[names.index("plate_back"):][:1])
+
+
+def _serves(**changes) -> bool:
+    """Whether the projection tables report that the mirrors serve every pixel (faces None)."""
+    return PSVSConfig(plate_thickness_m=0.0, **changes).projection_tables.faces is None
+
+
+def test_mirrors_sized_for_the_image_serve_it_with_the_slack_as_margin():
+    """Eqs. 2-3 size each mirror so that the rays of the image's outer edges (columns -0.5
+    and W - 0.5, at +-a) end exactly on its ends: without a plate the mirrors serve the image
+    once the margin reaches the 0.1 mm slack. An edge ray at tan t > tan a lands beyond the
+    receding end of the faces of one view (the left edge: splitter and mirror (2); the right
+    edge: mirrors (3) and (4)); on a 45-degree face through (0, 0, OB) its u is
+    sqrt2 OB t / (1 - t), so the margin must grow by sqrt2 OB (t / (1 - t) - tan a / (1 - tan a))
+    for the largest OB of that view: mirror (2)'s b/2 + Zs, mirror (4)'s b/2 + Z3."""
+    slack = 1e-4
+    assert not _serves(mirror_margin_m=slack * (1 - 1e-3)) and _serves(mirror_margin_m=slack * (1 + 1e-3))
+    cfg = PSVSConfig(plate_thickness_m=0.0)
+    tan_a, g = math.tan(cfg.system_half_fov_rad), lambda t: t / (1.0 - t)  # noqa: E731
+    t = (cfg.width_px / 2 + 1) / cfg.f_px  # the edge one pixel further out
+    for cx, ob in ((320.5, cfg.baseline_m / 2 + cfg.splitter_distance_m), (318.5, cfg.baseline_m / 2 + cfg.mirror3_distance_m)):
+        need = slack + math.sqrt(2.0) * ob * (g(t) - g(tan_a))
+        assert not _serves(mirror_margin_m=need * (1 - 1e-3), principal_point_px=(cx, 239.5)), cx
+        assert _serves(mirror_margin_m=need * (1 + 1e-3), principal_point_px=(cx, 239.5)), cx
+
+
+def test_the_image_top_or_bottom_edge_decides_when_the_principal_point_moves():
+    """The mirrors' half height exceeds the corner rays' height on them (eq. 4's 2 OB tan a
+    dominates here), so a higher principal point is served until the ray of the bottom
+    corner, at (W - 0.5, H - 0.5), reaches a face's half height less the slack. On a
+    45-degree face through (0, 0, OB), a ray (tx, ty, 1) with |tx| = tan a on the receding
+    side hits at Z = OB / (1 - tan a), so Y = OB ty / (1 - tan a): the threshold is
+    ty* = (1 - tan a) min over faces (h - slack) / OB, and cy* = H - 0.5 - f ty*; for the
+    top corner's row, -0.5, lowering the principal point: cy* = f ty* - 0.5."""
+    slack, margin = 1e-4, 2e-4
+    cfg = PSVSConfig(plate_thickness_m=0.0, mirror_margin_m=margin)
+    tan_a = math.tan(cfg.system_half_fov_rad)
+    ty = (1.0 - tan_a) * min((mr.half_height - slack) / mr.ob for mr in cfg.mirrors)
+    cy = cfg.height_px - 0.5 - cfg.f_px * ty
+    assert 200.0 < cy < 239.5  # the vertical sizing has room: the threshold lies above the centre
+    assert _serves(mirror_margin_m=margin, principal_point_px=(319.5, cy + 0.5))
+    assert not _serves(mirror_margin_m=margin, principal_point_px=(319.5, cy - 0.5))
+    cy = cfg.f_px * ty - 0.5
+    assert _serves(mirror_margin_m=margin, principal_point_px=(319.5, cy - 0.5))
+    assert not _serves(mirror_margin_m=margin, principal_point_px=(319.5, cy + 0.5))
+
+
+def test_the_plate_displaces_the_transmitted_rays_past_mirrors_sized_for_rays_through_o():
+    """Mirrors (3) and (4) are sized for rays through O, but the plate moves each transmitted
+    ray sideways (eq. 10): the margin the mirrors need beyond the slack (1.25 mm for the 3 mm
+    BK7 plate, by bisection) lies between the displacement of the axial ray, at 45 deg
+    incidence (1.00 mm), and that of the field's edge ray, at 45 deg + a (1.40 mm)."""
+    from psvs_sim.optics.refraction import lateral_displacement
+
+    slack, cfg = 1e-4, PSVSConfig()
+    m_axis = lateral_displacement(cfg.plate_thickness_m, math.pi / 4, cfg.plate_index)
+    m_edge = lateral_displacement(cfg.plate_thickness_m, math.pi / 4 + cfg.system_half_fov_rad, cfg.plate_index)
+    assert PSVSConfig(mirror_margin_m=slack + m_axis).projection_tables.faces is not None
+    assert PSVSConfig(mirror_margin_m=slack + m_edge).projection_tables.faces is None
