@@ -66,6 +66,8 @@ TESTS = {
     "psvs_sim/optics/tolerances.py": ["tests/optics/test_tolerances_unit.py", "tests/optics/test_tolerances.py"],
     "psvs_sim/optics/kernel_terms.py": ["tests/optics/test_kernel_terms.py", "tests/optics/test_projection.py",
                                         "tests/optics/test_reconstruction.py", "tests/optics/test_tolerances.py"],
+    "psvs_sim/optics/config.py": ["tests/optics/test_config.py", "tests/optics/test_kernel_terms.py",
+                                  "tests/optics/test_tolerances_unit.py", "tests/optics/test_tolerances.py"],
     "psvs_sim/optics/model_error.py": ["tests/optics/test_model_error.py"],
     "psvs_sim/optics/reconstruction.py": ["tests/optics/test_reconstruction.py"],
     "psvs_sim/optics/refraction.py": ["tests/optics/test_refraction.py"],
