@@ -110,6 +110,8 @@ def test_mirrors_are_sized_by_eq3_plus_margin():
         ({"width_px": 640.5}, "width_px"),
         ({"principal_point_px": (1.0, float("nan"))}, "principal_point_px"),
         ({"principal_point_px": (1.0,)}, r"principal_point_px must have shape \(2,\)"),
+        ({"baseline_m": None}, "baseline_m must be a number"),
+        ({"k": [0.5]}, "k must be a number"),
         ({"lens_distortion": (0.0, 0.0, 0.0, 0.0)}, r"lens_distortion must have shape \(5,\)"),
         ({"T_flange_cam": np.diag([1.0, 1.0, -1.0, 1.0])}, "T_flange_cam"),
         ({"fov_rad": math.radians(95.0)}, "fov_rad"),
@@ -198,13 +200,14 @@ def test_the_bundled_built_scenario_is_the_realistic_preset():
 def test_half_heights_follow_eq4_or_the_corner_rays():
     """Eq. 4 gives half a mirror's height as OB tan a; the corner rays, at (tan a, tan a H/W)
     on the receding side, reach Z = OB / (1 - tan a) and so Y = OB tan a (H / W) / (1 - tan a).
-    For 640 x 480 eq. 4 is the larger (H/W = 0.75 < 1 - tan a); for a square sensor the corner."""
-    for w, h in ((640, 480), (480, 480)):
-        c = PSVSConfig(width_px=w, height_px=h)
-        tan_a = math.tan(c.system_half_fov_rad)
+    For 640 x 480 eq. 4 is the larger (H/W = 0.75 < 1 - tan a); for a square sensor the corner.
+    A configured field of view 2a sizes them instead of the camera's."""
+    for w, h, fov in ((640, 480, None), (480, 480, None), (640, 480, 0.35)):
+        c = PSVSConfig(width_px=w, height_px=h, fov_rad=fov)
+        tan_a = math.tan(0.175 if fov else math.atan(w * c.pixel_pitch_m / (2 * c.focal_length_m)))
         for mr in c.mirrors:
             expect = mr.ob * tan_a * max(1.0, (h / w) / (1.0 - tan_a)) + c.mirror_margin_m
-            assert mr.half_height == pytest.approx(expect, rel=1e-12), (w, mr.name)
+            assert mr.half_height == pytest.approx(expect, rel=1e-12), (w, fov, mr.name)
 
 
 def test_housing_front_is_the_foremost_mirror_end():
@@ -334,3 +337,30 @@ def test_the_axis_points_must_land_on_the_sensor_to_its_outer_edges():
     for cx, cy in ((cx_min - 1e-3, 239.5), (cx_max + 1e-3, 239.5), (319.5, -0.5 - 1e-9), (319.5, c.height_px - 0.5 + 1e-9)):
         with pytest.raises(ConfigError, match="no longer share a field of view"):
             built(cx, cy)
+
+
+def test_the_fitted_centre_is_the_least_squares_point_of_the_grid_rays():
+    """centre_shift_fit_m is where the exit rays of a 17 x 13 grid over the pixel centres
+    (0..W-1, 0..H-1) meet best: the least-squares solution, by np.linalg.lstsq, of the stacked
+    (I - u u^T)(x - p) = 0 of those lines."""
+    from psvs_sim.optics.config import N_SPLITTER
+    from psvs_sim.optics.refraction import trace_plate
+
+    for c in (PSVSConfig(), PSVSConfig(principal_point_px=(300.0, 250.0))):
+        (cx, cy), f = c.principal_point, c.f_px
+        u, v = np.meshgrid(np.linspace(0, c.width_px - 1, 17), np.linspace(0, c.height_px - 1, 13))
+        rays = np.column_stack([(u.ravel() - cx) / f, (v.ravel() - cy) / f, np.ones(u.size)])
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        _, p, _ = trace_plate(rays, N_SPLITTER, c.plate_thickness_m, c.plate_index, (0, 0, c.splitter_distance_m))
+        P = np.eye(3) - rays[:, :, None] * rays[:, None, :]
+        x = np.linalg.lstsq(P.reshape(-1, 3), np.einsum("nij,nj->ni", P, p).ravel(), rcond=None)[0]
+        assert np.allclose(c.centre_shift_fit_m, x, rtol=0, atol=1e-13)
+
+
+def test_a_built_psvs_keeps_the_configured_centre_model_for_a_plate_as_drawn():
+    """Mirror tolerances alone leave the plate as drawn: its shift is eq. 10-11's (m, 0, l)
+    under centre_model "eq11", the fit's under "fit"."""
+    built = PSVSConfig(centre_model="eq11", mirror2_offset_m=1e-5)
+    assert np.array_equal(built.built_plate_shift_m, [built.m_m, 0.0, built.l_m])
+    fit = PSVSConfig(mirror2_offset_m=1e-5)
+    assert np.array_equal(fit.built_plate_shift_m, [fit.centre_shift_fit_m[0], 0.0, fit.l_fit_m])
