@@ -170,13 +170,61 @@ def test_solver_converges_near_the_housing_and_far_off_axis():
     uv = project_exact(c, pts).uv[1]
     solved = np.isfinite(uv[:, 0])
     assert solved.mean() > 0.9
-    q = pts[solved] - c.right_translation_m
-    d = np.column_stack([(uv[solved] - c.K[:2, 2]) / c.f_px, np.ones(solved.sum())])
+    assert _traced_miss(c, pts[solved], uv[solved]).max() < 1e-12
+
+
+def _traced_miss(c, pts, uv):
+    """Distance of each point from the exit line, out of the plate, of the real camera ray
+    of its right-view pixel (vector Snell by refraction.trace_plate)."""
+    q = pts - c.right_translation_m
+    d = np.column_stack([(uv - c.K[:2, 2]) / c.f_px, np.ones(len(uv))])
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     _, exit_, _ = trace_plate(d, N_SPLITTER, c.plate_thickness_m, c.plate_index, c.mirrors[0].centre)
     r = q - exit_
-    miss = np.linalg.norm(r - (r * d).sum(1, keepdims=True) * d, axis=1)
-    assert miss.max() < 1e-12
+    return np.linalg.norm(r - (r * d).sum(1, keepdims=True) * d, axis=1)
+
+
+def test_three_fixed_point_steps_and_one_newton_step_solve_every_point_beyond_the_housing(monkeypatch):
+    """The solver's claim: beyond the housing front, in the field of view and far outside it
+    (|x| up to 3 z), three fixed-point steps and one Newton step are exact; with the extra
+    Newton steps switched off every point beyond the plate is still solved, to 1e-12 m."""
+    c = PSVSConfig(case=1)
+    rng = np.random.default_rng(2)
+    z = rng.uniform(c.housing_front_m, 3.0, 3000)
+    pts = np.column_stack([rng.uniform(-3, 3, 3000) * z, rng.uniform(-1, 1, 3000) * z, z])
+    tab = c.projection_tables
+    beyond = tab.n @ (pts.T - tab.t_right) > tab.dp  # x < -z is behind the 45-degree plate
+    monkeypatch.setattr(proj, "_EXTRA_NEWTON_STEPS", 0)
+    uv = project_exact(c, pts).uv[1]
+    assert np.array_equal(np.isfinite(uv[:, 0]), beyond) and beyond.mean() > 0.6
+    assert _traced_miss(c, pts[beyond], uv[beyond]).max() < 1e-12
+
+
+def test_points_between_the_plate_and_the_housing_need_the_extra_newton_steps(monkeypatch):
+    """Inside the housing (hidden, but their pixels are still given) the first Newton step
+    can be too large: the extra steps solve every point beyond the plate exactly, and without
+    them some are left unsolved."""
+    c = PSVSConfig(case=1)
+    rng = np.random.default_rng(4)
+    z = rng.uniform(0.0, c.housing_front_m, 4000)
+    pts = np.column_stack([rng.uniform(-1, 1, 4000) * z, rng.uniform(-0.3, 0.3, 4000) * z, z])
+    tab = c.projection_tables
+    beyond = tab.n @ (pts.T - tab.t_right) > tab.dp
+    uv = project_exact(c, pts).uv[1]
+    assert np.array_equal(np.isfinite(uv[:, 0]), beyond) and 0.3 < beyond.mean() < 0.9
+    assert _traced_miss(c, pts[beyond], uv[beyond]).max() < 1e-12
+    monkeypatch.setattr(proj, "_EXTRA_NEWTON_STEPS", 0)
+    assert 0 < (beyond & ~np.isfinite(project_exact(c, pts).uv[1][:, 0])).sum()
+
+
+def test_a_point_straight_ahead_of_a_virtual_centre_is_on_the_principal_column():
+    """P - O_view = (0, Y, Z): u = cx and v = cy + f Y / Z exactly, in both projections."""
+    c = PSVSConfig(plate_thickness_m=0.0)
+    for k, view in enumerate(("left", "right")):
+        P = c.centres_m[view] + np.array([0.0, 0.02, 0.5])
+        for pr in (project_pinhole(c, P), project_exact(c, P)):
+            assert pr.uv[k, 0, 0] == c.K[0, 2]
+            assert pr.uv[k, 0, 1] == pytest.approx(c.K[1, 2] + c.f_px * 0.02 / 0.5, rel=1e-14)
 
 
 @pytest.mark.parametrize("case", [1, 2])
