@@ -116,7 +116,9 @@ def test_mirrors_are_sized_by_eq3_plus_margin():
         ({"T_flange_cam": np.diag([1.0, 1.0, -1.0, 1.0])}, "T_flange_cam"),
         ({"fov_rad": math.radians(95.0)}, "fov_rad"),
         ({"focal_length_m": 0.002}, "field of view"),  # 116 deg: 45-degree mirrors cannot serve it
-        ({"baseline_m": 0.02}, "baseline_m"),  # mirrors (1) and (2) would overlap
+        ({"baseline_m": 0.02}, r"mirrors \(1\) and \(2\) sized .*2a=22\.25 deg overlap"),  # 2 atan(320 / 1627.6)
+        ({"fov_rad": 1.2}, r"2a=68\.75 deg overlap"),  # a field below 90 deg passes its own check, not the layout's
+        ({"mirror_margin_m": 10.5}, "mirror_margin_m must be at most 10"),
         ({"mirror3_distance_m": 0.05}, "mirror3_distance_m"),  # overlaps the splitter
         ({"mirror3_distance_m": 0.3}, "mirror3_distance_m"),  # blocks the reflected view
     ],
@@ -158,11 +160,14 @@ def test_bad_files_are_file_format_errors(tmp_path):
         "negative.json": json.dumps({**doc, "config": {**doc["config"], "baseline_m": -1}}),
         "unknown.json": json.dumps({**doc, "config": {**doc["config"], "mirror5": 1}}),
         "type.json": json.dumps({**doc, "config": {**doc["config"], "T_flange_cam": "identity"}}),
+        "units.json": json.dumps({**doc, "units": {**doc["units"], "baseline_m": "mm"}}),
     }
     for name, text in cases.items():
         (tmp_path / name).write_text(text)
         with pytest.raises(FileFormatError):
             PSVSConfig.load(tmp_path / name)
+    with pytest.raises(FileFormatError, match=r"units\.baseline_m' must be 'm', got 'mm'"):
+        PSVSConfig.load(tmp_path / "units.json")
     with pytest.raises(FileFormatError, match="no such file"):
         PSVSConfig.load(tmp_path / "missing.json")
 
@@ -275,6 +280,9 @@ def test_messages_give_the_offending_figures():
         PSVSConfig(focal_length_m=0.002)
     with pytest.raises(ConfigError, match=r"radius 0\.2357, inside the sensor's corner \(radius 0\.2458\)"):
         PSVSConfig(lens_distortion=(-6.0, 0.0, 0.0, 0.0, 0.0))
+    # off centre the far corner decides: hypot(639.5 - 300, 479.5 - 200) / 1627.6 = 0.2702
+    with pytest.raises(ConfigError, match=r"\(radius 0\.2702\)"):
+        PSVSConfig(lens_distortion=(-6.0, 0.0, 0.0, 0.0, 0.0), principal_point_px=(300.0, 200.0))
 
 
 @pytest.mark.parametrize("name", ["width_px", "height_px"])
@@ -342,19 +350,24 @@ def test_the_axis_points_must_land_on_the_sensor_to_its_outer_edges():
 def test_the_fitted_centre_is_the_least_squares_point_of_the_grid_rays():
     """centre_shift_fit_m is where the exit rays of a 17 x 13 grid over the pixel centres
     (0..W-1, 0..H-1) meet best: the least-squares solution, by np.linalg.lstsq, of the stacked
-    (I - u u^T)(x - p) = 0 of those lines."""
+    (I - u u^T)(x - p) = 0 of those lines; built_plate_shift_m likewise through the plate as
+    built (tilted, thicker)."""
     from psvs_sim.optics.config import N_SPLITTER
     from psvs_sim.optics.refraction import trace_plate
 
-    for c in (PSVSConfig(), PSVSConfig(principal_point_px=(300.0, 250.0))):
+    tilted = PSVSConfig(splitter_tilt_rad=(2e-3, -1e-3), splitter_thickness_error_m=5e-5, principal_point_px=(310.0, 230.0))
+    for c, normal, thickness, fit in ((PSVSConfig(), N_SPLITTER, 0.003, "centre_shift_fit_m"),
+                                      (PSVSConfig(principal_point_px=(300.0, 250.0)), N_SPLITTER, 0.003, "centre_shift_fit_m"),
+                                      (tilted, tilted.plate_normal, 0.003 + 5e-5, "built_plate_shift_m")):
         (cx, cy), f = c.principal_point, c.f_px
         u, v = np.meshgrid(np.linspace(0, c.width_px - 1, 17), np.linspace(0, c.height_px - 1, 13))
         rays = np.column_stack([(u.ravel() - cx) / f, (v.ravel() - cy) / f, np.ones(u.size)])
         rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-        _, p, _ = trace_plate(rays, N_SPLITTER, c.plate_thickness_m, c.plate_index, (0, 0, c.splitter_distance_m))
+        _, p, _ = trace_plate(rays, normal, thickness, c.plate_index, (0, 0, c.splitter_distance_m))
         P = np.eye(3) - rays[:, :, None] * rays[:, None, :]
         x = np.linalg.lstsq(P.reshape(-1, 3), np.einsum("nij,nj->ni", P, p).ravel(), rcond=None)[0]
-        assert np.allclose(c.centre_shift_fit_m, x, rtol=0, atol=1e-13)
+        assert np.allclose(getattr(c, fit), x, rtol=0, atol=1e-13), fit
+    assert np.abs(tilted.built_plate_shift_m - tilted.nominal().centre_shift_fit_m).max() > 1e-6
 
 
 def test_a_built_psvs_keeps_the_configured_centre_model_for_a_plate_as_drawn():
