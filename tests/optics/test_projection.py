@@ -195,8 +195,10 @@ def test_three_fixed_point_steps_and_one_newton_step_solve_every_point_beyond_th
     tab = c.projection_tables
     beyond = tab.n @ (pts.T - tab.t_right) > tab.dp  # x < -z is behind the 45-degree plate
     monkeypatch.setattr(proj, "_EXTRA_NEWTON_STEPS", 0)
-    uv = project_exact(c, pts).uv[1]
+    pr = project_exact(c, pts)
+    uv = pr.uv[1]
     assert np.array_equal(np.isfinite(uv[:, 0]), beyond) and beyond.mean() > 0.6
+    assert not pr.visible[1, ~beyond].any()  # no ray: not seen, though beyond the housing front
     assert _traced_miss(c, pts[beyond], uv[beyond]).max() < 1e-12
 
 
@@ -251,3 +253,24 @@ def test_pinhole_equals_opencv_with_the_virtual_centres(case):
         assert 50 < pr.visible[k].sum() < len(pts) - 50
     un = proj.project_pinhole_unchecked(c, pts)
     assert np.array_equal(un.uv, pr.uv, equal_nan=True) and np.array_equal(un.visible, pr.visible)
+
+
+def test_ray_pixel_is_k_times_the_direction_and_the_sensor_includes_its_outer_edges():
+    """ray_pixel against K d / (K d)_3 for a general K (skew, a last row that is not
+    (0, 0, 1)); the on-sensor test includes its bounds -0.5 and u_hi, v_hi (binary fractions:
+    f = 1024 and directions of k / 1024 land exactly on them); no ray is neither a pixel nor
+    on the sensor."""
+    K = np.array([[900.0, 3.0, 320.0], [2.0, 950.0, 240.0], [1e-4, -2e-4, 1.1]])
+    rng = np.random.default_rng(5)
+    for d in rng.uniform([-0.3, -0.3, 0.5], [0.3, 0.3, 2.0], (50, 3)):
+        h = K @ d
+        u, v, _ = proj.ray_pixel(K, d[0], d[1], d[2], True, 639.5, 479.5)
+        assert (u, v) == pytest.approx((h[0] / h[2], h[1] / h[2]), rel=1e-13)
+    E = np.array([[1024.0, 0.0, 0.5], [0.0, 1024.0, 0.5], [0.0, 0.0, 1.0]])  # u = 1024 dx / dz + 0.5
+    on = lambda dx, dy: proj.ray_pixel(E, dx, dy, 1.0, True, 3.5, 2.5)[2]  # noqa: E731
+    assert on(-1 / 1024, 0.0) and on(3 / 1024, 0.0) and on(0.0, -1 / 1024) and on(0.0, 2 / 1024)
+    step = 2.0**-30
+    assert not (on(-1 / 1024 - step, 0.0) or on(3 / 1024 + step, 0.0) or on(0.0, -1 / 1024 - step) or on(0.0, 2 / 1024 + step))
+    assert not on(0.0, -1.1 / 1024)
+    u, v, seen = proj.ray_pixel(E, 0.0, 0.0, 1.0, False, 3.5, 2.5)
+    assert np.isnan(u) and np.isnan(v) and seen is False
