@@ -274,3 +274,45 @@ def test_ray_pixel_is_k_times_the_direction_and_the_sensor_includes_its_outer_ed
     assert not on(0.0, -1.1 / 1024)
     u, v, seen = proj.ray_pixel(E, 0.0, 0.0, 1.0, False, 3.5, 2.5)
     assert np.isnan(u) and np.isnan(v) and seen is False
+
+
+def _right_view_clearance(c, uv):
+    """Traced through the physical right view: the smallest margin (m, negative outside) by
+    which the real camera ray of pixel ``uv`` stays inside the splitter's front face, the
+    plate's back face (the splitter's rectangle one thickness along its normal), mirror (3)
+    and mirror (4)."""
+    m1, _, m3, m4 = c.mirrors
+    d = pixel_ray(c, uv)
+    d /= np.linalg.norm(d)
+    entry, exit_, _ = trace_plate(d[None], N_SPLITTER, c.plate_thickness_m, c.plate_index, m1.centre)
+    hit3, d3 = reflect(exit_[0], d, N_RIGHT, m3.centre)
+    hit4, _ = reflect(hit3, d3, N_RIGHT, m4.centre)
+    margins = []
+    for hit, mr, centre in ((entry[0], m1, m1.centre), (exit_[0], m1, m1.centre + c.plate_thickness_m * N_SPLITTER),
+                            (hit3, m3, m3.centre), (hit4, m4, m4.centre)):
+        u = (hit - centre) @ mr.axis_u
+        margins += [u - mr.u_min, mr.u_max - u, mr.half_height - abs(hit[1] - centre[1])]
+    return min(margins)
+
+
+def test_vignetting_of_the_right_view_is_where_its_traced_ray_leaves_a_face():
+    """Mirrors sized for a 16-degree field, no margin, the 3 mm plate: along rows of scene
+    points the right view's exact visibility ends (bisection to 1e-12 m) where the physically
+    traced ray through plate, mirror (3) and mirror (4) touches a face's edge (1e-9 m)."""
+    c = PSVSConfig(fov_rad=math.radians(16.0), mirror_margin_m=0.0)
+    assert not proj.mirrors_serve_image(c)
+    seen = lambda x, y, z: project_exact(c, [x, y, z]).visible[1, 0]  # noqa: E731
+    edges = 0
+    for y, z in ((0.0, 0.6), (0.05, 0.8), (-0.08, 1.2), (0.03, 0.5)):
+        inside = c.centres_m["right"][0]
+        for outside in (inside - 0.6 * z, inside + 0.6 * z):
+            lo, hi = inside, outside
+            assert seen(lo, y, z) and not seen(hi, y, z)
+            while abs(hi - lo) > 1e-12:
+                mid = (lo + hi) / 2
+                lo, hi = (mid, hi) if seen(mid, y, z) else (lo, mid)
+            uv = project_exact(c, [lo, y, z]).uv[1, 0]
+            if -0.5 < uv[0] < c.width_px - 0.5 and -0.5 < uv[1] < c.height_px - 0.5:  # a face, not the sensor's edge
+                assert abs(_right_view_clearance(c, uv)) < 1e-9, (y, z, outside)
+                edges += 1
+    assert edges >= 6
