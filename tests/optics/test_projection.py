@@ -316,3 +316,32 @@ def test_vignetting_of_the_right_view_is_where_its_traced_ray_leaves_a_face():
                 assert abs(_right_view_clearance(c, uv)) < 1e-9, (y, z, outside)
                 edges += 1
     assert edges >= 6
+
+
+def test_the_housing_front_hides_what_lies_at_or_before_it():
+    """A point straight ahead of the left virtual centre is on the sensor (u = cx); it is
+    seen only strictly beyond the housing front, in both projections."""
+    c = PSVSConfig()
+    front, x = c.housing_front_m, c.centres_m["left"][0]
+    pts = [[x, 0.0, front - 1e-3], [x, 0.0, front], [x, 0.0, np.nextafter(front, 1.0)]]
+    for pr in (project_exact(c, pts), project_pinhole(c, pts)):
+        assert np.all(np.abs(pr.uv[0, :, 0] - c.K[0, 2]) < 1e-9)
+        assert pr.visible[0].tolist() == [False, False, True]
+
+
+def test_a_point_on_a_virtual_cameras_plane_has_no_pixel():
+    """Z = -b/2 is the left virtual camera's own plane (its centre (-b/2, 0, -b/2), rotation
+    the identity, also with a lens model): no ray, NaN pixels, in every projection."""
+    for c in (PSVSConfig(), PSVSConfig(lens_distortion=(-0.08, 0.1, 0.0, 0.0, 0.0))):
+        P = [0.03, 0.01, c.centres_m["left"][2]]
+        for pr in (project_exact(c, P), project_pinhole(c, P)):
+            assert np.isnan(pr.uv[0, 0]).all() and not pr.visible[0, 0]
+
+
+def test_a_point_on_the_plate_normal_through_the_unfolded_centre_is_the_normals_pixel():
+    """Unfolded, q = t n (on the plate's normal through O) is reached by the ray along n
+    itself (normal incidence, no refraction): its pixel is K n, u = cx + f, v = cy."""
+    c = PSVSConfig()
+    P = c.right_translation_m + 0.5 * N_SPLITTER
+    u, v = project_exact(c, P).uv[1, 0]
+    assert u == pytest.approx(c.K[0, 2] + c.f_px, rel=1e-12) and v == pytest.approx(c.K[1, 2], abs=1e-9)
