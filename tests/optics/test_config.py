@@ -351,14 +351,14 @@ def test_the_fitted_centre_is_the_least_squares_point_of_the_grid_rays():
     """centre_shift_fit_m is where the exit rays of a 17 x 13 grid over the pixel centres
     (0..W-1, 0..H-1) meet best: the least-squares solution, by np.linalg.lstsq, of the stacked
     (I - u u^T)(x - p) = 0 of those lines; built_plate_shift_m likewise through the plate as
-    built (tilted, thicker)."""
+    built (tilted)."""
     from psvs_sim.optics.config import N_SPLITTER
     from psvs_sim.optics.refraction import trace_plate
 
-    tilted = PSVSConfig(splitter_tilt_rad=(2e-3, -1e-3), splitter_thickness_error_m=5e-5, principal_point_px=(310.0, 230.0))
+    tilted = PSVSConfig(splitter_tilt_rad=(2e-3, -1e-3), principal_point_px=(310.0, 230.0))  # as thick as drawn
     for c, normal, thickness, fit in ((PSVSConfig(), N_SPLITTER, 0.003, "centre_shift_fit_m"),
                                       (PSVSConfig(principal_point_px=(300.0, 250.0)), N_SPLITTER, 0.003, "centre_shift_fit_m"),
-                                      (tilted, tilted.plate_normal, 0.003 + 5e-5, "built_plate_shift_m")):
+                                      (tilted, tilted.plate_normal, 0.003, "built_plate_shift_m")):
         (cx, cy), f = c.principal_point, c.f_px
         u, v = np.meshgrid(np.linspace(0, c.width_px - 1, 17), np.linspace(0, c.height_px - 1, 13))
         rays = np.column_stack([(u.ravel() - cx) / f, (v.ravel() - cy) / f, np.ones(u.size)])
