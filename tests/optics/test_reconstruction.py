@@ -179,6 +179,13 @@ def test_bad_shapes_and_many_bad_rows_are_named():
         reconstruct(c, left[:1], left - [10.0, 0.0])  # the left one shorter as well
     with pytest.raises(InvalidInputError, match=r"uv_left must have shape \(2,\) or \(N, 2\)"):
         reconstruct(c, np.zeros((2, 3)), np.zeros((2, 3)))
+    with pytest.raises(InvalidInputError, match=r"uv_left must have shape \(2,\) or \(N, 2\), got \(\)"):
+        reconstruct(c, 330.0, 300.0)  # a number is not a pixel
+    # the mode is matched by value: one built at run time raises as the literal does
+    with pytest.raises(InvalidInputError, match="disparity"):
+        reconstruct(c, left - [40.0, 0.0], left, invalid="".join(["ra", "ise"]))
+    with pytest.raises(InvalidInputError, match="in front of the virtual cameras"):
+        depth_error(c, c.centres_m["left"][2], 1.0)  # on the virtual centres' plane: Z' = 0
     # Seven bad rows: the message shows the first five and says there are more.
     bad = np.tile([[300.0, 240.0]], (7, 1))
     with pytest.raises(InvalidInputError, match=r"at rows \[0, 1, 2, 3, 4\] \.\.\.$"):
