@@ -345,3 +345,25 @@ def test_a_point_on_the_plate_normal_through_the_unfolded_centre_is_the_normals_
     P = c.right_translation_m + 0.5 * N_SPLITTER
     u, v = project_exact(c, P).uv[1, 0]
     assert u == pytest.approx(c.K[0, 2] + c.f_px, rel=1e-12) and v == pytest.approx(c.K[1, 2], abs=1e-9)
+
+
+@pytest.mark.parametrize("changes", [{}, {"lens_distortion": (-0.08, 0.1, 2e-4, -1e-4, 0.0), "sensor_tilt_rad": (1.5e-3, -1e-3)},
+                                     {"mirror3_tilt_rad": (3e-4, -2e-4)}])
+def test_a_point_is_seen_exactly_when_its_pixel_is_on_the_sensor(changes):
+    """Points whose pixels sweep across each edge of the sensor in 0.05 px steps (drawn, with
+    a lens and tilted sensor, built): each projection's visibility is its own pixel lying in
+    -0.5 <= u <= W - 0.5, -0.5 <= v <= H - 0.5 (the mirrors serve the whole image)."""
+    c = PSVSConfig(**changes)
+    W, H, z = c.width_px, c.height_px, 0.8
+    s = np.arange(-3.0, 3.0001, 0.05)
+    px = np.vstack([np.column_stack([e + s, np.full(s.size, H / 2)]) for e in (-0.5, W - 0.5)]
+                   + [np.column_stack([np.full(s.size, W / 2), e + s]) for e in (-0.5, H - 0.5)])
+    Kinv = np.linalg.inv(c.K)
+    for k, view in enumerate(("left", "right")):
+        rays = (Kinv @ np.column_stack([px, np.ones(len(px))]).T).T
+        pts = c.centres_m[view] + rays * (z - c.centres_m[view][2])
+        for pr in (project_exact(c, pts), project_pinhole(c, pts)):
+            u, v = pr.uv[k, :, 0], pr.uv[k, :, 1]
+            on = (u >= -0.5) & (u <= W - 0.5) & (v >= -0.5) & (v <= H - 0.5)
+            assert np.array_equal(pr.visible[k], on), view
+            assert 0.3 < on.mean() < 0.7  # the sweeps cross the edges
