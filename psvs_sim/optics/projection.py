@@ -96,7 +96,7 @@ def _lens_sensor_kernel(K, dist, M, d, ahead, u_hi, v_hi):
     return uv, on
 
 
-def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray, npts: int) -> tuple[np.ndarray, np.ndarray]:
+def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pixels (2, N, 2) and on-sensor flags (2, N) of the camera-frame ray directions
     d (3, 2N) (left views, then right views); NaN pixels where ``ahead`` is False
     (:func:`ray_pixel`, or :func:`lens_pixel` for a lens that distorts or a tilted sensor).
@@ -130,7 +130,7 @@ def _project_built_pinhole(config: PSVSConfig, points_cam: np.ndarray) -> Projec
     p = np.asarray(points_cam, float).T
     d = np.concatenate([T[:3, :3].T @ (p - T[:3, 3:]) for T in config.virtual_camera_poses().values()], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv, vis = _sensor(config, d, d[2] > 0.0, p.shape[1])
+        uv, vis = _sensor(config, d, d[2] > 0.0)
     vis &= p[2] > config.housing_front_m
     return Projection(uv, vis)
 
@@ -234,7 +234,7 @@ def project_exact(config: PSVSConfig, points_cam) -> Projection:
         d = np.concatenate([d_left, d_right], axis=1)  # (3, 2N): left | right
         ahead = d[2] > 0.0
         ahead[npts:] &= solved
-        uv, vis = _sensor(config, d, ahead, npts)
+        uv, vis = _sensor(config, d, ahead)
         vis &= p[2] > config.housing_front_m
         if tab.faces is not None:  # mirrors smaller than the image: test every face
             zero = np.zeros_like(d_left)
