@@ -57,7 +57,9 @@ def _radius_px(gray: np.ndarray, full: float, blob: Blob) -> float:
     h, w = gray.shape
     x0, x1 = int(max(np.floor(uc - r0 / 2), 0)), int(min(np.ceil(uc + r0 / 2) + 1, w))
     y0, y1 = int(max(np.floor(vc - r0 / 2), 0)), int(min(np.ceil(vc + r0 / 2) + 1, h))
-    level = float(np.median(gray[y0:y1, x0:x1])) / full - blob.background
+    # In float32, as the detector's background: a window at the background is then level 0,
+    # not a rounding residue that would make the radius absurd.
+    level = float(np.median(gray[y0:y1, x0:x1].astype(np.float32))) / full - blob.background
     if level <= 0:
         return r0
     return float(np.sqrt(blob.flux / level / np.pi))

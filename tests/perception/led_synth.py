@@ -34,3 +34,37 @@ def spot_image(points_uv, width=640, height=480, sigma_px=1.6, amplitude=0.45, b
     if dtype == np.uint16:
         return np.round(img * 65535).astype(np.uint16)
     return img.astype(dtype)
+
+
+def pattern_image(config, T_cam_pattern, pattern, level=0.8, background=0.03, lighting=(0.0, 0.0), drop=(),
+                  supersample=8):
+    """(H, W) float complex image of the circles of ``pattern`` at ``T_cam_pattern`` (a
+    plane facing the camera), each a flat disc drawn with its pixel coverage (``supersample``
+    squared samples a pixel) at its pinhole centre and radius in each view, the views
+    blended like the PSVS. ``lighting`` (gu, gv): the board's light changes by that fraction
+    a pixel across the image (uneven lighting); ``drop``: circle indices left out (occluded).
+    Returns the image and the circles' true centres in the camera frame."""
+    from psvs_sim.geometry import transform_points
+    from psvs_sim.optics import project_pinhole
+
+    centres = transform_points(T_cam_pattern, pattern.centres())
+    edge = centres + T_cam_pattern[:3, 0] * pattern.diameter_m / 2
+    uv_c, uv_e = project_pinhole(config, centres).uv, project_pinhole(config, edge).uv
+    w, h = config.width_px, config.height_px
+    img = np.zeros((h, w))
+    offs = (np.arange(supersample) + 0.5) / supersample - 0.5
+    for view, weight in ((0, config.k), (1, 1.0 - config.k)):
+        for i, ((u, v), e) in enumerate(zip(uv_c[view], uv_e[view])):
+            if i in drop:
+                continue
+            r = float(np.linalg.norm(e - (u, v)))
+            xs = np.arange(max(int(u - r) - 1, 0), min(int(u + r) + 3, w))
+            ys = np.arange(max(int(v - r) - 1, 0), min(int(v + r) + 3, h))
+            sx = (xs[:, None] + offs[None, :]).ravel()
+            sy = (ys[:, None] + offs[None, :]).ravel()
+            inside = (sx[None, :] - u) ** 2 + (sy[:, None] - v) ** 2 <= r * r
+            cover = inside.reshape(len(ys), supersample, len(xs), supersample).mean(axis=(1, 3))
+            img[np.ix_(ys, xs)] += weight * level * cover
+    uu, vv = np.meshgrid(np.arange(w) - (w - 1) / 2, np.arange(h) - (h - 1) / 2)
+    img *= 1.0 + lighting[0] * uu + lighting[1] * vv
+    return np.clip(img + background, 0.0, 1.0), centres

@@ -6,15 +6,126 @@ import json
 import numpy as np
 import pytest
 
+from led_synth import pattern_image
+
 from psvs_sim.cli import main
 from psvs_sim.geometry import make_pose, rot_z
-from psvs_sim.optics import PSVSConfig
-from psvs_sim.perception.pattern import measure_pattern
+from psvs_sim.optics import PSVSConfig, project_pinhole
+from psvs_sim.perception.detection import brightness, detect_blobs
+from psvs_sim.perception.pattern import PATTERN_DETECTOR, _radius_px, _rows, measure_pattern
 from psvs_sim.targets import CirclePattern
 
 CFG = PSVSConfig()
 PATTERN = CirclePattern(board_margin_m=0.12)
 
+
+# Synthetic complex images (tests/perception/led_synth.py): flat discs drawn with their
+# pixel coverage at their pinhole centres and radii, so every quantity has an exact truth.
+# They come first: fast, so a mutation run (pytest -x) stops on them before the renders.
+
+def _synthetic(pattern, T, **kw):
+    img, truth = pattern_image(CFG, T, pattern, **kw)
+    return measure_pattern(CFG, img, pattern), truth
+
+
+def test_synthetic_pattern_each_circle_and_the_disparity_against_the_truth():
+    z = 0.6
+    m, truth = _synthetic(CirclePattern(), make_pose(rot_z(0.03), [0.01, -0.005, z]))
+    assert m.n_blobs == 30 and m.n_pairs == 15 and m.row_count == 5 and m.complete
+    # About 3x the measured errors: centres 15 um, diameters 1.0 um, centre distance 1.1 um,
+    # depth 1.8 um; the mean disparity u_left - u_right against the circle centres' pinhole
+    # images 0.0007 px (a disc's centroid is its centre's image on a plane facing the camera).
+    nearest = np.linalg.norm(m.centres_cam[:, None] - truth[None], axis=2).min(axis=0)
+    assert nearest.max() < 45e-6
+    assert np.abs(m.diameters_m - 0.010).max() < 3e-6
+    assert abs(m.center_distance_m - 0.080) < 3.5e-6 and abs(m.depth_m - z) < 6e-6
+    uv = project_pinhole(CFG, truth).uv
+    assert abs(m.mean_disparity_px - np.mean(uv[0, :, 0] - uv[1, :, 0])) < 0.002
+
+
+def test_the_middle_row_is_measured_whatever_the_other_rows_lack():
+    """Five rows with a circle hidden in rows 1 and 3: the middle row (2) is still whole,
+    so the first-to-last distance is measured, and it is that row's (4 spacings)."""
+    pattern = CirclePattern(rows=5, cols=5)
+    m, _ = _synthetic(pattern, make_pose(np.eye(3), [0.0, 0.0, 0.6]), drop=(6, 18))
+    assert m.n_pairs == 23 and m.row_count == 5
+    assert abs(m.center_distance_m - 0.080) < 1.5e-6  # measured 0.4 um
+
+
+def test_rows_of_a_rolled_pattern_split_at_half_the_row_pitch():
+    """Two columns rolled by asin(0.38) at 0.35 m: within a row the image v steps by 0.38
+    of the row pitch (f s / (Z + B/2), the left virtual camera's depth), between rows by
+    cos - sin = 0.545 of it; half the pitch tells them apart, and both rows of two are found."""
+    pattern = CirclePattern(rows=3, cols=2)
+    m, _ = _synthetic(pattern, make_pose(rot_z(np.arcsin(0.38)), [0.0, 0.0, 0.35]))
+    assert m.n_pairs == 6 and m.row_count == 2
+    assert abs(m.center_distance_m - 0.020) < 1.5e-6  # measured 0.5 um
+
+
+
+def test_a_single_circle_in_both_views_is_measured():
+    """Two blobs, one circle's two images, are one pair: its depth (measured 14 um off)."""
+    pattern = CirclePattern()
+    m, truth = _synthetic(pattern, make_pose(np.eye(3), [0.0, 0.0, 0.6]), drop=tuple(range(1, 15)))
+    assert m.n_blobs == 2 and m.n_pairs == 1 and not m.complete
+    assert abs(m.depth_m - truth[0, 2]) < 45e-6
+
+
+def test_the_pattern_detector_keeps_up_to_128_blobs():
+    """A 9 x 8 pattern of small circles, 144 blobs: 128 kept (the brightest, see DetectorSettings)."""
+    pattern = CirclePattern(rows=8, cols=9, diameter_m=0.004, spacing_m=0.01)
+    m, _ = _synthetic(pattern, make_pose(np.eye(3), [0.0, 0.0, 0.6]))
+    assert m.n_blobs == 128
+
+def test_rows_split_only_where_v_jumps_by_more_than_the_gap():
+    assert _rows(np.array([50.5, 10.0, 30.0, 30.25]), min_gap_px=20.0).tolist() == [1, 0, 0, 0]
+
+
+def test_diameter_under_uneven_lighting():
+    """The board lit 0.1 % a pixel brighter to the right and down (about +-30 % over the
+    image): a disc's interior level is the median of a window centred on its centroid, which
+    is its mean level, so the median diameter stays right (measured 0.67 um off; a window
+    off centre by a few pixels errs by 5-13 um)."""
+    m, _ = _synthetic(CirclePattern(), make_pose(np.eye(3), [0.0, 0.0, 0.6]), lighting=(0.001, 0.001))
+    assert m.n_pairs == 15 and abs(m.diameter_m - 0.010) < 2e-6
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.uint8])
+def test_radius_of_a_blob_with_a_dark_centre_is_its_area_radius(dtype):
+    """A ring (a circle with a hole): its interior is at the background, so no interior
+    level exists and the radius falls back to that of a disc of the blob's area (a float
+    image's window once left a 1e-9 rounding residue against the float32 background: 6e5 px)."""
+    v, u = np.mgrid[:120, :160]
+    r = np.hypot(u - 80, v - 60)
+    img = np.where((r > 9) & (r < 20), 0.8, 0.03)
+    if dtype == np.uint8:
+        img = np.round(img * 255).astype(np.uint8)
+    gray, full = brightness(img, PATTERN_DETECTOR.channel)
+    (blob,) = detect_blobs(img, PATTERN_DETECTOR).blobs
+    assert _radius_px(gray, full, blob) == pytest.approx(np.sqrt(blob.area_px / np.pi), rel=1e-12)
+
+
+
+@pytest.mark.parametrize("centre", [(80, -8), (-8, 60)])
+def test_radius_of_a_disc_cut_by_the_image_edge(centre):
+    """A flat disc (radius 15 px) centred 8 px outside the top or the left edge: its window
+    is clipped to the image, where the interior level still is, so the radius is that of a
+    disc of the visible light, sqrt(lit pixels / pi) (measured 1.5e-7 px off: float32)."""
+    v, u = np.mgrid[:120, :160]
+    lit = np.hypot(u - centre[0], v - centre[1]) <= 15
+    img = np.where(lit, 0.8, 0.03)
+    gray, full = brightness(img, PATTERN_DETECTOR.channel)
+    (blob,) = detect_blobs(img, PATTERN_DETECTOR).blobs
+    assert abs(_radius_px(gray, full, blob) - np.sqrt(lit.sum() / np.pi)) < 5e-7
+
+
+@pytest.mark.parametrize("area, found", [(20000, 1), (20001, 0)])
+def test_the_pattern_detector_takes_blobs_up_to_20000_px(area, found):
+    """A 100 x 200 px bright rectangle (a near circle seen close), one pixel more or not."""
+    img = np.full((300, 300), 0.03)
+    img[50:150, 50:250] = 0.8
+    img[150, 100:100 + area - 20000] = 0.8
+    assert len(detect_blobs(img, PATTERN_DETECTOR).blobs) == found
 
 @pytest.fixture(scope="module")
 def bench():
