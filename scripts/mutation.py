@@ -88,6 +88,8 @@ TESTS = {
     "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
+    "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
+                                        "tests/scenario/test_built_psvs_scenario.py"],
 }
 
 #: Operators left out: bitwise and shift operators on floats raise TypeError at once (a
