@@ -11,7 +11,7 @@ from led_synth import pattern_image
 from psvs_sim.cli import main
 from psvs_sim.geometry import make_pose, rot_z
 from psvs_sim.optics import PSVSConfig, project_pinhole
-from psvs_sim.perception.detection import brightness, detect_blobs
+from psvs_sim.perception.detection import Blob, brightness, detect_blobs
 from psvs_sim.perception.pattern import PATTERN_DETECTOR, _radius_px, _rows, measure_pattern
 from psvs_sim.targets import CirclePattern
 
@@ -43,24 +43,27 @@ def test_synthetic_pattern_each_circle_and_the_disparity_against_the_truth():
     assert abs(m.mean_disparity_px - np.mean(uv[0, :, 0] - uv[1, :, 0])) < 0.002
 
 
-def test_the_middle_row_is_measured_whatever_the_other_rows_lack():
+def test_the_middle_row_is_measured_whatever_the_other_rows_lack_and_only_when_whole():
     """Five rows with a circle hidden in rows 1 and 3: the middle row (2) is still whole,
     so the first-to-last distance is measured, and it is that row's (4 spacings)."""
     pattern = CirclePattern(rows=5, cols=5)
     m, _ = _synthetic(pattern, make_pose(np.eye(3), [0.0, 0.0, 0.6]), drop=(6, 18))
     assert m.n_pairs == 23 and m.row_count == 5
     assert abs(m.center_distance_m - 0.080) < 1.5e-6  # measured 0.4 um
+    # The middle row itself lacking one: not measured.
+    m, _ = _synthetic(pattern, make_pose(np.eye(3), [0.0, 0.0, 0.6]), drop=(12,))
+    assert m.n_pairs == 24 and m.row_count == 4 and not m.complete
 
 
 def test_rows_of_a_rolled_pattern_split_at_half_the_row_pitch():
-    """Two columns rolled by asin(0.38) at 0.35 m: within a row the image v steps by 0.38
-    of the row pitch (f s / (Z + B/2), the left virtual camera's depth), between rows by
-    cos - sin = 0.545 of it; half the pitch tells them apart, and both rows of two are found."""
-    pattern = CirclePattern(rows=3, cols=2)
-    m, _ = _synthetic(pattern, make_pose(rot_z(np.arcsin(0.38)), [0.0, 0.0, 0.35]))
-    assert m.n_pairs == 6 and m.row_count == 2
-    assert abs(m.center_distance_m - 0.020) < 1.5e-6  # measured 0.5 um
-
+    """Three columns rolled by asin(0.23) at 0.37 m, the middle circle hidden: in units of
+    the row pitch (f s / (Z + B/2), the left virtual camera's depth) the image v steps by
+    0.23 within a row, 0.46 across the gap, and 0.513 from one row's last to the next
+    row's first; half the pitch splits those last steps only: two rows of three and the
+    middle row of two."""
+    pattern = CirclePattern(rows=3, cols=3)
+    m, _ = _synthetic(pattern, make_pose(rot_z(np.arcsin(0.23)), [0.0, 0.0, 0.37]), drop=(4,))
+    assert m.n_pairs == 8 and m.row_count == 2
 
 
 def test_a_single_circle_in_both_views_is_measured():
@@ -70,6 +73,28 @@ def test_a_single_circle_in_both_views_is_measured():
     assert m.n_blobs == 2 and m.n_pairs == 1 and not m.complete
     assert abs(m.depth_m - truth[0, 2]) < 45e-6
 
+
+
+def test_an_image_without_circles_measures_nothing():
+    m = measure_pattern(CFG, np.full((480, 640), 0.03), CirclePattern())
+    assert (m.n_blobs, m.n_pairs, m.row_count, m.disparity_mode_px) == (0, 0, 0, None)
+    assert m.centres_cam.shape == (0, 3) and m.diameters_m.shape == (0,)
+    assert np.isnan([m.depth_m, m.diameter_m, m.center_distance_m]).all() and not m.complete
+
+
+def test_a_row_longer_than_the_pattern_is_not_its_row():
+    """The 3 x 5 pattern described as 3 x 4: its middle row has a circle more than the
+    description, so it is not the described row and no distance is measured."""
+    img, _ = pattern_image(CFG, make_pose(np.eye(3), [0.0, 0.0, 0.6]), CirclePattern())
+    m = measure_pattern(CFG, img, CirclePattern(cols=4))
+    assert m.n_pairs == 15 and m.row_count == 5 and np.isnan(m.center_distance_m)
+
+
+def test_a_pattern_described_with_numpy_integers_is_measured():
+    """Rows and columns as read from an array (np.int64) count as Python ints do."""
+    pattern = CirclePattern(rows=np.int64(3), cols=np.int64(5))
+    m, _ = _synthetic(pattern, make_pose(np.eye(3), [0.0, 0.0, 0.6]))
+    assert m.row_count == 5 and abs(m.center_distance_m - 0.080) < 1.5e-6  # measured 0.4 um
 
 def test_the_pattern_detector_keeps_up_to_128_blobs():
     """A 9 x 8 pattern of small circles, 144 blobs: 128 kept (the brightest, see DetectorSettings)."""
@@ -89,6 +114,18 @@ def test_diameter_under_uneven_lighting():
     m, _ = _synthetic(CirclePattern(), make_pose(np.eye(3), [0.0, 0.0, 0.6]), lighting=(0.001, 0.001))
     assert m.n_pairs == 15 and abs(m.diameter_m - 0.010) < 2e-6
 
+
+
+def test_interior_level_is_the_median_of_a_window_centred_on_the_centroid():
+    """A flat disc (radius 10 px) under light ramping 5 % a pixel in u and v: over a window
+    centred on the centre every column and row pair off about it, so the median is the
+    centre's level, the flux that level times the disc's pixels, and the radius
+    sqrt(pixels / pi) exactly (float32: 1e-7 px); a window one pixel off errs by 0.1 px."""
+    v, u = np.mgrid[:80, :100]
+    disc = np.hypot(u - 50, v - 40) <= 10
+    img = np.where(disc, 0.5 * (1 + 0.05 * (u - 50) + 0.05 * (v - 40)), 0.0)
+    blob = Blob(np.array([50.0, 40.0]), int(disc.sum()), float(img.sum()), float(img.max()), 0.0, 0.05, 0.0, 1.0, (40, 30, 21, 21))
+    assert abs(_radius_px(img, 1.0, blob) - np.sqrt(disc.sum() / np.pi)) < 1e-6
 
 @pytest.mark.parametrize("dtype", [np.float64, np.uint8])
 def test_radius_of_a_blob_with_a_dark_centre_is_its_area_radius(dtype):
