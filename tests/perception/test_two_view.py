@@ -140,12 +140,24 @@ def test_malformed_cameras_are_refused(name, value, message):
         _cameras(**{name: value})
 
 
-@pytest.mark.parametrize("offset", [[-0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 0.0]])
-def test_the_right_camera_must_be_to_the_right(offset):
-    """Behind, above or on the left camera: no PSVS, and the message says where it is."""
+@pytest.mark.parametrize("offset, seen", [([-0.1, 0.0, 0.0], r"\[-0\.1 +0\. +0\. *\]"), ([0.0, 0.1, 0.0], r"\[0\. +0\.1 +0\. *\]"),
+                                          ([0.0, 0.0, 0.0], r"\[0\. +0\. +0\.\]")])
+def test_the_right_camera_must_be_to_the_right(offset, seen):
+    """To the left of, above or on the left camera: no PSVS, and the message gives the
+    right camera's position in the left one's frame."""
     left = make_pose(np.eye(3), [-0.05, 0.0, -0.05])
-    with pytest.raises(ConfigError, match=r"right camera must lie to the \+X side of the left one"):
+    with pytest.raises(ConfigError, match=r"right camera must lie to the \+X side of the left one, got " + seen):
         _cameras(T_cam_left=left, T_cam_right=left @ make_pose(np.eye(3), offset))
+
+
+def test_a_model_is_immutable_and_equal_only_to_itself(model):
+    """Perception remembers what it derives from a model by the object (stereo._PerConfig):
+    its fields cannot be reassigned, and it hashes and compares by identity (its arrays
+    have no single truth value)."""
+    with pytest.raises(AttributeError):
+        model.K_left = np.eye(3)
+    twin = CalibratedPSVS.from_config(THIN)
+    assert model == model and model != twin and len({model, twin}) == 2
 
 
 def test_model_names():
