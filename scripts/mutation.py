@@ -72,7 +72,7 @@ TESTS = {
     "psvs_sim/optics/mirrors.py": ["tests/optics/test_mirrors.py"],
     "psvs_sim/optics/complex_image.py": ["tests/optics/test_complex_image.py"],
     "psvs_sim/optics/projection.py": ["tests/optics/test_projection.py"],
-    "psvs_sim/perception/stereo.py": ["tests/perception/test_pose_and_reconstruction.py"],
+    "psvs_sim/perception/stereo.py": ["tests/perception/test_stereo.py", "tests/perception/test_pose_and_reconstruction.py"],
     "psvs_sim/envs/cache.py": ["tests/envs/test_env_cache.py"],
     "psvs_sim/envs/base.py": ["tests/envs/test_servo_env.py", "tests/envs/test_track_replay_envs.py"],
     "psvs_sim/envs/track.py": ["tests/envs/test_track_replay_envs.py",

@@ -9,12 +9,14 @@ import numpy as np
 import pytest
 
 from psvs_sim.errors import ConfigError
-from psvs_sim.optics import PSVSConfig, project_pinhole
+from psvs_sim.optics import PSVSConfig, project_exact, project_pinhole
 from psvs_sim.perception import stereo
 from psvs_sim.perception.two_view import CalibratedPSVS
 
 #: No plate, case 2: the virtual pinholes at (-+B/2, 0, -B/2), so on-axis disparity is f B / (Z + B/2).
 NO_PLATE = PSVSConfig(plate_thickness_m=0.0)
+#: A plate-free built PSVS (tilted mirrors, lens distortion): its calibrated model is exact.
+THIN = PSVSConfig.realistic(plate_thickness_m=0.0, splitter_thickness_error_m=0.0)
 
 
 def _duck(**change):
@@ -41,6 +43,11 @@ def test_a_good_duck_typed_configuration_passes():
 def test_a_bad_configuration_is_refused_and_named(change, message):
     with pytest.raises(ConfigError, match=message):
         stereo.check_config(_duck(**change))
+
+
+def test_a_built_psvs_is_refused_with_its_tolerances_named():
+    with pytest.raises(ConfigError, match=r"a built PSVS \(non-zero mirror2_tilt_rad\): give it a model"):
+        stereo.check_config(PSVSConfig(mirror2_tilt_rad=(1e-3, 0.0)))
 
 
 def test_a_configuration_lacking_a_field_is_refused():
@@ -75,6 +82,10 @@ def test_disparity_range_is_f_b_over_the_virtual_depth():
     want = (f * B / (2.0 + B / 2), f * B / (0.5 + B / 2))
     assert stereo.disparity_range(NO_PLATE, 0.5, 2.0) == pytest.approx(want, abs=4e-13)
     assert stereo.disparity_range(CalibratedPSVS.from_config(NO_PLATE), 0.5, 2.0) == pytest.approx(want, abs=4e-13)
+    # A built PSVS's model (distortion: the disparity depends on the lateral position too)
+    # against its exact, Snell-traced projection of the on-axis points (measured 3e-10 px).
+    uv = project_exact(THIN, [[0.0, 0.0, 2.0], [0.0, 0.0, 0.5]]).uv
+    assert stereo.disparity_range(CalibratedPSVS.from_config(THIN), 0.5, 2.0) == pytest.approx(tuple(uv[0, :, 0] - uv[1, :, 0]), abs=1e-9)
 
 
 def test_triangulate_and_reproject_invert_each_other():
@@ -87,6 +98,9 @@ def test_triangulate_and_reproject_invert_each_other():
         assert np.abs(stereo.triangulate(model, uv[0], uv[1]) - P).max() < 1e-15
         assert np.abs(stereo.reproject(model, P) - uv).max() < 2e-13
     assert stereo.triangulate(NO_PLATE, uv[0, 0], uv[1, 0]).shape == (1, 3)
+    # A built PSVS: its exact pixels through its model (rectified views; measured 2.7e-12 m).
+    uv = project_exact(THIN, P).uv
+    assert np.abs(stereo.triangulate(CalibratedPSVS.from_config(THIN), uv[0], uv[1]) - P).max() < 1e-11
 
 
 def test_pair_covariance_is_j_diag_j_transposed():
