@@ -75,7 +75,7 @@ TESTS = {
     "psvs_sim/optics/complex_image.py": ["tests/optics/test_complex_image.py"],
     "psvs_sim/optics/projection.py": ["tests/optics/test_projection.py", "tests/optics/test_tolerances.py",
                                       "tests/optics/test_kernel_terms.py"],
-    "psvs_sim/perception/stereo.py": ["tests/perception/test_pose_and_reconstruction.py"],
+    "psvs_sim/perception/stereo.py": ["tests/perception/test_stereo.py", "tests/perception/test_pose_and_reconstruction.py"],
     "psvs_sim/envs/cache.py": ["tests/envs/test_env_cache.py"],
     "psvs_sim/envs/base.py": ["tests/envs/test_servo_env.py", "tests/envs/test_track_replay_envs.py"],
     "psvs_sim/envs/track.py": ["tests/envs/test_track_replay_envs.py",
@@ -91,6 +91,8 @@ TESTS = {
     "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
+    "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
+                                        "tests/scenario/test_built_psvs_scenario.py"],
 }
 
 #: Operators left out: bitwise and shift operators on floats raise TypeError at once (a
