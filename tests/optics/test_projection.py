@@ -331,11 +331,13 @@ def test_the_housing_front_hides_what_lies_at_or_before_it():
 
 def test_a_point_on_a_virtual_cameras_plane_has_no_pixel():
     """Z = -b/2 is the left virtual camera's own plane (its centre (-b/2, 0, -b/2), rotation
-    the identity, also with a lens model): no ray, NaN pixels, in every projection."""
-    for c in (PSVSConfig(), PSVSConfig(lens_distortion=(-0.08, 0.1, 0.0, 0.0, 0.0))):
-        P = [0.03, 0.01, c.centres_m["left"][2]]
-        for pr in (project_exact(c, P), project_pinhole(c, P)):
-            assert np.isnan(pr.uv[0, 0]).all() and not pr.visible[0, 0]
+    the identity, also with a lens model), Z = -0.2 lies behind it: no ray, NaN pixels, in
+    every projection."""
+    for c in (PSVSConfig(), PSVSConfig(lens_distortion=(-0.08, 0.1, 0.0, 0.0, 0.0)),
+              PSVSConfig(lens_distortion=(-0.05, 0.0, 0.0, 0.0, 0.0))):
+        for P in ([0.03, 0.01, c.centres_m["left"][2]], [0.03, 0.01, -0.2]):
+            for pr in (project_exact(c, P), project_pinhole(c, P)):
+                assert np.isnan(pr.uv[0, 0]).all() and not pr.visible[0, 0], (c.lens_distortion, P)
 
 
 def test_a_point_on_the_plate_normal_through_the_unfolded_centre_is_the_normals_pixel():
