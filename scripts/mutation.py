@@ -90,6 +90,7 @@ TESTS = {
     ] + ["tests/envs/test_servo_episode.py", "tests/envs/test_servo_env.py"],
     "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
+    "psvs_sim/perception/detection.py": ["tests/perception/test_detection.py", "tests/perception/test_bad_input.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
                                         "tests/scenario/test_built_psvs_scenario.py"],
