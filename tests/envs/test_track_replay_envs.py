@@ -4,6 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from scipy.spatial.transform import Rotation
 
 import psvs_sim
 from psvs_sim.envs.replay import ReplayEnv, ReplayPolicy
@@ -234,3 +235,156 @@ def test_replay_registered_and_builds_from_a_file(tmp_path, short_path):
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     env.close()
+
+
+def _tool_pose(base):
+    """The tool's pose from MuJoCo's flange (world frame = base frame), not the env's Pinocchio one."""
+    return base._world.T_world_flange() @ base.plan.T_flange_tool
+
+
+def _pose7_scipy(T):
+    x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
+    q = np.array([w, x, y, z])
+    return np.concatenate([T[:3, 3], q if w >= 0 else -q])
+
+
+def test_replay_reset_starts_on_the_path_with_nothing_earned(replay):
+    _, info = replay.reset(seed=0)
+    assert info["path_index"] == 0 and info["sim_time_s"] == 0.0 and info["max_position_error_mm"] == 0.0
+    assert not info["is_success"] and info["reward_success"] == 0.0 and info["reward_effort"] == 0.0
+    # the plan's IK of the first sample: measured 2.5e-4 mm and 1.5e-5 deg off it
+    assert info["position_error_mm"] < 1e-3 and info["orientation_error_deg"] < 1e-4
+
+
+def test_replay_observation_and_info_follow_the_simulated_tool_to_the_end_of_the_path(replay):
+    """Each step is one 28 ms cycle and one path sample: the path index counts the steps, the
+    progress is index / (M - 1), the errors are MuJoCo's tool against the reference at that
+    index (SciPy's angle), the maximum is the running maximum, the next K samples repeat the
+    last one at the end, and the episode ends there (the baseline's worst error: 0.51 mm)."""
+    base, K = replay, replay.K
+    refs, M = base.plan.tool_targets, len(base.plan.tool_targets)
+    obs, _ = base.reset(seed=0)
+    policy = ReplayPolicy(base)
+    worst = 0.0
+    for n in range(1, M + 1):
+        obs, r, term, trunc, info = base.step(policy(obs))
+        k = min(n, M - 1)
+        T_tool, T_ref = _tool_pose(base), refs[k]
+        pos = np.linalg.norm(T_tool[:3, 3] - T_ref[:3, 3])
+        rot = Rotation.from_matrix(T_ref[:3, :3].T @ T_tool[:3, :3]).magnitude()
+        worst = max(worst, pos)
+        assert info["path_index"] == k and info["sim_time_s"] == pytest.approx(n * 0.028, rel=1e-12)
+        # MuJoCo's flange against Pinocchio's: 3.6e-11 relative in position (the rewards' test)
+        assert info["position_error_mm"] == pytest.approx(pos * 1e3, rel=1e-9)
+        assert info["max_position_error_mm"] == pytest.approx(worst * 1e3, rel=1e-9)
+        assert info["orientation_error_deg"] == pytest.approx(np.degrees(rot), abs=1e-10)
+        np.testing.assert_allclose(obs[:7], _pose7_scipy(T_tool), rtol=0, atol=1e-9)
+        nxt = [_pose7_scipy(refs[min(k + 1 + i, M - 1)]) for i in range(K)]
+        np.testing.assert_allclose(obs[7:7 + 7 * K], np.concatenate(nxt), rtol=0, atol=1e-12)
+        w = base._world
+        np.testing.assert_array_equal(obs[7 + 7 * K:13 + 7 * K], w.data.qpos[w.qpos_adr])
+        np.testing.assert_array_equal(obs[13 + 7 * K:19 + 7 * K], w.data.qvel[w.dof_adr])
+        assert obs[-1] == pytest.approx(k / (M - 1), rel=1e-15)
+        assert term == (k == M - 1) and not trunc
+        assert info["is_success"] == term and info["reward_success"] == (10.0 if term else 0.0)
+    # one step past the end (Gymnasium leaves it to the env): the path holds its last sample
+    assert n == M and info["path_index"] == M - 1 and obs[-1] == 1.0
+
+
+@pytest.mark.parametrize("tol_mm, success", [(0.4, False), (0.6, True)])  # around the baseline's 0.505 mm
+def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus(short_path, tol_mm, success):
+    env = gym.make("psvs_sim/Replay-v1", path=short_path, success_tol_mm=tol_mm, success_bonus=3.0)
+    obs, _ = env.reset(seed=0)
+    policy = ReplayPolicy(env)
+    while True:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        if term or trunc:
+            break
+    assert term and info["path_index"] == len(env.unwrapped.plan.tool_targets) - 1
+    assert 0.5 < info["max_position_error_mm"] < 0.51  # the baseline's worst error on this path
+    assert info["is_success"] == success and info["reward_success"] == (3.0 if success else 0.0)
+    terms = ("reward_position", "reward_orientation", "reward_effort", "reward_success")
+    assert r == pytest.approx(sum(info[t] for t in terms), rel=1e-12)
+    env.close()
+
+
+def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path):
+    env = gym.make("psvs_sim/Replay-v1", path=short_path, abort_mm=20.0)
+    base = env.unwrapped
+    env.reset(seed=0)
+    for n in range(1, 100):
+        *_, term, trunc, info = env.step(np.ones(6, np.float32))  # every joint at its velocity limit
+        pos = np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[n][:3, 3])
+        assert term == (pos > 0.020)
+        if term:
+            break
+    # measured: 16.1 mm after 13 steps, 20.5 mm after 14, far from the path's end (123 steps)
+    assert term and n == 14 and not info["is_success"] and info["reward_success"] == 0.0
+    env.close()
+
+
+def test_replay_twist_actions_scale_to_the_given_speeds_in_the_tool_frame(short_path):
+    env = gym.make("psvs_sim/Replay-v1", path=short_path, action_mode="twist", max_linear_speed=0.05,
+                   max_angular_speed=0.2)
+    base = env.unwrapped
+    env.reset(seed=0)
+    prev = _tool_pose(base)
+    for n in range(40):
+        env.step(np.array([0.5, 0, 0, 0, 0, 0.5], np.float32))
+        cur = _tool_pose(base)
+        if n >= 25:  # past Ruckig's ramp-up (steady from about step 20)
+            v = prev[:3, :3].T @ (cur[:3, 3] - prev[:3, 3]) / 0.028
+            w = Rotation.from_matrix(prev[:3, :3].T @ cur[:3, :3]).as_rotvec() / 0.028
+            # half of 0.05 m/s along x and half of 0.2 rad/s about z; measured off by at most
+            # 4.8e-6 and 3e-5 m/s, 8.3e-5 and 1.7e-4 rad/s (the resolver's damping, the arc)
+            assert np.all(np.abs(v - [0.025, 0, 0]) < [1.5e-5, 1e-4, 1e-4]), v
+            assert np.all(np.abs(w - [0, 0, 0.1]) < [5e-4, 5e-4, 2.5e-4]), w
+        prev = cur
+    env.close()
+
+
+def test_replay_observation_space_bounds(replay):
+    from psvs_sim.robot import load_limits
+    from psvs_sim.scenario import load_scenario
+
+    lim, K = load_limits(load_scenario("paradigm2").robot), replay.K  # a path without provenance: paradigm 2's
+    space = replay.observation_space
+    n = 7 * (K + 1)
+    pose_lo = np.tile(np.r_[[-np.inf] * 3, [-1.0] * 4], K + 1)
+    np.testing.assert_array_equal(space.low, np.r_[pose_lo, lim.lower, [-np.inf] * 6, 0.0])
+    np.testing.assert_array_equal(space.high, np.r_[-pose_lo, lim.upper, [np.inf] * 6, 1.0])
+    assert space.shape == (n + 13,) and space.dtype == np.float64
+
+
+def test_replay_renders_the_overview_only_in_rgb_array_mode(short_path, replay):
+    assert replay.render() is None
+    env = gym.make("psvs_sim/Replay-v1", path=short_path, render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (480, 640, 3) and img.dtype == np.uint8 and img.std() > 5  # a scene, not a blank
+    env.close()
+
+
+def test_replay_policy_is_the_plans_next_velocity_plus_the_gain_times_the_position_error(replay):
+    obs, _ = replay.reset(seed=0)
+    q = obs[7 + 7 * replay.K:13 + 7 * replay.K]
+    plan, v_lim = replay.plan, np.asarray(replay._kin.limits.velocity)
+    for gain, policy in ((4.0, ReplayPolicy(replay)), (1.5, ReplayPolicy(replay, gain=1.5))):
+        expected = np.clip((plan.qd[1] + gain * (plan.q[1] - q)) / v_lim, -1, 1)
+        np.testing.assert_allclose(policy(obs), expected, rtol=1e-6, atol=1e-7)  # float32 actions
+
+
+def test_replay_bad_arguments(short_path, replay):
+    bad = [({"action_mode": "cartesian"}, "action_mode"), ({"render_mode": "human"}, "render_mode"),
+           ({"K": 0}, "K must lie in"), ({"K": 1001}, "K must lie in"), ({"success_tol_mm": 0.0}, "success_tol_mm"),
+           ({"abort_mm": -1.0}, "abort_mm"), ({"max_linear_speed": 0.0}, "max_linear_speed"),
+           ({"max_angular_speed": 0.0}, "max_angular_speed"), ({"colour": "red"}, r"unknown argument\(s\) \['colour'\]")]
+    for kwargs, message in bad:
+        with pytest.raises(InvalidInputError, match=message):
+            ReplayEnv(path=short_path, **kwargs)
+    with pytest.raises(InvalidInputError, match="reset options"):
+        replay.reset(options={"initial_state": "paper"})
+    twist = ReplayEnv(path=short_path, action_mode="twist", K=1000)  # the K bounds are inclusive
+    with pytest.raises(InvalidInputError, match="action_mode='joint'"):
+        ReplayPolicy(twist)
+    twist.close()
