@@ -62,6 +62,9 @@ TESTS = {
     "psvs_sim/sim/world.py": ["tests/sim/test_world.py"],
     "psvs_sim/sim/report.py": ["tests/sim/test_report.py"],
     "psvs_sim/sim/sensing.py": ["tests/sim/test_sensing.py"],
+    "psvs_sim/sim/session.py": [
+        "tests/sim/test_session.py",
+        "tests/scenario/test_scenario.py::test_unreachable_and_unseeable_scenarios_are_refused_before_anything_runs"],
     "psvs_sim/optics/lens.py": ["tests/optics/test_lens.py", "tests/optics/test_tolerances.py"],
     "psvs_sim/optics/tolerances.py": ["tests/optics/test_tolerances_unit.py", "tests/optics/test_tolerances.py"],
     "psvs_sim/optics/kernel_terms.py": ["tests/optics/test_kernel_terms.py", "tests/optics/test_projection.py",
@@ -85,6 +88,15 @@ TESTS = {
             "test_state_observation_at_reset_is_the_new_episodes_truth",
             "test_losing_the_target_costs_the_remaining_steps_at_the_start_error")
     ] + ["tests/envs/test_servo_episode.py", "tests/envs/test_servo_env.py"],
+    # the replay tests on the 124-cycle short path first (the default path's rewards test: 3 s)
+    "psvs_sim/envs/replay.py": [f"tests/envs/test_track_replay_envs.py::test_replay_{t}" for t in (
+        "check_env_and_observation_layout", "reset_starts_on_the_path_with_nothing_earned",
+        "observation_and_info_follow_the_simulated_tool_to_the_end_of_the_path", "bad_arguments",
+        "observation_space_bounds", "policy_is_the_plans_next_velocity_plus_the_gain_times_the_position_error",
+        "success_needs_every_error_below_the_tolerance_and_pays_the_bonus", "aborts_on_the_first_step_beyond_abort_mm",
+        "twist_actions_scale_to_the_given_speeds_in_the_tool_frame", "renders_the_overview_only_in_rgb_array_mode",
+        "is_deterministic", "baseline_follows_the_path", "bad_actions", "registered_and_builds_from_a_file")
+    ] + ["tests/envs/test_servo_rewards.py::test_replay_reward_terms_are_the_true_tool_errors_and_sum_to_the_reward"],
     "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
