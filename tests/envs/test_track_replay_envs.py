@@ -308,18 +308,21 @@ def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus
     env.close()
 
 
-def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path):
-    env = gym.make("psvs_sim/Replay-v1", path=short_path, abort_mm=20.0)
+# measured with every joint at its velocity limit: 16.1 mm after 13 steps, 20.5 mm after 14;
+# the documented default 50 mm is passed between steps 18 and 19; the path's end is 123 steps away
+@pytest.mark.parametrize("abort_mm, steps", [(20.0, 14), (None, None)])
+def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path, abort_mm, steps):
+    env = gym.make("psvs_sim/Replay-v1", path=short_path, **({"abort_mm": abort_mm} if abort_mm else {}))
     base = env.unwrapped
     env.reset(seed=0)
     for n in range(1, 100):
-        *_, term, trunc, info = env.step(np.ones(6, np.float32))  # every joint at its velocity limit
+        *_, term, trunc, info = env.step(np.ones(6, np.float32))
         pos = np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[n][:3, 3])
-        assert term == (pos > 0.020)
+        assert term == (pos > (abort_mm or 50.0) / 1e3)
         if term:
             break
-    # measured: 16.1 mm after 13 steps, 20.5 mm after 14, far from the path's end (123 steps)
-    assert term and n == 14 and not info["is_success"] and info["reward_success"] == 0.0
+    assert term and not info["is_success"] and info["reward_success"] == 0.0
+    assert steps is None or n == steps
     env.close()
 
 
@@ -354,6 +357,8 @@ def test_replay_observation_space_bounds(replay):
     np.testing.assert_array_equal(space.low, np.r_[pose_lo, lim.lower, [-np.inf] * 6, 0.0])
     np.testing.assert_array_equal(space.high, np.r_[-pose_lo, lim.upper, [np.inf] * 6, 1.0])
     assert space.shape == (n + 13,) and space.dtype == np.float64
+    a = replay.action_space
+    assert a.shape == (6,) and a.dtype == np.float32 and np.all(a.low == -1.0) and np.all(a.high == 1.0)
 
 
 def test_replay_renders_the_overview_only_in_rgb_array_mode(short_path, replay):
