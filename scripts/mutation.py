@@ -62,6 +62,7 @@ TESTS = {
     "psvs_sim/sim/world.py": ["tests/sim/test_world.py"],
     "psvs_sim/sim/report.py": ["tests/sim/test_report.py"],
     "psvs_sim/sim/sensing.py": ["tests/sim/test_sensing.py"],
+    "psvs_sim/sim/servo.py": ["tests/sim/test_paradigm1.py", "tests/sim/test_loop.py"],
     "psvs_sim/sim/session.py": [
         "tests/sim/test_session.py",
         "tests/scenario/test_scenario.py::test_unreachable_and_unseeable_scenarios_are_refused_before_anything_runs"],

@@ -1,9 +1,13 @@
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from psvs_sim.geometry import invert_pose, make_pose, state_to_pose, transform_points
-from psvs_sim.sim.servo import (PAPER_FINAL_STATE, PAPER_INITIAL_STATE, T_CAM_TOB_DESIRED, paradigm1_hand_eye,
-                                paradigm1_setup, run_servo)
+from psvs_sim.geometry import invert_pose, make_pose, pose_to_state, state_to_pose, transform_points
+from psvs_sim.optics.config import PSVSConfig
+from psvs_sim.scenario import Timing, load_scenario
+from psvs_sim.sim.sensing import ImageSensor
+from psvs_sim.sim.servo import (LOG_COLUMNS, PAPER_FINAL_STATE, PAPER_INITIAL_STATE, T_CAM_TOB_DESIRED,
+                                paradigm1_hand_eye, paradigm1_setup, run_servo, servo_setup)
 
 
 def test_hand_eye_centres_the_tob_at_the_initial_state():
@@ -28,3 +32,125 @@ def test_paradigm1_converges_within_limits(noise, tol_mm, tol_deg):
     assert s["max_joint_acceleration_ratio"] <= 1.0
     assert s["lost_cycles"] == 0
     np.testing.assert_allclose(s["final_state"][:3], PAPER_FINAL_STATE[:3], atol=tol_mm)
+
+
+@pytest.fixture(scope="module")
+def noiseless_run():
+    setup = paradigm1_setup("fast", noise=False)
+    run = run_servo(setup, duration_s=15.0, tol_mm=0.1, tol_deg=0.05, settle_s=1.0, progress=False, images=True)
+    yield setup, run
+    setup.close()
+
+
+def test_the_log_rows_are_the_cycles_states_and_commands(noiseless_run):
+    setup, run = noiseless_run
+    c, n = run.column, len(run.rows)
+    assert all(len(r) == len(LOG_COLUMNS) for r in run.rows)
+    np.testing.assert_array_equal(c("cycle"), np.arange(n))
+    np.testing.assert_allclose(c("time_s"), np.arange(n) * 0.028, rtol=1e-12, atol=1e-12)
+    assert {r[LOG_COLUMNS.index("status")] for r in run.rows} == {"found"}
+    # the flange twist (base axes) against central differences of the logged flange positions:
+    # measured 0.079 mm/s at most (the trapezium rule over a jerk-limited cycle), 23 mm/s peak
+    for a in "xyz":
+        p, v = c(f"{a}_mm"), c(f"v{a}_mm_s")
+        assert np.max(np.abs(np.diff(p) / 0.028 - (v[1:] + v[:-1]) / 2)) < 0.25
+        assert np.max(np.abs(v)) > 1.0  # the arm did move along every axis
+    # the true errors against the logged state and the scenario's goal state
+    goal = np.array(setup.scenario.goal_flange_state_mm_deg)
+    xyz = np.stack([c("x_mm"), c("y_mm"), c("z_mm")], 1)
+    np.testing.assert_allclose(c("true_pos_err_mm"), np.linalg.norm(xyz - goal[:3], axis=1), rtol=1e-9, atol=1e-9)
+    # the commanded camera twist: the PBVS law -gain (R^T t, theta*u) of the logged error
+    # (t, theta*u), R = exp(theta*u), gain 1, scaled as a whole to the 50 mm/s and 0.05 rad/s
+    # limits; the last row ends the run before any command
+    e = np.stack([c(f"est_err_t{a}_mm") for a in "xyz"] + [c(f"est_err_r{a}_deg") for a in "xyz"], 1)
+    tw = np.stack([c(f"cam_v{a}_mm_s") for a in "xyz"] + [c(f"cam_w{a}_deg_s") for a in "xyz"], 1)
+    lim = np.r_[[50.0] * 3, [np.degrees(0.05)] * 3]
+    peaks = []
+    for k in range(n - 1):
+        R = Rotation.from_rotvec(np.radians(e[k, 3:])).as_matrix()
+        law = -np.r_[R.T @ e[k, :3], e[k, 3:]]
+        peaks.append(np.max(np.abs(law) / lim))
+        np.testing.assert_allclose(tw[k], law / max(peaks[-1], 1.0), rtol=1e-9, atol=1e-12)
+    assert peaks[0] > 1 > peaks[-1] and np.all(tw[-1] == 0.0)  # saturated at the start, not at the end
+    w = setup.world
+    np.testing.assert_array_equal(run.rows[-1][-12:-6], w.data.qpos[w.qpos_adr])
+    np.testing.assert_array_equal(run.rows[-1][-6:], w.data.qvel[w.dof_adr])
+
+
+def test_convergence_is_the_time_it_stays_inside_and_the_run_stops_after_settle_s(noiseless_run):
+    setup, run = noiseless_run
+    s, c = run.summary, run.column
+    inside = (c("true_pos_err_mm") < 0.1) & (c("true_rot_err_deg") < 0.05)
+    first = len(inside) - np.argmin(inside[::-1])  # the first row of the final run of insides
+    t = c("time_s")
+    assert inside[-1] and not inside[first - 1] and s["converged"]
+    assert s["convergence_time_s"] == pytest.approx(t[first], abs=1e-12)
+    assert t[-1] - t[first] == pytest.approx(1.0, abs=0.028 + 1e-9) and t[-1] - t[first] >= 1.0 - 1e-9
+    assert s["cycles"] == len(run.rows) - 1 == s["frames_processed"] and s["sim_time_s"] == pytest.approx(t[-1])
+    w = setup.world
+    np.testing.assert_allclose(s["final_state"], pose_to_state(w.T_world_flange()), atol=1e-12)
+    final = np.array(s["final_state"])
+    assert s["final_position_error_mm"] == pytest.approx(
+        np.linalg.norm(final[:3] - np.array(s["goal_state"])[:3]), rel=1e-9)
+    assert s["final_orientation_error_deg"] == pytest.approx(c("true_rot_err_deg")[-1], rel=1e-12)
+    # the start IK's error is the distance of the logged initial state to the paper's
+    ik_mm = np.linalg.norm(np.array(s["initial_state"][:3]) - PAPER_INITIAL_STATE[:3])
+    assert s["initial_ik_position_error_mm"] == pytest.approx(ik_mm, rel=1e-3, abs=1e-12)
+    assert 0 <= s["initial_ik_orientation_error_deg"] < 1e-9
+    assert (s["tolerance_mm"], s["tolerance_deg"], s["mode"], s["scenario"]) == (0.1, 0.05, "fast", "paradigm1")
+    assert s["paper_initial_state"] == list(PAPER_INITIAL_STATE) and s["goal_state"] == list(PAPER_FINAL_STATE)
+    assert s["timing"] == setup.scenario.timing.to_dict() and s["frames_dropped"] == 0 == s["lost_cycles"]
+    np.testing.assert_array_equal(s["T_flange_cam"], setup.true_config.T_flange_cam)
+    np.testing.assert_allclose(s["T_base_tob"], setup.T_world_tob, atol=1e-15)  # MuJoCo's mocap: an ulp off
+    assert s["realtime_factor"] == pytest.approx(s["sim_time_s"] / s["wall_time_s"], rel=1e-12)
+    assert 0 < s["max_joint_velocity_ratio"] <= 1 and 0 < s["max_joint_acceleration_ratio"] <= 1
+    for img in (run.initial_image, run.final_image):
+        assert img.shape == (480, 640) and img.max() > 80  # the LEDs lit
+    assert not np.array_equal(run.initial_image, run.final_image)
+
+
+def test_a_run_that_does_not_converge_ends_at_the_duration():
+    setup = paradigm1_setup("fast", noise=False)
+    run = run_servo(setup, duration_s=1.0, tol_mm=0.1, tol_deg=0.05, progress=False, images=False)
+    s = run.summary
+    assert len(run.rows) == 37 and s["cycles"] == 36  # round(1.0 / 0.028) cycles, a row before each and one after
+    assert not s["converged"] and s["convergence_time_s"] is None
+    assert run.initial_image is None and run.final_image is None
+    setup.close()
+
+
+def test_a_hidden_led_brakes_and_counts_lost_cycles_and_a_seed_draws_the_random_start():
+    """occluded_apex: a random start, the apex LED hidden from both views from 1.0 to 1.5 s."""
+    setup = servo_setup(load_scenario("occluded_apex"))
+    run = run_servo(setup, duration_s=2.5, seed=4, progress=False, images=False)
+    s, c = run.summary, run.column
+    status = [r[LOG_COLUMNS.index("status")] for r in run.rows]
+    lost = [k for k, st in enumerate(status[:-1]) if st != "found"]  # the last row commands nothing
+    t = c("time_s")[lost]
+    # frames exposed in [1.0, 1.5) s are seen 1/60 s late, in [1.017, 1.517): the cycles 37 to 54 of 28 ms
+    assert s["lost_cycles"] == len(lost) == 18 and t[0] == pytest.approx(1.036) and t[-1] == pytest.approx(1.512)
+    twist = np.stack([c(f"cam_{a}_{u}") for a, u in
+                      [("vx", "mm_s"), ("vy", "mm_s"), ("vz", "mm_s"), ("wx", "deg_s"), ("wy", "deg_s"), ("wz", "deg_s")]], 1)
+    assert np.all(twist[lost] == 0.0) and np.all(np.isnan(c("est_err_tx_mm")[lost]))
+    assert np.all(twist[lost[0] - 1] != 0.0)  # servoing until then
+    expected = setup.kin.forward(setup.random_start(np.random.default_rng(4)))
+    np.testing.assert_allclose(s["initial_state"], pose_to_state(expected), atol=1e-9)
+    assert s["initial_ik_position_error_mm"] is None and s["initial_ik_orientation_error_deg"] is None
+    assert s["scenario"] == "occluded_apex" and not s["converged"]
+    setup.close()
+
+
+def test_paradigm1_setup_applies_its_arguments():
+    timing, config = Timing(latency_s=0.05), PSVSConfig(baseline_m=0.12)
+    setup = paradigm1_setup("image", noise=False, timing=timing, gain=0.7, config=config, rgb_images=True,
+                            track_peaks=False)
+    assert setup.loop.timing == timing and setup.true_config.baseline_m == 0.12 == setup.world.config.baseline_m
+    assert setup.controller.gain == 0.7 and setup.controller.resolver is setup.resolver
+    np.testing.assert_array_equal(setup.controller.desired, T_CAM_TOB_DESIRED)
+    assert isinstance(setup.sensor, ImageSensor) and setup.sensor.rgb and setup.sensor.effects.is_noiseless
+    assert setup.loop.track_peaks is False and setup.scenario.name == "paradigm1"
+    setup.close()
+    default = paradigm1_setup()
+    assert default.controller.gain == 1.0 and default.loop.track_peaks and default.sensor.sigma_px > 0
+    np.testing.assert_array_equal(default.controller.twist_limits, [0.05] * 6)
+    default.close()
