@@ -94,7 +94,8 @@ TESTS = {
         "check_env_and_observation_layout", "reset_starts_on_the_path_with_nothing_earned",
         "observation_and_info_follow_the_simulated_tool_to_the_end_of_the_path", "bad_arguments",
         "observation_space_bounds", "policy_is_the_plans_next_velocity_plus_the_gain_times_the_position_error",
-        "success_needs_every_error_below_the_tolerance_and_pays_the_bonus", "aborts_on_the_first_step_beyond_abort_mm",
+        "success_needs_every_error_below_the_tolerance_and_pays_the_bonus", "default_success_tolerance_is_2_mm",
+        "aborts_on_the_first_step_beyond_abort_mm",
         "twist_actions_scale_to_the_given_speeds_in_the_tool_frame", "renders_the_overview_only_in_rgb_array_mode",
         "is_deterministic", "baseline_follows_the_path", "bad_actions", "registered_and_builds_from_a_file")
     ] + ["tests/envs/test_servo_rewards.py::test_replay_reward_terms_are_the_true_tool_errors_and_sum_to_the_reward"],

@@ -308,27 +308,66 @@ def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus
     env.close()
 
 
-# measured with every joint at its velocity limit: 16.1 mm after 13 steps, 20.5 mm after 14;
-# the documented default 50 mm is passed between steps 18 and 19; the path's end is 123 steps away
-@pytest.mark.parametrize("abort_mm, steps", [(20.0, 14), (None, None)])
-def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path, abort_mm, steps):
-    env = gym.make("psvs_sim/Replay-v1", path=short_path, **({"abort_mm": abort_mm} if abort_mm else {}))
+def _drive_away(env, steps):
+    """Every joint at its velocity limit from the reset: the position errors (m) by MuJoCo's tool,
+    and the step the episode terminated on (None if it did not)."""
     base = env.unwrapped
     env.reset(seed=0)
-    for n in range(1, 100):
+    errors = []
+    for n in range(1, steps + 1):
         *_, term, trunc, info = env.step(np.ones(6, np.float32))
-        pos = np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[n][:3, 3])
-        assert term == (pos > (abort_mm or 50.0) / 1e3)
+        errors.append(np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[n][:3, 3]))
         if term:
+            assert not info["is_success"] and info["reward_success"] == 0.0
+            return errors, n
+    return errors, None
+
+
+def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path):
+    free = gym.make("psvs_sim/Replay-v1", path=short_path, abort_mm=1000.0)
+    errors, end = _drive_away(free, 30)
+    free.close()
+    # measured: 20.5 mm at step 14 (16.1 at 13), 50 mm passed at step 19; the path ends at 123
+    assert end is None and errors[12] < 0.020 < errors[13] and errors[17] < 0.050 < errors[18]
+    # abort_mm 0.01 % either side of step 14's error: the unit and the strict comparison
+    for abort_mm, expected in ((errors[13] * 1e3 * (1 - 1e-4), 14), (errors[13] * 1e3 * (1 + 1e-4), 15),
+                               (None, 19)):  # the documented default, 50 mm
+        env = gym.make("psvs_sim/Replay-v1", path=short_path, **({"abort_mm": abort_mm} if abort_mm else {}))
+        again, end = _drive_away(env, 30)
+        np.testing.assert_array_equal(again, errors[:end])  # the same deterministic drive
+        assert end == expected, abort_mm
+        env.close()
+
+
+def test_replay_default_success_tolerance_is_2_mm(short_path):
+    """The baseline's first three actions pushed by +0.004 on every joint: its worst error
+    becomes 2.31 mm (measured), above the default tolerance."""
+    env = gym.make("psvs_sim/Replay-v1", path=short_path)
+    base = env.unwrapped
+    obs, _ = env.reset(seed=0)
+    policy, worst, n = ReplayPolicy(env), 0.0, 0
+    while True:
+        obs, r, term, trunc, info = env.step(policy(obs) + np.float32(0.004 if n < 3 else 0.0))
+        n += 1
+        worst = max(worst, np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[n][:3, 3]))
+        if term or trunc:
             break
-    assert term and not info["is_success"] and info["reward_success"] == 0.0
-    assert steps is None or n == steps
+    assert term and n == 123 and 0.002 < worst < 0.003
+    assert not info["is_success"] and info["reward_success"] == 0.0
     env.close()
 
 
-def test_replay_twist_actions_scale_to_the_given_speeds_in_the_tool_frame(short_path):
-    env = gym.make("psvs_sim/Replay-v1", path=short_path, action_mode="twist", max_linear_speed=0.05,
-                   max_angular_speed=0.2)
+# half of each speed along x and about z; measured off by at most 4.8e-6, 3e-5, 3e-5 m/s and
+# 1.7e-4, 4.2e-5, 8.3e-5 rad/s at (0.05, 0.2), 1.9e-5, 8.5e-6, 2.9e-5 m/s and 5.2e-4, 5.4e-5,
+# 8.9e-5 rad/s at the documented defaults (0.1, 0.3) (the resolver's damping, the arc); the
+# bounds are about 3 times those
+@pytest.mark.parametrize("speeds, v_tol, w_tol", [
+    ((0.05, 0.2), [1.5e-5, 1e-4, 1e-4], [5e-4, 1.5e-4, 2.5e-4]),
+    ((None, None), [6e-5, 3e-5, 9e-5], [1.6e-3, 1.6e-4, 2.7e-4])])
+def test_replay_twist_actions_scale_to_the_given_speeds_in_the_tool_frame(short_path, speeds, v_tol, w_tol):
+    given = {} if speeds[0] is None else {"max_linear_speed": speeds[0], "max_angular_speed": speeds[1]}
+    linear, angular = (0.1, 0.3) if speeds[0] is None else speeds
+    env = gym.make("psvs_sim/Replay-v1", path=short_path, action_mode="twist", **given)
     base = env.unwrapped
     env.reset(seed=0)
     prev = _tool_pose(base)
@@ -338,10 +377,8 @@ def test_replay_twist_actions_scale_to_the_given_speeds_in_the_tool_frame(short_
         if n >= 25:  # past Ruckig's ramp-up (steady from about step 20)
             v = prev[:3, :3].T @ (cur[:3, 3] - prev[:3, 3]) / 0.028
             w = Rotation.from_matrix(prev[:3, :3].T @ cur[:3, :3]).as_rotvec() / 0.028
-            # half of 0.05 m/s along x and half of 0.2 rad/s about z; measured off by at most
-            # 4.8e-6 and 3e-5 m/s, 8.3e-5 and 1.7e-4 rad/s (the resolver's damping, the arc)
-            assert np.all(np.abs(v - [0.025, 0, 0]) < [1.5e-5, 1e-4, 1e-4]), v
-            assert np.all(np.abs(w - [0, 0, 0.1]) < [5e-4, 5e-4, 2.5e-4]), w
+            assert np.all(np.abs(v - [linear / 2, 0, 0]) < v_tol), v
+            assert np.all(np.abs(w - [0, 0, angular / 2]) < w_tol), w
         prev = cur
     env.close()
 
