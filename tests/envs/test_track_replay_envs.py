@@ -414,6 +414,14 @@ def test_replay_policy_is_the_plans_next_velocity_plus_the_gain_times_the_positi
     for gain, policy in ((4.0, ReplayPolicy(replay)), (1.5, ReplayPolicy(replay, gain=1.5))):
         expected = np.clip((plan.qd[1] + gain * (plan.q[1] - q)) / v_lim, -1, 1)
         np.testing.assert_allclose(policy(obs), expected, rtol=1e-6, atol=1e-7)  # float32 actions
+    # joints 0.1 rad off either way: at a gain of 100 every action is clipped to the bound of its sign
+    far = obs.copy()
+    far[7 + 7 * replay.K:13 + 7 * replay.K] += [0.1, -0.1] * 3
+    np.testing.assert_array_equal(ReplayPolicy(replay, gain=100.0)(far), [-1.0, 1.0] * 3)
+    # an action mode read at run time (a config file, a command line) is still the joint mode
+    env = ReplayEnv(path=replay.taught, action_mode="".join(["jo", "int"]), K=replay.K)
+    np.testing.assert_array_equal(ReplayPolicy(env)(obs), ReplayPolicy(replay)(obs))
+    env.close()
 
 
 def test_replay_bad_arguments(short_path, replay):
