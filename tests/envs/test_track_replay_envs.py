@@ -291,21 +291,34 @@ def test_replay_observation_and_info_follow_the_simulated_tool_to_the_end_of_the
     assert n == M and info["path_index"] == M - 1 and obs[-1] == 1.0
 
 
-@pytest.mark.parametrize("tol_mm, success", [(0.4, False), (0.6, True)])  # around the baseline's 0.505 mm
-def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus(short_path, tol_mm, success):
-    env = gym.make("psvs_sim/Replay-v1", path=short_path, success_tol_mm=tol_mm, success_bonus=3.0)
+def _baseline_episode(env):
+    """ReplayPolicy from the reset to the episode's end: the last step's info and the worst
+    position error (m) by MuJoCo's tool."""
+    base = env.unwrapped
     obs, _ = env.reset(seed=0)
-    policy = ReplayPolicy(env)
+    policy, worst = ReplayPolicy(env), 0.0
     while True:
         obs, r, term, trunc, info = env.step(policy(obs))
+        worst = max(worst, np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[info["path_index"]][:3, 3]))
         if term or trunc:
-            break
-    assert term and info["path_index"] == len(env.unwrapped.plan.tool_targets) - 1
-    assert 0.5 < info["max_position_error_mm"] < 0.51  # the baseline's worst error on this path
-    assert info["is_success"] == success and info["reward_success"] == (3.0 if success else 0.0)
-    terms = ("reward_position", "reward_orientation", "reward_effort", "reward_success")
-    assert r == pytest.approx(sum(info[t] for t in terms), rel=1e-12)
-    env.close()
+            terms = ("reward_position", "reward_orientation", "reward_effort", "reward_success")
+            assert term and r == pytest.approx(sum(info[t] for t in terms), rel=1e-12)
+            assert info["path_index"] == len(base.plan.tool_targets) - 1
+            return info, worst
+
+
+def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus(short_path):
+    free = gym.make("psvs_sim/Replay-v1", path=short_path, success_tol_mm=1000.0)
+    _, worst = _baseline_episode(free)
+    free.close()
+    assert 0.0005 < worst < 0.00051  # measured: 0.505 mm
+    # tolerances 0.01 % either side of the worst error: the mm unit and the comparison with every error
+    for tol_mm, success in ((worst * 1e3 * (1 - 1e-4), False), (worst * 1e3 * (1 + 1e-4), True)):
+        env = gym.make("psvs_sim/Replay-v1", path=short_path, success_tol_mm=tol_mm, success_bonus=3.0)
+        info, again = _baseline_episode(env)
+        assert again == worst and info["max_position_error_mm"] == pytest.approx(worst * 1e3, rel=1e-9)
+        assert info["is_success"] == success and info["reward_success"] == (3.0 if success else 0.0)
+        env.close()
 
 
 def _drive_away(env, steps):
@@ -414,6 +427,13 @@ def test_replay_policy_is_the_plans_next_velocity_plus_the_gain_times_the_positi
     for gain, policy in ((4.0, ReplayPolicy(replay)), (1.5, ReplayPolicy(replay, gain=1.5))):
         expected = np.clip((plan.qd[1] + gain * (plan.q[1] - q)) / v_lim, -1, 1)
         np.testing.assert_allclose(policy(obs), expected, rtol=1e-6, atol=1e-7)  # float32 actions
+    # the path's last two samples (progress (M - 2) / (M - 1) and 1) both aim at the last one
+    M = len(plan.tau_s)
+    for k in (M - 2, M - 1):
+        late = obs.copy()
+        late[-1] = k / (M - 1)
+        expected = np.clip((plan.qd[M - 1] + 4.0 * (plan.q[M - 1] - q)) / v_lim, -1, 1)
+        np.testing.assert_allclose(ReplayPolicy(replay)(late), expected, rtol=1e-6, atol=1e-7)
     # joints 0.1 rad off either way: at a gain of 100 every action is clipped to the bound of its sign
     far = obs.copy()
     far[7 + 7 * replay.K:13 + 7 * replay.K] += [0.1, -0.1] * 3
