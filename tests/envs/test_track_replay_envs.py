@@ -252,6 +252,7 @@ def test_replay_reset_starts_on_the_path_with_nothing_earned(replay):
     _, info = replay.reset(seed=0)
     assert info["path_index"] == 0 and info["sim_time_s"] == 0.0 and info["max_position_error_mm"] == 0.0
     assert not info["is_success"] and info["reward_success"] == 0.0 and info["reward_effort"] == 0.0
+    assert not info["action_nonfinite"]
     # the plan's IK of the first sample: measured 2.5e-4 mm and 1.5e-5 deg off it
     assert info["position_error_mm"] < 1e-3 and info["orientation_error_deg"] < 1e-4
 
@@ -291,6 +292,16 @@ def test_replay_observation_and_info_follow_the_simulated_tool_to_the_end_of_the
     assert n == M and info["path_index"] == M - 1 and obs[-1] == 1.0
 
 
+def _mm_of(x_m):
+    """A length in mm whose conversion by the env (mm / 1e3) gives exactly ``x_m``."""
+    mm = x_m * 1e3
+    for _ in range(8):
+        if mm / 1e3 == x_m:
+            return mm
+        mm = np.nextafter(mm, np.inf if mm / 1e3 < x_m else -np.inf)
+    raise AssertionError(f"no double in mm gives {x_m!r} m")
+
+
 def _baseline_episode(env):
     """ReplayPolicy from the reset to the episode's end: the last step's info and the worst
     position error (m) by MuJoCo's tool."""
@@ -312,8 +323,10 @@ def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus
     _, worst = _baseline_episode(free)
     free.close()
     assert 0.0005 < worst < 0.00051  # measured: 0.505 mm
-    # tolerances 0.01 % either side of the worst error: the mm unit and the comparison with every error
-    for tol_mm, success in ((worst * 1e3 * (1 - 1e-4), False), (worst * 1e3 * (1 + 1e-4), True)):
+    # tolerances 0.01 % either side of the worst error: the mm unit and the comparison with every
+    # error; and the tolerance equal to it in doubles: "below" is strict
+    for tol_mm, success in ((worst * 1e3 * (1 - 1e-4), False), (worst * 1e3 * (1 + 1e-4), True),
+                            (_mm_of(worst), False)):
         env = gym.make("psvs_sim/Replay-v1", path=short_path, success_tol_mm=tol_mm, success_bonus=3.0)
         info, again = _baseline_episode(env)
         assert again == worst and info["max_position_error_mm"] == pytest.approx(worst * 1e3, rel=1e-9)
@@ -342,9 +355,10 @@ def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path):
     free.close()
     # measured: 20.5 mm at step 14 (16.1 at 13), 50 mm passed at step 19; the path ends at 123
     assert end is None and errors[12] < 0.020 < errors[13] and errors[17] < 0.050 < errors[18]
-    # abort_mm 0.01 % either side of step 14's error: the unit and the strict comparison
+    # abort_mm 0.01 % either side of step 14's error and equal to it in doubles: the unit and the
+    # strict comparison
     for abort_mm, expected in ((errors[13] * 1e3 * (1 - 1e-4), 14), (errors[13] * 1e3 * (1 + 1e-4), 15),
-                               (None, 19)):  # the documented default, 50 mm
+                               (_mm_of(errors[13]), 15), (None, 19)):  # the documented default, 50 mm
         env = gym.make("psvs_sim/Replay-v1", path=short_path, **({"abort_mm": abort_mm} if abort_mm else {}))
         again, end = _drive_away(env, 30)
         np.testing.assert_array_equal(again, errors[:end])  # the same deterministic drive
@@ -413,11 +427,12 @@ def test_replay_observation_space_bounds(replay):
 
 def test_replay_renders_the_overview_only_in_rgb_array_mode(short_path, replay):
     assert replay.render() is None
-    env = gym.make("psvs_sim/Replay-v1", path=short_path, render_mode="rgb_array")
-    env.reset(seed=0)
-    img = env.render()
-    assert img.shape == (480, 640, 3) and img.dtype == np.uint8 and img.std() > 5  # a scene, not a blank
-    env.close()
+    for mode in ("rgb_array", "".join(["rgb_", "array"])):  # also a mode read at run time
+        env = gym.make("psvs_sim/Replay-v1", path=short_path, render_mode=mode)
+        env.reset(seed=0)
+        img = env.render()
+        assert img.shape == (480, 640, 3) and img.dtype == np.uint8 and img.std() > 5  # a scene, not a blank
+        env.close()
 
 
 def test_replay_policy_is_the_plans_next_velocity_plus_the_gain_times_the_position_error(replay):
