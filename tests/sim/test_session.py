@@ -4,6 +4,7 @@ constraint (checked with a finite-difference Jacobian and the pinhole projection
 from the arm's forward kinematics), the fixed starts are the scenario's, the sensor and the
 resolver get the scenario's noise and belief, and the errors name the field at fault."""
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -11,8 +12,9 @@ from scipy.spatial.transform import Rotation
 from psvs_sim.errors import ConfigError, UnreachableError
 from psvs_sim.geometry import invert_pose, state_to_pose
 from psvs_sim.optics.projection import project_pinhole
-from psvs_sim.robot import load_limits
+from psvs_sim.robot import load_limits, solve_ik
 from psvs_sim.scenario import load_scenario
+from psvs_sim.sensor.effects import SensorEffects
 from psvs_sim.sim.session import MAX_START_DRAWS, Session, build_session
 from psvs_sim.sim.sensing import FastSensor, ImageSensor
 
@@ -117,6 +119,11 @@ def test_fixed_starts_are_the_scenarios():
     joints = _session({"kind": "joints", "q_rad": q}, name="paradigm1")
     np.testing.assert_array_equal(joints.q0, q)
     assert joints.initial_ik is None
+    # the goal's IK starts from the start's joints: from these it lands on another branch
+    # (q1 -1.85 rad) than an unseeded solve (q1 1.63 rad)
+    T_goal = joints.scenario.T_world_flange_goal
+    np.testing.assert_array_equal(joints.q_goal, solve_ik(joints.kin, T_goal, q0=np.array(q)).q)
+    assert abs(joints.q_goal[0] - solve_ik(joints.kin, T_goal).q[0]) > 3.0
     joints.close()
     goal = _session({"kind": "goal"}, name="paradigm1")
     np.testing.assert_array_equal(goal.q0, goal.q_goal)
@@ -127,6 +134,9 @@ def test_fixed_starts_are_the_scenarios():
 
 def test_a_random_start_has_no_fixed_joints(strict):
     assert strict.q0 is None and strict.initial_ik is None
+    np.testing.assert_array_equal(strict.q_goal, solve_ik(strict.kin, strict.scenario.T_world_flange_goal).q)
+    # the generator and the figure sensor stay out of the session's repr
+    assert "rng=" not in repr(strict) and "_figure_sensor=" not in repr(strict) and "q_goal=" in repr(strict)
     np.testing.assert_allclose(strict.kin.forward(strict.q_goal, "flange"), strict.scenario.T_world_flange_goal,
                                atol=1e-9)
 
@@ -168,13 +178,22 @@ def test_the_image_sensor_and_a_figure_leave_the_noise_draws_alone():
     assert fast.complex_image() is not img and fast._figure_sensor is not None
     fast.close()
     image = _session(name="paradigm1", sensor={"mode": "image", "noise": False})
-    assert isinstance(image.sensor, ImageSensor) and image.sensor.effects.is_noiseless
     image.reset(image.q0, 0)
     # the session's own noiseless sensor (no ambient level), not a figure sensor with the default effects
     noiseless = image.complex_image()
     assert noiseless.max() > 80 and np.median(noiseless) == 0 < np.median(img)
     assert image._figure_sensor is None
     image.close()
+
+
+def test_the_image_sensor_gets_the_scenarios_effects_belief_and_colour():
+    image = _session(name="miscalibrated", sensor={"mode": "image", "noise": False}, build={"rgb_images": True})
+    assert isinstance(image.sensor, ImageSensor) and image.sensor.effects.is_noiseless and image.sensor.rgb
+    assert image.sensor.belief == image.scenario.belief_config() != image.sensor.config
+    image.close()
+    noisy = _session(name="paradigm1", sensor={"mode": "image", "noise": True})
+    assert noisy.sensor.effects == SensorEffects() and not noisy.sensor.rgb
+    noisy.close()
 
 
 def test_hooks_run_in_order_motion_occlusions_then_the_tasks():
@@ -196,6 +215,9 @@ def test_hooks_run_in_order_motion_occlusions_then_the_tasks():
     assert kinds == ["MovingTarget", "Occlusions", "Task"] and s.loop.hooks[0].motion is motion
     assert s.loop.hooks[2] is task and s.loop.dropout == 0.2
     s.close()
+    slow = _session(name="paradigm1", timing={"control_dt_s": 0.042})
+    assert slow.loop.timing == slow.scenario.timing and slow.loop.timing.control_dt == 0.042
+    slow.close()
     plain = _session(name="paradigm1")
     assert plain.loop.hooks == () and plain.loop.dropout == 0.0
     plain.close()
@@ -218,6 +240,19 @@ def test_fields_go_to_the_session_class():
 def test_a_goal_outside_a_view_names_the_led_and_the_view(x_mm, led, view):
     with pytest.raises(ConfigError, match=f"LED {led} is outside the {view} view"):
         _session(name="paradigm1", goal={"T_cam_tob_mm_deg": [x_mm, 0, 550, 0, 0, 0]})
+
+
+def test_the_tasks_objects_are_in_the_world():
+    s = _session(name="paradigm1", build={"extras": lambda spec: spec.worldbody.add_body(name="task_marker",
+                                                                                          pos=[0.6, 0, 0.3])})
+    assert mujoco.mj_name2id(s.world.model, mujoco.mjtObj.mjOBJ_BODY, "task_marker") >= 0
+    s.close()
+
+
+def test_a_goal_with_the_leds_in_the_camera_plane_is_behind_it():
+    """The target's LEDs lie in its z = 0 plane: at the goal z = 0 they are at depth 0 exactly."""
+    with pytest.raises(ConfigError, match="puts the target behind the camera"):
+        _session(name="paradigm1", goal={"T_cam_tob_mm_deg": [0, 0, 0, 0, 0, 0]})
 
 
 def test_an_operator_motion_needs_the_teach_layers_motion():
