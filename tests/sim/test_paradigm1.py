@@ -124,6 +124,7 @@ def test_a_hidden_led_brakes_and_counts_lost_cycles_and_a_seed_draws_the_random_
     setup = servo_setup(load_scenario("occluded_apex"))
     run = run_servo(setup, duration_s=2.5, seed=4, progress=False, images=False)
     s, c = run.summary, run.column
+    assert all(len(r) == len(LOG_COLUMNS) for r in run.rows)  # the lost rows' NaN estimates and zero twists too
     status = [r[LOG_COLUMNS.index("status")] for r in run.rows]
     lost = [k for k, st in enumerate(status[:-1]) if st != "found"]  # the last row commands nothing
     t = c("time_s")[lost]
@@ -154,3 +155,37 @@ def test_paradigm1_setup_applies_its_arguments():
     assert default.controller.gain == 1.0 and default.loop.track_peaks and default.sensor.sigma_px > 0
     np.testing.assert_array_equal(default.controller.twist_limits, [0.05] * 6)
     default.close()
+
+
+def test_the_paper_states_and_goal_are_the_bundled_scenarios():
+    """The constants against the scenario file (the paper's Section VI-E states, 550 mm goal)."""
+    scn = load_scenario("paradigm1")
+    assert PAPER_INITIAL_STATE == tuple(scn.start.flange_state_mm_deg) == (25.125, 1050.125, 299.875, 160.005,
+                                                                           0.003, 9.992)
+    assert PAPER_FINAL_STATE == tuple(scn.goal_flange_state_mm_deg) == (125.0, 1126.5, 121.375, 162.971, 1.293, 0.405)
+    np.testing.assert_array_equal(T_CAM_TOB_DESIRED, scn.T_cam_tob_desired)
+    np.testing.assert_array_equal(T_CAM_TOB_DESIRED, make_pose(t=[0.0, 0.0, 0.550]))
+
+
+def test_the_run_stops_on_the_first_row_settle_s_after_it_converged(noiseless_run):
+    """settle_s equal, in doubles, to the time from the convergence to a row of the first run:
+    the run ends on that row (the hold is "at least settle_s")."""
+    _, first = noiseless_run
+    t, tc = first.column("time_s"), first.summary["convergence_time_s"]
+    k = int(np.searchsorted(t, tc)) + 10
+    setup = paradigm1_setup("fast", noise=False)
+    run = run_servo(setup, duration_s=15.0, tol_mm=0.1, tol_deg=0.05, settle_s=t[k] - tc, progress=False,
+                    images=False)
+    assert len(run.rows) == k + 1 and run.summary["convergence_time_s"] == tc
+    setup.close()
+
+
+def test_a_run_notes_when_the_target_is_lost_and_found_again(capsys):
+    setup = servo_setup(load_scenario("occluded_apex"))
+    run_servo(setup, duration_s=2.5, seed=4, progress=True, images=False)
+    lines = capsys.readouterr().err.splitlines()
+    # the rows 37 (1.036 s) to 54 lost (the hidden-LED test), found again on row 55 (1.540 s)
+    assert [ln for ln in lines if "target" in ln] == ["servo: t =   1.04 s, target lost (partial), braking to rest",
+                                                      "servo: t =   1.54 s, target found again, servoing"]
+    assert "89/89 cycles" in lines[-1]  # round(2.5 / 0.028) cycles, the last one shown
+    setup.close()
