@@ -10,7 +10,7 @@ import psvs_sim
 from psvs_sim.envs.replay import ReplayEnv, ReplayPolicy
 from psvs_sim.envs.track import TrackEnv
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.geometry import make_pose
+from psvs_sim.geometry import make_pose, pose_error
 from psvs_sim.pathfile import TaughtPath
 from psvs_sim.teach.operator import OperatorParams
 from psvs_sim.teach.teach import make_operator
@@ -302,33 +302,41 @@ def _mm_of(x_m):
     raise AssertionError(f"no double in mm gives {x_m!r} m")
 
 
+def _compared_error(base, k):
+    """The position error (m) as the env compares it with its thresholds, to the last bit: its
+    own (Pinocchio) tool pose against the reference k by geometry.pose_error. Only to set a
+    threshold equal to it; the errors checked are MuJoCo's (they differ by about 1e-11)."""
+    return pose_error(base.tool_pose(), base.plan.tool_targets[k])[0]
+
+
 def _baseline_episode(env):
-    """ReplayPolicy from the reset to the episode's end: the last step's info and the worst
-    position error (m) by MuJoCo's tool."""
+    """ReplayPolicy from the reset to the episode's end: the last step's info, the worst position
+    error (m) by MuJoCo's tool, and the worst as the env compares it."""
     base = env.unwrapped
     obs, _ = env.reset(seed=0)
-    policy, worst = ReplayPolicy(env), 0.0
+    policy, worst, compared = ReplayPolicy(env), 0.0, 0.0
     while True:
         obs, r, term, trunc, info = env.step(policy(obs))
         worst = max(worst, np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[info["path_index"]][:3, 3]))
+        compared = max(compared, _compared_error(base, info["path_index"]))
         if term or trunc:
             terms = ("reward_position", "reward_orientation", "reward_effort", "reward_success")
             assert term and r == pytest.approx(sum(info[t] for t in terms), rel=1e-12)
             assert info["path_index"] == len(base.plan.tool_targets) - 1
-            return info, worst
+            return info, worst, compared
 
 
 def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus(short_path):
     free = gym.make("psvs_sim/Replay-v1", path=short_path, success_tol_mm=1000.0)
-    _, worst = _baseline_episode(free)
+    _, worst, compared = _baseline_episode(free)
     free.close()
     assert 0.0005 < worst < 0.00051  # measured: 0.505 mm
     # tolerances 0.01 % either side of the worst error: the mm unit and the comparison with every
     # error; and the tolerance equal to it in doubles: "below" is strict
     for tol_mm, success in ((worst * 1e3 * (1 - 1e-4), False), (worst * 1e3 * (1 + 1e-4), True),
-                            (_mm_of(worst), False)):
+                            (_mm_of(compared), False)):
         env = gym.make("psvs_sim/Replay-v1", path=short_path, success_tol_mm=tol_mm, success_bonus=3.0)
-        info, again = _baseline_episode(env)
+        info, again, _ = _baseline_episode(env)
         assert again == worst and info["max_position_error_mm"] == pytest.approx(worst * 1e3, rel=1e-9)
         assert info["is_success"] == success and info["reward_success"] == (3.0 if success else 0.0)
         env.close()
@@ -336,31 +344,32 @@ def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus
 
 def _drive_away(env, steps):
     """Every joint at its velocity limit from the reset: the position errors (m) by MuJoCo's tool,
-    and the step the episode terminated on (None if it did not)."""
+    those as the env compares them, and the step the episode terminated on (None if it did not)."""
     base = env.unwrapped
     env.reset(seed=0)
-    errors = []
+    errors, compared = [], []
     for n in range(1, steps + 1):
         *_, term, trunc, info = env.step(np.ones(6, np.float32))
         errors.append(np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[n][:3, 3]))
+        compared.append(_compared_error(base, n))
         if term:
             assert not info["is_success"] and info["reward_success"] == 0.0
-            return errors, n
-    return errors, None
+            return errors, compared, n
+    return errors, compared, None
 
 
 def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path):
     free = gym.make("psvs_sim/Replay-v1", path=short_path, abort_mm=1000.0)
-    errors, end = _drive_away(free, 30)
+    errors, compared, end = _drive_away(free, 30)
     free.close()
     # measured: 20.5 mm at step 14 (16.1 at 13), 50 mm passed at step 19; the path ends at 123
     assert end is None and errors[12] < 0.020 < errors[13] and errors[17] < 0.050 < errors[18]
     # abort_mm 0.01 % either side of step 14's error and equal to it in doubles: the unit and the
     # strict comparison
     for abort_mm, expected in ((errors[13] * 1e3 * (1 - 1e-4), 14), (errors[13] * 1e3 * (1 + 1e-4), 15),
-                               (_mm_of(errors[13]), 15), (None, 19)):  # the documented default, 50 mm
+                               (_mm_of(compared[13]), 15), (None, 19)):  # the documented default, 50 mm
         env = gym.make("psvs_sim/Replay-v1", path=short_path, **({"abort_mm": abort_mm} if abort_mm else {}))
-        again, end = _drive_away(env, 30)
+        again, _, end = _drive_away(env, 30)
         np.testing.assert_array_equal(again, errors[:end])  # the same deterministic drive
         assert end == expected, abort_mm
         env.close()
