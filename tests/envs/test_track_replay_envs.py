@@ -342,14 +342,15 @@ def test_replay_success_needs_every_error_below_the_tolerance_and_pays_the_bonus
         env.close()
 
 
-def _drive_away(env, steps):
-    """Every joint at its velocity limit from the reset: the position errors (m) by MuJoCo's tool,
-    those as the env compares them, and the step the episode terminated on (None if it did not)."""
+def _drive_away(env, steps, action=(1.0,) * 6):
+    """A constant joint action (default: every joint at its velocity limit) from the reset: the
+    position errors (m) by MuJoCo's tool, those as the env compares them, and the step the
+    episode terminated on (None if it did not)."""
     base = env.unwrapped
     env.reset(seed=0)
     errors, compared = [], []
     for n in range(1, steps + 1):
-        *_, term, trunc, info = env.step(np.ones(6, np.float32))
+        *_, term, trunc, info = env.step(np.array(action, np.float32))
         errors.append(np.linalg.norm(_tool_pose(base)[:3, 3] - base.plan.tool_targets[n][:3, 3]))
         compared.append(_compared_error(base, n))
         if term:
@@ -362,17 +363,23 @@ def test_replay_aborts_on_the_first_step_beyond_abort_mm(short_path):
     free = gym.make("psvs_sim/Replay-v1", path=short_path, abort_mm=1000.0)
     errors, compared, end = _drive_away(free, 30)
     free.close()
-    # measured: 20.5 mm at step 14 (16.1 at 13), 50 mm passed at step 19; the path ends at 123
-    assert end is None and errors[12] < 0.020 < errors[13] and errors[17] < 0.050 < errors[18]
+    # measured: 20.5 mm at step 14 (16.1 at 13); the path ends at step 123
+    assert end is None and errors[12] < 0.020 < errors[13]
     # abort_mm 0.01 % either side of step 14's error and equal to it in doubles: the unit and the
     # strict comparison
     for abort_mm, expected in ((errors[13] * 1e3 * (1 - 1e-4), 14), (errors[13] * 1e3 * (1 + 1e-4), 15),
-                               (_mm_of(compared[13]), 15), (None, 19)):  # the documented default, 50 mm
-        env = gym.make("psvs_sim/Replay-v1", path=short_path, **({"abort_mm": abort_mm} if abort_mm else {}))
+                               (_mm_of(compared[13]), 15)):
+        env = gym.make("psvs_sim/Replay-v1", path=short_path, abort_mm=abort_mm)
         again, _, end = _drive_away(env, 30)
         np.testing.assert_array_equal(again, errors[:end])  # the same deterministic drive
         assert end == expected, abort_mm
         env.close()
+    # the documented default, 50 mm: joint 1 alone at 2 % of its limit passes it by 0.68 mm on
+    # step 47 (measured), so 51 mm would end a step later
+    env = gym.make("psvs_sim/Replay-v1", path=short_path)
+    errors, _, end = _drive_away(env, 60, action=(0.02, 0, 0, 0, 0, 0))
+    assert end == 47 and errors[-2] < 0.050 < errors[-1] < 0.051
+    env.close()
 
 
 def test_replay_default_success_tolerance_is_2_mm(short_path):
