@@ -258,3 +258,36 @@ def test_a_goal_with_the_leds_in_the_camera_plane_is_behind_it():
 def test_an_operator_motion_needs_the_teach_layers_motion():
     with pytest.raises(ConfigError, match="target_motion 'operator' is the teach layer's"):
         _session(name="paradigm1", disturbances={"target_motion": {"kind": "operator", "shape": "circle"}})
+
+
+# the goal moved so that the LEDs sit 13 px from the right edge (x +30 mm: the left view's apex
+# at u 627 px) or 23 px from the bottom (y +50 mm: v 457 px) of the 640 x 480 image
+@pytest.mark.parametrize("axis, offset_mm", [(0, [30.0, 0.0]), (1, [0.0, 50.0])])
+def test_a_random_start_keeps_the_margin_from_the_far_edges_to_the_pixel(axis, offset_mm):
+    """The view margin set so that the first draw's outermost LED is 0.5 px inside the last
+    allowed pixel ``size - 1 - margin``: that draw is refused, and the start is a later one."""
+    start = {**RANDOM, "translation_mm": [1.0, 1.0, 1.0], "rotation_deg": 0.2, "min_manipulability": 0.2,
+             "view_margin_px": 0.0, "joint_margin_rad": 0.05}
+    goal = {"T_cam_tob_mm_deg": [*offset_mm, 550.0, 0.0, 0.0, 0.0]}
+    s = _session(start, name="paradigm1", goal=goal)
+    cfg, leds, T_world_tob = s.true_config, s.world.target.led_positions(), s.T_world_tob
+    size = (cfg.width_px, cfg.height_px)[axis]
+
+    def extent(T_cam):
+        T_cam_tob = invert_pose(T_cam) @ T_world_tob
+        return project_pinhole(cfg, leds @ T_cam_tob[:3, :3].T + T_cam_tob[:3, 3]).uv[..., axis].max()
+
+    # the first draw's camera, by the documented displacement (SciPy's rotation of theta*u)
+    ref = np.random.default_rng(7)
+    T_first = np.eye(4)
+    T_first[:3, 3] = ref.uniform(-1, 1, 3) * 1e-3
+    T_first[:3, :3] = Rotation.from_rotvec(ref.uniform(-1, 1, 3) * np.radians(0.2)).as_matrix()
+    margin = size - 0.5 - extent(s.T_world_flange_goal @ cfg.T_flange_cam @ T_first)
+    assert 10 < margin < 30  # near that edge only: the other edges are over 100 px away
+    s.close()
+    s = _session({**start, "view_margin_px": margin}, name="paradigm1", goal=goal)
+    rng = np.random.default_rng(7)
+    q = s.random_start(rng)
+    assert rng.uniform() != ref.uniform()  # more than the first six draws were used
+    assert extent(_camera(s, q)) < size - 1 - margin
+    s.close()
