@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from psvs_sim.control.dls import manipulability
 from psvs_sim.errors import ConfigError, UnreachableError
 from psvs_sim.geometry import invert_pose, state_to_pose
 from psvs_sim.optics.projection import project_pinhole
@@ -255,9 +256,18 @@ def test_a_goal_with_the_leds_in_the_camera_plane_is_behind_it():
         _session(name="paradigm1", goal={"T_cam_tob_mm_deg": [0, 0, 0, 0, 0, 0]})
 
 
-def test_an_operator_motion_needs_the_teach_layers_motion():
+@pytest.mark.parametrize("kind", ["operator", "".join(["oper", "ator"])])  # also a string made at run time
+def test_an_operator_motion_needs_the_teach_layers_motion(kind):
     with pytest.raises(ConfigError, match="target_motion 'operator' is the teach layer's"):
-        _session(name="paradigm1", disturbances={"target_motion": {"kind": "operator", "shape": "circle"}})
+        _session(name="paradigm1", disturbances={"target_motion": {"kind": kind, "shape": "circle"}})
+
+
+def test_the_rendered_sensor_takes_an_occlusion_from_both_views_given_at_run_time():
+    both = "".join(["bo", "th"])
+    s = _session(name="paradigm1", sensor={"mode": "image"},
+                 disturbances={"occlusions": [{"led": 0, "view": both, "start_s": 0, "end_s": 1}]})
+    assert isinstance(s.sensor, ImageSensor) and type(s.loop.hooks[0]).__name__ == "Occlusions"
+    s.close()
 
 
 # the goal moved so that the LEDs sit 13 px from the right edge (x +30 mm: the left view's apex
@@ -291,3 +301,24 @@ def test_a_random_start_keeps_the_margin_from_the_far_edges_to_the_pixel(axis, o
     assert rng.uniform() != ref.uniform()  # more than the first six draws were used
     assert extent(_camera(s, q)) < size - 1 - margin
     s.close()
+
+
+def test_the_joint_margin_is_strict_and_the_manipulability_bound_inclusive():
+    """The bounds set, to the last bit, to the first draw's own least joint margin and
+    manipulability (as the session computes them: the limits' margin, Yoshikawa's measure of the
+    resolver's Jacobian): "joint_margin_rad inside" refuses that draw, "at least
+    min_manipulability" takes it."""
+    loose = {**RANDOM, "translation_mm": [1.0, 2.0, 3.0], "rotation_deg": 0.5, "min_manipulability": 0.0,
+             "view_margin_px": 30.0, "joint_margin_rad": 0.0}
+    s = _session(loose)
+    q = s.random_start(np.random.default_rng(3))
+    margin = float(s.limits.margin(q).min())
+    m = manipulability(s.resolver.camera_pose_and_jacobian(q)[1])
+    s.close()
+    for bounds, first in (({"joint_margin_rad": margin}, False), ({"min_manipulability": m}, True)):
+        s = _session({**loose, **bounds})
+        rng, ref = np.random.default_rng(3), np.random.default_rng(3)
+        ref.uniform(size=6)
+        q_bound = s.random_start(rng)
+        assert (rng.uniform() == ref.uniform()) == first and np.array_equal(q_bound, q) == first, bounds
+        s.close()
