@@ -1,3 +1,5 @@
+import time
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -5,6 +7,7 @@ from scipy.spatial.transform import Rotation
 from psvs_sim.geometry import invert_pose, make_pose, pose_to_state, state_to_pose, transform_points
 from psvs_sim.optics.config import PSVSConfig
 from psvs_sim.scenario import Timing, load_scenario
+from psvs_sim.sensor.effects import SensorEffects
 from psvs_sim.sim.sensing import ImageSensor
 from psvs_sim.sim.servo import (LOG_COLUMNS, PAPER_FINAL_STATE, PAPER_INITIAL_STATE, T_CAM_TOB_DESIRED,
                                 paradigm1_hand_eye, paradigm1_setup, run_servo, servo_setup)
@@ -95,7 +98,8 @@ def test_convergence_is_the_time_it_stays_inside_and_the_run_stops_after_settle_
     assert s["final_orientation_error_deg"] == pytest.approx(c("true_rot_err_deg")[-1], rel=1e-12)
     # the start IK's error is the distance of the logged initial state to the paper's
     ik_mm = np.linalg.norm(np.array(s["initial_state"][:3]) - PAPER_INITIAL_STATE[:3])
-    assert s["initial_ik_position_error_mm"] == pytest.approx(ik_mm, rel=1e-3, abs=1e-12)
+    # (the states are in mm to about 1e-13 mm: 1e-4 of this 1e-9 mm distance)
+    assert s["initial_ik_position_error_mm"] == pytest.approx(ik_mm, rel=3e-4, abs=1e-12)
     assert 0 <= s["initial_ik_orientation_error_deg"] < 1e-9
     assert (s["tolerance_mm"], s["tolerance_deg"], s["mode"], s["scenario"]) == (0.1, 0.05, "fast", "paradigm1")
     assert s["paper_initial_state"] == list(PAPER_INITIAL_STATE) and s["goal_state"] == list(PAPER_FINAL_STATE)
@@ -189,3 +193,62 @@ def test_a_run_notes_when_the_target_is_lost_and_found_again(capsys):
                                                       "servo: t =   1.54 s, target found again, servoing"]
     assert "89/89 cycles" in lines[-1]  # round(2.5 / 0.028) cycles, the last one shown
     setup.close()
+
+
+@pytest.mark.parametrize("column", ["true_pos_err_mm", "true_rot_err_deg"])
+def test_inside_the_tolerance_is_strictly_below_it(noiseless_run, column):
+    """The tolerance set to a row's logged error (the same double the run compares; both errors
+    fall at every row of this run): that row is not inside, the next one is."""
+    _, first = noiseless_run
+    e, t = first.column(column), first.column("time_s")
+    assert np.all(np.diff(e) < 0)
+    tol = {"tol_mm": 1e3, "tol_deg": 180.0}
+    tol["tol_mm" if column == "true_pos_err_mm" else "tol_deg"] = e[200]
+    setup = paradigm1_setup("fast", noise=False)
+    run = run_servo(setup, duration_s=15.0, settle_s=0.28, progress=False, images=False, **tol)
+    assert run.summary["convergence_time_s"] == t[201] and len(run.rows) == 212  # 0.28 s: 10 cycles
+    setup.close()
+
+
+def test_run_servo_defaults():
+    """Paradigm 1 without noise and every default: 0.5 mm and 0.2 deg held for 1 s, images, a
+    progress bar; the clock's wall time bounded by the call's."""
+    setup = paradigm1_setup("fast", noise=False)
+    t0 = time.perf_counter()
+    run = run_servo(setup)
+    elapsed = time.perf_counter() - t0
+    s, c = run.summary, run.column
+    assert (s["tolerance_mm"], s["tolerance_deg"]) == (0.5, 0.2)
+    inside = (c("true_pos_err_mm") < 0.5) & (c("true_rot_err_deg") < 0.2)
+    first = len(inside) - np.argmin(inside[::-1])
+    t = c("time_s")
+    assert s["convergence_time_s"] == t[first] and 1.0 <= t[-1] - t[first] < 1.0 + 0.028
+    assert run.initial_image is not None and run.final_image is not None
+    assert 0 < s["wall_time_s"] <= elapsed
+    # the final rotation error against SciPy's angle between the world flange and the goal
+    R = setup.world.T_world_flange()[:3, :3].T @ setup.T_world_flange_goal[:3, :3]
+    assert s["final_orientation_error_deg"] == pytest.approx(np.degrees(Rotation.from_matrix(R).magnitude()),
+                                                             rel=1e-6, abs=1e-9)
+    setup.close()
+
+
+def test_run_servo_default_duration_and_seed():
+    """occluded_apex never holds 0.1 um: the run lasts the default 20 s, round(20 / 0.028) cycles,
+    from the random start of seed 0."""
+    setup = servo_setup(load_scenario("occluded_apex"))
+    run = run_servo(setup, tol_mm=1e-4, progress=False, images=False)
+    assert len(run.rows) == 715 and not run.summary["converged"]
+    expected = setup.kin.forward(setup.random_start(np.random.default_rng(0)))
+    np.testing.assert_allclose(run.summary["initial_state"], pose_to_state(expected), atol=1e-9)
+    setup.close()
+
+
+def test_servo_setup_defaults_in_image_mode():
+    scn = load_scenario("paradigm1", sensor={"mode": "image"})
+    setup = servo_setup(scn)
+    assert isinstance(setup.sensor, ImageSensor) and not setup.sensor.rgb and setup.loop.track_peaks
+    assert setup.controller.gain == 1.0
+    setup.close()
+    image = paradigm1_setup("image")
+    assert not image.sensor.rgb and image.sensor.effects == SensorEffects()
+    image.close()
