@@ -262,6 +262,29 @@ def test_an_operator_motion_needs_the_teach_layers_motion(kind):
         _session(name="paradigm1", disturbances={"target_motion": {"kind": kind, "shape": "circle"}})
 
 
+def test_a_scenario_motion_that_sorts_after_operator_moves_the_target():
+    s = _session(name="paradigm1", disturbances={"target_motion": {"kind": "random_walk", "sigma_mm_per_sqrt_s": 1.0}})
+    assert [type(h).__name__ for h in s.loop.hooks] == ["MovingTarget"]
+    s.close()
+
+
+def test_build_session_takes_its_options_by_keyword_only():
+    scn = load_scenario("paradigm1")
+    with pytest.raises(TypeError):
+        build_session(scn, None)
+    s = build_session(scenario=scn)  # the scenario by name too
+    s.close()
+
+
+def test_a_new_session_draws_as_a_reset_with_seed_0_leaves_it():
+    """Reproducible before any reset too (a figure, a first measurement): the generator the
+    sensor shares starts where reset(q, 0) puts it."""
+    s = _session(name="paradigm1")
+    assert s.rng.bit_generator.state == np.random.default_rng(0).bit_generator.state
+    assert s.sensor.rng is s.rng
+    s.close()
+
+
 def test_the_rendered_sensor_takes_an_occlusion_from_both_views_given_at_run_time():
     both = "".join(["bo", "th"])
     s = _session(name="paradigm1", sensor={"mode": "image"},
