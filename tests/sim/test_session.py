@@ -177,6 +177,10 @@ def test_the_image_sensor_and_a_figure_leave_the_noise_draws_alone():
     assert img.shape == (fast.true_config.height_px, fast.true_config.width_px)
     assert img.max() > 80 and fast.rng.bit_generator.state == before  # the LEDs lit; the run's draws untouched
     assert fast.complex_image() is not img and fast._figure_sensor is not None
+    # the figure is the first frame of the default rendered sensor seeded 0: the same in every session
+    reference = ImageSensor(fast.world.config, fast.world.target, np.random.default_rng(0))
+    np.testing.assert_array_equal(img, reference.render(fast.world))
+    reference.close()
     fast.close()
     image = _session(name="paradigm1", sensor={"mode": "image", "noise": False})
     image.reset(image.q0, 0)
