@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from psvs_sim.control.dls import manipulability
 from psvs_sim.errors import ConfigError, UnreachableError
-from psvs_sim.geometry import invert_pose, state_to_pose
+from psvs_sim.geometry import invert_pose, make_pose, rotation_from_theta_u, state_to_pose
 from psvs_sim.optics.projection import project_pinhole
 from psvs_sim.robot import load_limits, solve_ik
 from psvs_sim.scenario import load_scenario
@@ -224,7 +224,7 @@ def test_hooks_run_in_order_motion_occlusions_then_the_tasks():
     assert slow.loop.timing == slow.scenario.timing and slow.loop.timing.control_dt == 0.042
     slow.close()
     plain = _session(name="paradigm1")
-    assert plain.loop.hooks == () and plain.loop.dropout == 0.0
+    assert plain.loop.hooks == () and plain.loop.dropout == 0.0 and plain.loop.track_peaks  # by default
     plain.close()
 
 
@@ -301,8 +301,9 @@ def test_the_rendered_sensor_takes_an_occlusion_from_both_views_given_at_run_tim
 # at u 627 px) or 23 px from the bottom (y +50 mm: v 457 px) of the 640 x 480 image
 @pytest.mark.parametrize("axis, offset_mm", [(0, [30.0, 0.0]), (1, [0.0, 50.0])])
 def test_a_random_start_keeps_the_margin_from_the_far_edges_to_the_pixel(axis, offset_mm):
-    """The view margin set so that the first draw's outermost LED is 0.5 px inside the last
-    allowed pixel ``size - 1 - margin``: that draw is refused, and the start is a later one."""
+    """The view margin set so that the first draw's outermost LED is 0.5 px outside, exactly on
+    or 0.5 px inside the last allowed pixel ``size - 1 - margin``: the first two refuse that
+    draw (a later one is the start), the third takes it."""
     start = {**RANDOM, "translation_mm": [1.0, 1.0, 1.0], "rotation_deg": 0.2, "min_manipulability": 0.2,
              "view_margin_px": 0.0, "joint_margin_rad": 0.05}
     goal = {"T_cam_tob_mm_deg": [*offset_mm, 550.0, 0.0, 0.0, 0.0]}
@@ -314,20 +315,21 @@ def test_a_random_start_keeps_the_margin_from_the_far_edges_to_the_pixel(axis, o
         T_cam_tob = invert_pose(T_cam) @ T_world_tob
         return project_pinhole(cfg, leds @ T_cam_tob[:3, :3].T + T_cam_tob[:3, 3]).uv[..., axis].max()
 
-    # the first draw's camera, by the documented displacement (SciPy's rotation of theta*u)
+    # the first draw's camera, computed as the session does to the last bit (the package's
+    # theta*u rotation; the displacement itself is checked against SciPy's above)
     ref = np.random.default_rng(7)
-    T_first = np.eye(4)
-    T_first[:3, 3] = ref.uniform(-1, 1, 3) * 1e-3
-    T_first[:3, :3] = Rotation.from_rotvec(ref.uniform(-1, 1, 3) * np.radians(0.2)).as_matrix()
-    margin = size - 0.5 - extent(s.T_world_flange_goal @ cfg.T_flange_cam @ T_first)
-    assert 10 < margin < 30  # near that edge only: the other edges are over 100 px away
+    dt, dr = ref.uniform(-1, 1, 3) * np.array([1.0, 1.0, 1.0]) / 1e3, ref.uniform(-1, 1, 3) * np.radians(0.2)
+    far = extent(s.T_world_flange_goal @ cfg.T_flange_cam @ make_pose(rotation_from_theta_u(dr), dt))
     s.close()
-    s = _session({**start, "view_margin_px": margin}, name="paradigm1", goal=goal)
-    rng = np.random.default_rng(7)
-    q = s.random_start(rng)
-    assert rng.uniform() != ref.uniform()  # more than the first six draws were used
-    assert extent(_camera(s, q)) < size - 1 - margin
-    s.close()
+    on = size - 1 - far
+    assert size - 1 - on == far and 10 < on < 30  # exact in doubles; the other edges are over 100 px away
+    for margin, taken in ((on + 0.5, False), (on, False), (on - 0.5, True)):
+        s = _session({**start, "view_margin_px": margin}, name="paradigm1", goal=goal)
+        rng = np.random.default_rng(7)
+        q = s.random_start(rng)
+        assert (rng.uniform() == np.random.default_rng(7).uniform(size=7)[-1]) == taken, margin
+        assert extent(_camera(s, q)) < size - 1 - margin
+        s.close()
 
 
 def test_the_joint_margin_is_strict_and_the_manipulability_bound_inclusive():
