@@ -298,12 +298,15 @@ def test_the_rendered_sensor_takes_an_occlusion_from_both_views_given_at_run_tim
 
 
 # the goal moved so that the LEDs sit 13 px from the right edge (x +30 mm: the left view's apex
-# at u 627 px) or 23 px from the bottom (y +50 mm: v 457 px) of the 640 x 480 image
-@pytest.mark.parametrize("axis, offset_mm", [(0, [30.0, 0.0]), (1, [0.0, 50.0])])
-def test_a_random_start_keeps_the_margin_from_the_far_edges_to_the_pixel(axis, offset_mm):
+# at u 627 px), 23 px from the bottom (y +50 mm: v 457 px), 23 px from the left (x -40 mm: the
+# right view's at u 23 px) or 22 px from the top (y -50 mm) of the 640 x 480 image
+@pytest.mark.parametrize("axis, far, offset_mm", [(0, True, [30.0, 0.0]), (1, True, [0.0, 50.0]),
+                                                  (0, False, [-40.0, 0.0]), (1, False, [0.0, -50.0])])
+def test_a_random_start_keeps_the_view_margin_to_the_pixel(axis, far, offset_mm):
     """The view margin set so that the first draw's outermost LED is 0.5 px outside, exactly on
-    or 0.5 px inside the last allowed pixel ``size - 1 - margin``: the first two refuse that
-    draw (a later one is the start), the third takes it."""
+    or 0.5 px inside the last allowed pixel (``margin`` from the near edges, ``size - 1 -
+    margin`` from the far ones): the first two refuse that draw (a later one is the start), the
+    third takes it."""
     start = {**RANDOM, "translation_mm": [1.0, 1.0, 1.0], "rotation_deg": 0.2, "min_manipulability": 0.2,
              "view_margin_px": 0.0, "joint_margin_rad": 0.05}
     goal = {"T_cam_tob_mm_deg": [*offset_mm, 550.0, 0.0, 0.0, 0.0]}
@@ -311,24 +314,29 @@ def test_a_random_start_keeps_the_margin_from_the_far_edges_to_the_pixel(axis, o
     cfg, leds, T_world_tob = s.true_config, s.world.target.led_positions(), s.T_world_tob
     size = (cfg.width_px, cfg.height_px)[axis]
 
-    def extent(T_cam):
+    def inside_by(T_cam):
+        """The distance (px) of the outermost LED from the edge's last allowed pixel at margin 0."""
         T_cam_tob = invert_pose(T_cam) @ T_world_tob
-        return project_pinhole(cfg, leds @ T_cam_tob[:3, :3].T + T_cam_tob[:3, 3]).uv[..., axis].max()
+        uv = project_pinhole(cfg, leds @ T_cam_tob[:3, :3].T + T_cam_tob[:3, 3]).uv[..., axis]
+        return size - 1 - uv.max() if far else uv.min()
 
     # the first draw's camera, computed as the session does to the last bit (the package's
     # theta*u rotation; the displacement itself is checked against SciPy's above)
     ref = np.random.default_rng(7)
     dt, dr = ref.uniform(-1, 1, 3) * np.array([1.0, 1.0, 1.0]) / 1e3, ref.uniform(-1, 1, 3) * np.radians(0.2)
-    far = extent(s.T_world_flange_goal @ cfg.T_flange_cam @ make_pose(rotation_from_theta_u(dr), dt))
+    T_first = s.T_world_flange_goal @ cfg.T_flange_cam @ make_pose(rotation_from_theta_u(dr), dt)
+    on = inside_by(T_first)
     s.close()
-    on = size - 1 - far
-    assert size - 1 - on == far and 10 < on < 30  # exact in doubles; the other edges are over 100 px away
+    assert 10 < on < 30  # the other edges are over 100 px away
+    if far:  # exact in doubles: the session's bound size - 1 - margin is the LED's coordinate
+        T_cam_tob = invert_pose(T_first) @ T_world_tob
+        assert size - 1 - on == project_pinhole(cfg, leds @ T_cam_tob[:3, :3].T + T_cam_tob[:3, 3]).uv[..., axis].max()
     for margin, taken in ((on + 0.5, False), (on, False), (on - 0.5, True)):
         s = _session({**start, "view_margin_px": margin}, name="paradigm1", goal=goal)
         rng = np.random.default_rng(7)
         q = s.random_start(rng)
         assert (rng.uniform() == np.random.default_rng(7).uniform(size=7)[-1]) == taken, margin
-        assert extent(_camera(s, q)) < size - 1 - margin
+        assert inside_by(_camera(s, q)) > margin
         s.close()
 
 
