@@ -1,5 +1,6 @@
 import time
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -120,6 +121,23 @@ def test_a_run_that_does_not_converge_ends_at_the_duration():
     assert len(run.rows) == 37 and s["cycles"] == 36  # round(1.0 / 0.028) cycles, a row before each and one after
     assert not s["converged"] and s["convergence_time_s"] is None
     assert run.initial_image is None and run.final_image is None
+    # the last row's flange twist against MuJoCo's velocity of the flange body (world axes, at
+    # its origin): equal to 4e-15 (measured), the arm moving at 40 mm/s
+    w = setup.world
+    mujoco.mj_forward(w.model, w.data)
+    vel = np.zeros(6)
+    mujoco.mj_objectVelocity(w.model, w.data, mujoco.mjtObj.mjOBJ_XBODY, w.mount_body, vel, 0)
+    c = run.column
+    np.testing.assert_allclose([c(f"v{a}_mm_s")[-1] for a in "xyz"], vel[3:] * 1e3, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose([c(f"w{a}_deg_s")[-1] for a in "xyz"], np.degrees(vel[:3]), rtol=1e-12, atol=1e-12)
+    assert np.linalg.norm(vel[3:]) > 0.02
+    setup.close()
+
+
+def test_a_run_inside_from_its_start_converges_at_0_and_stops_after_settle_s():
+    setup = paradigm1_setup("fast", noise=False)
+    run = run_servo(setup, tol_mm=1e4, tol_deg=180.0, settle_s=0.28, progress=False, images=False)
+    assert run.summary["convergence_time_s"] == 0.0 and len(run.rows) == 11  # 0.28 s: 10 cycles
     setup.close()
 
 
@@ -237,7 +255,10 @@ def test_run_servo_default_duration_and_seed():
     from the random start of seed 0."""
     setup = servo_setup(load_scenario("occluded_apex"))
     run = run_servo(setup, tol_mm=1e-4, progress=False, images=False)
-    assert len(run.rows) == 715 and not run.summary["converged"]
+    s = run.summary
+    assert len(run.rows) == 715 and s["cycles"] == 714 and not s["converged"]
+    assert s["sim_time_s"] == pytest.approx(714 * 0.028) and all(v == 0.0 for v in run.rows[-1][
+        LOG_COLUMNS.index("cam_vx_mm_s"):LOG_COLUMNS.index("cam_wz_deg_s") + 1])  # the last row: no command
     expected = setup.kin.forward(setup.random_start(np.random.default_rng(0)))
     np.testing.assert_allclose(run.summary["initial_state"], pose_to_state(expected), atol=1e-9)
     setup.close()
