@@ -134,6 +134,16 @@ def test_a_run_that_does_not_converge_ends_at_the_duration():
     setup.close()
 
 
+def test_the_wall_time_is_the_runs_own():
+    """A 0.1 s run (4 cycles, milliseconds of wall time): its wall time lies within the call's."""
+    setup = paradigm1_setup("fast", noise=False)
+    t0 = time.perf_counter()
+    s = run_servo(setup, duration_s=0.1, progress=False, images=False).summary
+    elapsed = time.perf_counter() - t0
+    assert 0 < s["wall_time_s"] <= elapsed and s["realtime_factor"] == pytest.approx(0.112 / s["wall_time_s"])
+    setup.close()
+
+
 def test_a_run_inside_from_its_start_converges_at_0_and_stops_after_settle_s():
     setup = paradigm1_setup("fast", noise=False)
     run = run_servo(setup, tol_mm=1e4, tol_deg=180.0, settle_s=0.28, progress=False, images=False)
