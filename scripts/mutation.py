@@ -99,6 +99,7 @@ TESTS = {
         "twist_actions_scale_to_the_given_speeds_in_the_tool_frame", "renders_the_overview_only_in_rgb_array_mode",
         "is_deterministic", "baseline_follows_the_path", "bad_actions", "registered_and_builds_from_a_file")
     ] + ["tests/envs/test_servo_rewards.py::test_replay_reward_terms_are_the_true_tool_errors_and_sum_to_the_reward"],
+    "psvs_sim/envs/vector.py": ["tests/envs/test_vector.py"],
     "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
