@@ -85,6 +85,11 @@ def test_wrong_calls_a_dead_worker_and_close():
     envs.step(np.zeros((2, 6), np.float32))  # still usable after refused calls
     assert envs.get_attr("render_mode") == (None, None) and envs.call("action_mode") == ("twist", "twist")
     envs.set_attr("operator_note", ["left", "right"])
+    for values in (["a"], ["a", "b", "c"]):  # fewer and more than one per env, refused before any env is touched
+        with pytest.raises(InvalidInputError, match=f"set_attr: {len(values)} values for 2 envs"):
+            envs.set_attr("operator_note", values)
+        with pytest.raises(InvalidInputError, match=f"apply: {len(values)} argument tuples for 2 envs"):
+            envs.apply(getattr, [(v,) for v in values])
     assert envs.get_attr("operator_note") == ("left", "right")
     assert envs.call("get_wrapper_attr", "operator_note") == ("left", "right")
     with pytest.raises(AttributeError, match="no_such_attribute"):  # the caller's error, as it was raised
