@@ -215,6 +215,11 @@ def test_half_heights_follow_eq4_or_the_corner_rays():
             assert mr.half_height == pytest.approx(expect, rel=1e-12), (w, fov, mr.name)
 
 
+def _widest_tan_theta_r(c):
+    """tan of the refraction angle in the plate of the widest ray, incident at 45 deg + a (Snell)."""
+    return math.tan(math.asin(math.sin(math.pi / 4 + c.system_half_fov_rad) / c.plate_index))
+
+
 def test_housing_front_is_the_foremost_mirror_end():
     """Each mirror's end furthest along its u axis toward the scene: the left mirrors' u_min
     end (u axis (1, 0, -1)/sqrt2), at Z = OB + (AB + ext)/sqrt2; the right mirrors' u_max end,
@@ -223,7 +228,7 @@ def test_housing_front_is_the_foremost_mirror_end():
 
     c = PSVSConfig()
     a, mg, b2, dlt = c.system_half_fov_rad, c.mirror_margin_m, c.baseline_m / 2, c.l_fit_m
-    tan_r = math.tan(math.asin(math.sin(math.pi / 4 + a) / c.plate_index))  # the widest ray in the plate
+    tan_r = _widest_tan_theta_r(c)
     zs, z3 = c.splitter_distance_m, c.mirror3_distance_m
     ends = [zs + (mirror_segments(zs, a)[0] + mg + c.plate_thickness_m * tan_r) / math.sqrt(2),
             zs + (mirror_segments(zs + b2, a)[0] + mg) / math.sqrt(2),
@@ -259,7 +264,7 @@ def test_mirror3_clears_the_plate_and_the_reflected_view_exactly_at_the_limits()
 
     c = PSVSConfig()
     a, mg, d, zs = c.system_half_fov_rad, c.mirror_margin_m, c.plate_thickness_m, c.splitter_distance_m
-    tan_r = math.tan(math.asin(math.sin(math.pi / 4 + a) / c.plate_index))
+    tan_r = _widest_tan_theta_r(c)
     beta = mirror_segments(1.0, a)[1]  # BC per metre of OB
     back = zs + (mirror_segments(zs, a)[0] + mg + d * tan_r + d) / math.sqrt(2)
     z3_min = (back + mg / math.sqrt(2)) / (1.0 - beta / math.sqrt(2))
