@@ -25,9 +25,11 @@ each env's attributes as in Gymnasium's vector envs, ``apply`` runs a function o
 in their workers, and ``step_each`` and ``reset_each`` give the infos as one dict per env
 (Stable-Baselines3's form: :mod:`psvs_sim.training.sb3_vec_env`). A worker that fails (a bad
 keyword, an error in a step) makes the call raise :class:`~psvs_sim.errors.PsvsSimError` with
-the worker's message, and the vector env closes; an exception of an attribute call
-(``call``, ``get_attr``, ``apply``) is raised to the caller as it is, and the vector env
-stays open. Workers ignore Ctrl-C: the main process handles it and closes them.
+the worker's message (the error and the last three frames of its traceback), and the vector
+env closes; so does a worker silent for ``CALL_TIMEOUT_S`` (it is terminated first). An
+exception of an attribute call (``call``, ``get_attr``, ``apply``) is raised to the caller as
+it is, and the vector env stays open. Workers ignore Ctrl-C: the main process handles it and
+closes them; they leave when the main process dies.
 """
 
 from __future__ import annotations
@@ -274,6 +276,7 @@ class PSVSVectorEnv(VectorEnv):
                     self.close()
                     raise PsvsSimError(f"vector env ({self.env_id}): {where} died while {doing}")
                 if time.monotonic() > deadline:
+                    w.process.terminate()  # busy with the old command, it would read no close
                     self.close()
                     raise PsvsSimError(f"vector env ({self.env_id}): {where} did not answer within {timeout_s:.0f} s "
                                        f"while {doing}")

@@ -4,12 +4,21 @@ SyncVectorEnv, the reference it must equal bitwise: observations, rewards, flags
 refusals and failures."""
 
 import multiprocessing as mp
+import os
+import pickle
+import re
+import signal
+import subprocess
+import sys
+import time
 from functools import partial
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
+from psvs_sim.envs import vector
 from psvs_sim.envs.vector import PSVSVectorEnv
 from psvs_sim.errors import InvalidInputError, PsvsSimError
 
@@ -119,3 +128,144 @@ def test_a_callable_that_makes_the_env_gives_the_same_envs():
         sync.close()
     with pytest.raises(InvalidInputError, match="without keywords"):
         PSVSVectorEnv(partial(gym.make, "psvs_sim/Servo-v1"), 2, obs_mode="features")
+
+
+class CountingEnv(gym.Env):
+    """The smallest env whose infos can take each form the vector env batches: the observation
+    counts the steps, the reward is the action, an episode is 3 steps; ``reset(options={"info":
+    form})`` picks the form of its infos (``per_seed``: a key named after the env's reset seed,
+    so that envs have different keys of the same type); an action above 1 fails in a helper two
+    calls deep. Module level, so that a worker process can build it."""
+
+    observation_space = gym.spaces.Box(-1e6, 1e6, (1,), np.float64)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t, self.seed_, self.form = 0, seed, (options or {}).get("info", "scalar")
+        return np.zeros(1), self._info()
+
+    def step(self, action):
+        if action[0] > 1.0:
+            _fail_deep(action[0])
+        self.t += 1
+        return np.array([self.t], np.float64), float(action[0]), False, self.t >= 3, self._info()
+
+    def _info(self) -> dict:
+        t = self.t
+        return {"scalar": {"t": t, "speed": 0.5 * t, "late": t > 1, "name": f"n{t}", "f32": np.float32(t / 4)},
+                "per_seed": {f"k{self.seed_}": float(t)},
+                "array": {"position": np.full(2, float(t))},
+                "empty": {}}[self.form]
+
+
+def _fail_deep(value):
+    _fail(value)
+
+
+def _fail(value):
+    raise ValueError(f"action {value} beyond 1")
+
+
+def _pause(env, seconds: float) -> None:
+    time.sleep(seconds)
+
+
+def _vector_workers():
+    return [p for p in mp.active_children() if p.name.startswith("psvs_sim-vector")]
+
+
+@pytest.mark.parametrize("form", ["scalar", "per_seed", "array", "empty"])
+def test_every_form_of_info_is_batched_as_gymnasiums_sync_env_batches_it(form):
+    """The column-by-column batching (one form of keys and value types in every env), and the
+    general path for the rest (keys that differ between envs, array values), against
+    SyncVectorEnv, on steps, autoresets and a partial reset."""
+    native = PSVSVectorEnv(CountingEnv, 3, workers=0)
+    sync = gym.vector.SyncVectorEnv([CountingEnv] * 3)
+    try:
+        o, i = native.reset(seed=11, options={"info": form})
+        ro, ri = sync.reset(seed=11, options={"info": form})
+        assert np.array_equal(o, ro)
+        assert_same_infos(i, ri)
+        for t in range(5):
+            a = np.array([[0.25], [0.5], [-0.75]], np.float32)
+            assert_same_step(native.step(a), sync.step(a))
+        mask = np.array([False, True, True])
+        o, i = native.reset(seed=[None, 2, 30], options={"info": form, "reset_mask": mask})
+        ro, ri = sync.reset(seed=[None, 2, 30], options={"info": form, "reset_mask": mask})
+        assert_same_infos(i, ri)
+        assert_same_step(native.step(a), sync.step(a))  # keys k2 and k30 differ, k30 sorting before k2 in env 2
+    finally:
+        native.close()
+        sync.close()
+
+
+def test_a_failing_worker_reports_its_error_with_the_last_three_frames_and_closes_cleanly():
+    envs = PSVSVectorEnv(CountingEnv, 2, workers=1)  # env 1 in the worker
+    envs.reset(seed=0)
+    with pytest.raises(PsvsSimError, match="envs 1-1, while stepping: ValueError: action 2.0 beyond 1") as caught:
+        envs.step(np.array([[0.0], [2.0]], np.float32))
+    frames = re.findall(r'File "[^"]+", line \d+, in (\w+)', str(caught.value))
+    assert frames == ["step", "_fail_deep", "_fail"]  # the innermost three: the env's step and the helpers below it
+    assert envs.closed
+
+
+def test_close_lets_every_worker_finish_and_exit_cleanly():
+    envs = PSVSVectorEnv(CountingEnv, 3, workers=2)
+    envs.reset(seed=0)
+    workers = _vector_workers()
+    assert len(workers) == 2
+    envs.close()
+    assert [p.exitcode for p in workers] == [0, 0]  # told to close, not terminated at the join's timeout
+
+
+def test_a_silent_worker_times_out_after_the_call_timeout_and_is_terminated(monkeypatch):
+    monkeypatch.setattr(vector, "CALL_TIMEOUT_S", 1.5)
+    envs = PSVSVectorEnv(CountingEnv, 2, workers=1)
+    (worker,) = _vector_workers()
+    start = time.monotonic()
+    with pytest.raises(PsvsSimError, match="envs 1-1 did not answer within 2 s while applying _pause"):
+        envs.apply(_pause, [None, (8.0,)])  # env 0 (here) skipped; env 1's worker sleeps past the timeout
+    waited = time.monotonic() - start
+    assert 1.5 <= waited < 8.0  # the timeout, not the end of the pause
+    worker.join(timeout=5.0)
+    assert envs.closed and worker.exitcode == -signal.SIGTERM
+
+
+def _process_gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in "ZX"  # a zombie has exited
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads process states from /proc")
+def test_workers_leave_when_the_main_process_dies():
+    script = ("import sys; sys.path.insert(0, sys.argv[1]); from test_vector import CountingEnv, PSVSVectorEnv; "
+              "envs = PSVSVectorEnv(CountingEnv, 3, workers=2); "
+              "print(*[w.process.pid for w in envs._workers], flush=True); import time; time.sleep(120)")
+    main = subprocess.Popen([sys.executable, "-c", script, str(Path(__file__).parent)], stdout=subprocess.PIPE, text=True)
+    pids = [int(p) for p in main.stdout.readline().split()]
+    try:
+        assert len(pids) == 2
+        main.kill()  # no close, no cleanup: the workers must notice on their own
+        main.wait()
+        deadline = time.monotonic() + 10.0  # they look every second
+        while not all(map(_process_gone, pids)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert all(map(_process_gone, pids))
+    finally:
+        main.kill()
+        for pid in pids:
+            if not _process_gone(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def test_a_message_fills_the_mailbox_to_its_last_byte_and_not_beyond():
+    message = pickle.dumps(("ok", [1.5, "x"]))
+    box = mp.RawArray("B", len(message) + 4)  # a 4-byte length, then the message
+    vector._put(box, message)
+    assert vector._get(box) == ("ok", [1.5, "x"])
+    small = mp.RawArray("B", len(message) + 3)
+    with pytest.raises(PsvsSimError, match=f"a message of {len(message)} bytes does not fit the {len(message) + 3}-byte"):
+        vector._put(small, message)
