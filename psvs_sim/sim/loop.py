@@ -196,17 +196,11 @@ class ServoLoop:
                 self.frames_processed += 1
 
     def _deliver_frames(self) -> None:
+        # The pending frames arrive in exposure order, whatever their jitter: a frame overtaken
+        # by a newer one is not needed (_frame_needed), so it was never processed.
         pending, now = self._pending, self.time + _EPS
-        if not self._disturbed:
-            while pending and pending[0].available_s <= now:
-                self.frame = pending.popleft()
-            return
-        arrived = [f for f in pending if f.available_s <= now]
-        if arrived:
-            newest = max(arrived, key=lambda f: f.index)
-            if self.frame is None or newest.index > self.frame.index:
-                self.frame = newest
-            self._pending = deque(f for f in pending if f.available_s > now and f.index > self.frame.index)
+        while pending and pending[0].available_s <= now:
+            self.frame = pending.popleft()
 
     def run_cycle(self) -> None:
         """Advance one control period: physics substeps, exposures, frames that became available.

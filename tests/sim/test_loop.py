@@ -32,10 +32,10 @@ class ScriptedSensor:
         return self.inner.measure(world)
 
 
-def make_loop(setup, timing=None, **kw):
+def make_loop(setup, timing=None, loop_kw=None, **kw):
     holder = {}
     sensor = ScriptedSensor(setup.sensor, lambda: holder["loop"].time, **kw)
-    loop = ServoLoop(setup.world, setup.loop.limits, sensor, np.random.default_rng(0), timing)
+    loop = ServoLoop(setup.world, setup.loop.limits, sensor, np.random.default_rng(0), timing, **(loop_kw or {}))
     holder["loop"] = loop
     loop.reset(setup.q0, setup.T_world_tob, 0)
     return loop, sensor
@@ -58,6 +58,57 @@ def test_controller_sees_the_newest_available_frame(setup, latency):
     for t_taken in sensor.calls[1:]:
         k = math.floor(t_taken * 60 + 1e-6)
         assert -1e-9 <= t_taken - k / 60 < timing.physics_dt
+
+
+def test_the_initial_frame_is_the_scene_at_rest_available_at_once(setup):
+    loop, sensor = make_loop(setup)
+    assert (loop.frame.index, loop.frame.exposure_s, loop.frame.available_s) == (0, 0.0, 0.0)
+    assert sensor.calls == [0.0] and loop.frames_processed == 1 and loop.frame_age_s == 0.0
+
+
+class Exposures:
+    """A hook recording every frame the loop processes."""
+
+    def __init__(self):
+        self.frames = []
+
+    def after_exposure(self, loop, frame):
+        self.frames.append(frame)
+
+
+@pytest.mark.parametrize("dropout,jitter", [(0.0, 0.04), (0.3, 0.0), (0.3, 0.04)])
+def test_with_dropout_and_jitter_the_controller_sees_the_newest_frame_that_arrived(setup, dropout, jitter):
+    """Brute force from the documented draws: frame j = 1, 2, ... in order draws its loss
+    (U < p, when p > 0) and then its extra delay (jitter x U, when jitter > 0) from
+    default_rng([seed, 1]); at every cycle the controller has the newest exposure that has
+    arrived, whatever the order of arrival (a jitter over 1/60 s reorders frames)."""
+    latency, seed = 0.03, 0
+    timing = Timing(latency_s=latency, latency_jitter_s=jitter)
+    record = Exposures()
+    loop, sensor = make_loop(setup, timing, loop_kw={"frame_dropout_probability": dropout, "hooks": [record]})
+    draws = np.random.default_rng([seed, 1])
+    arrival = {0: 0.0}
+    for j in range(1, 300):
+        lost = dropout > 0 and draws.random() < dropout
+        extra = jitter * draws.random() if jitter else 0.0
+        arrival[j] = math.inf if lost else j / 60 + latency + extra
+    seen = set()
+    for c in range(1, 150):
+        loop.run_cycle()
+        t = c * timing.control_dt
+        newest = max(j for j, a in arrival.items() if a <= t + 1e-9)
+        assert loop.frame.index == newest, c
+        assert loop.frame.available_s == pytest.approx(arrival[newest], abs=1e-12)
+        seen.add(newest)
+    exposed = range(1, loop._next_exposure)
+    assert loop.frames_dropped == sum(arrival[j] == math.inf for j in exposed)
+    # every processed frame was read, but those still in transit at the end; no lost one was processed
+    processed = [f.index for f in record.frames]
+    assert len(sensor.calls) == loop.frames_processed == len(processed)  # the initial frame included
+    assert all(arrival[k] < math.inf for k in processed)
+    assert all(k in seen or arrival[k] > loop.time for k in processed)
+    if jitter > 1 / 60:
+        assert any(arrival[j + 1] < arrival[j] < math.inf for j in exposed)  # frames did arrive out of order
 
 
 def test_frames_nobody_reads_are_not_processed(setup):
