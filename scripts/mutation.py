@@ -63,6 +63,7 @@ TESTS = {
     "psvs_sim/sim/report.py": ["tests/sim/test_report.py"],
     "psvs_sim/sim/sensing.py": ["tests/sim/test_sensing.py"],
     "psvs_sim/sim/servo.py": ["tests/sim/test_paradigm1.py", "tests/sim/test_loop.py"],
+    "psvs_sim/sim/loop.py": ["tests/sim/test_loop.py", "tests/sim/test_disturbances.py"],
     "psvs_sim/sim/session.py": [
         "tests/sim/test_session.py",
         "tests/scenario/test_scenario.py::test_unreachable_and_unseeable_scenarios_are_refused_before_anything_runs"],
@@ -107,6 +108,8 @@ TESTS = {
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
     "psvs_sim/perception/detection.py": ["tests/perception/test_detection.py", "tests/perception/test_bad_input.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
+    "psvs_sim/perception/pipeline.py": ["tests/perception/test_bad_input.py", "tests/perception/test_status_and_range.py",
+                                        "tests/perception/test_scenarios.py"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
                                         "tests/scenario/test_built_psvs_scenario.py"],
 }
