@@ -66,6 +66,28 @@ def test_the_initial_frame_is_the_scene_at_rest_available_at_once(setup):
     assert sensor.calls == [0.0] and loop.frames_processed == 1 and loop.frame_age_s == 0.0
 
 
+def test_reset_resets_a_sensor_that_keeps_state(setup):
+    resets = []
+    loop, sensor = make_loop(setup)
+    sensor.reset = lambda: resets.append(loop.time)
+    loop.run_cycle()
+    loop.reset(setup.q0, setup.T_world_tob, 1)
+    assert resets == [pytest.approx(loop.timing.control_dt)]  # once, before the counters went back to 0
+
+
+def test_the_loop_runs_the_physics_at_its_timing(setup):
+    model = setup.world.model
+    kept = model.opt.timestep
+    try:
+        model.opt.timestep = 0.001
+        loop, _ = make_loop(setup, Timing(physics_dt=0.004))
+        assert model.opt.timestep == 0.004
+        loop.run_cycle()
+        assert loop.step_count == 7 and setup.world.data.time == pytest.approx(0.028)
+    finally:
+        model.opt.timestep = kept
+
+
 class Exposures:
     """A hook recording every frame the loop processes."""
 
