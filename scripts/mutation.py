@@ -108,8 +108,8 @@ TESTS = {
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
     "psvs_sim/perception/detection.py": ["tests/perception/test_detection.py", "tests/perception/test_bad_input.py"],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
-    "psvs_sim/perception/pipeline.py": ["tests/perception/test_bad_input.py", "tests/perception/test_status_and_range.py",
-                                        "tests/perception/test_scenarios.py"],
+    "psvs_sim/perception/pipeline.py": ["tests/perception/test_pipeline.py", "tests/perception/test_bad_input.py",
+                                        "tests/perception/test_status_and_range.py", "tests/perception/test_scenarios.py"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
                                         "tests/scenario/test_built_psvs_scenario.py"],
 }

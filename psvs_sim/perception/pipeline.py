@@ -21,7 +21,7 @@ from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import njit
 from psvs_sim.perception import pose, stereo
 from psvs_sim.perception.correspondence import Match, MatchSettings, match
-from psvs_sim.perception.detection import Blob, Detection, DetectorSettings, detect_blobs
+from psvs_sim.perception.detection import Blob, DetectorSettings, detect_blobs
 from psvs_sim.perception.result import PerceptionResult
 from psvs_sim.perception.two_view import model_name
 from psvs_sim.targets import LedTarget
@@ -29,7 +29,8 @@ from psvs_sim.targets import LedTarget
 
 def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
     """Blobs from bare centroids: (N, 2) unordered, or (2, 3, 2) [view, LED]; NaN rows
-    dropped. Also returns their centroids (M, 2) and sigmas (M,) as arrays."""
+    dropped; no pixels behind them (area 0, an empty bbox (0, 0, 0, 0), flux, peak and
+    background NaN). Also returns their centroids (M, 2) and sigmas (M,) as arrays."""
     try:
         p = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
@@ -192,28 +193,21 @@ class LedTracker:
         if image.shape[:2] != want:
             raise InvalidInputError(f"image is {image.shape[1] if image.ndim > 1 else '?'} x {image.shape[0]} pixels, the configuration expects {want[1]} x {want[0]}")
 
-    def _once(self, image, roi) -> tuple[PerceptionResult, Detection]:
+    def _once(self, image, roi) -> PerceptionResult:
         t0 = time.perf_counter()
         det = detect_blobs(image, self.detector, roi)
         timing = {"detect_ms": (time.perf_counter() - t0) * 1e3}
         if det.saturated_image:
-            res = PerceptionResult("lost", reason="image saturated", timing_ms=timing, model=model_name(self.config))
-        else:
-            res = _from_blobs(self.config, det.blobs, self.target, self.matcher, timing)
-        res.timing_ms["total_ms"] = (time.perf_counter() - t0) * 1e3
-        return res, det
+            return PerceptionResult("lost", reason="image saturated", timing_ms=timing, model=model_name(self.config))
+        return _from_blobs(self.config, det.blobs, self.target, self.matcher, timing)
 
     def process(self, image: np.ndarray) -> PerceptionResult:
         """Perceive the TOB in one complex image (uint8/uint16/float, (H, W) or RGB)."""
         self._check_image(image)
         t0 = time.perf_counter()
-        res = None
-        if self.roi is not None:
-            res, _ = self._once(image, self.roi)
-            if not res.found:
-                res = None
-        if res is None:
-            res, _ = self._once(image, None)
+        res = None if self.roi is None else self._once(image, self.roi)
+        if res is None or not res.found:
+            res = self._once(image, None)
             if not res.found:
                 res.reason = _with_range_hint(res.reason, image)
         res.timing_ms["total_ms"] = (time.perf_counter() - t0) * 1e3

@@ -1,0 +1,116 @@
+"""The pipeline's own bookkeeping: the stage timings it reports (against a scripted clock, so
+that each figure is a known difference of two readings), the blobs it makes of bare pixels,
+the tracker's region of interest, and the size it says a wrong image has."""
+
+import re
+
+import numpy as np
+import pytest
+from led_synth import spot_image
+
+from psvs_sim.errors import InvalidInputError
+from psvs_sim.geometry import make_pose
+from psvs_sim.optics import PSVSConfig
+from psvs_sim.perception import pipeline
+from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
+from psvs_sim.sensor.ground_truth import led_pixels
+
+CFG = PSVSConfig()
+
+
+class ScriptedClock:
+    """``perf_counter`` reading 2^k / 64 s at its k-th call (k = 0, 1, ...): every difference of
+    two readings is exact and tells which two they were."""
+
+    def __init__(self):
+        self.k = -1
+
+    def perf_counter(self) -> float:
+        self.k += 1
+        return 2.0**self.k / 64
+
+
+def _reading(k: int) -> float:
+    return 2.0**k / 64
+
+
+def _views(t=(0.0, 0.0, 0.55)):
+    uv = led_pixels(CFG, make_pose(t=list(t))).uv
+    return uv[0], uv[1]
+
+
+def test_each_stage_reports_its_own_time_in_milliseconds(monkeypatch):
+    left, right = _views()
+    image = spot_image(np.vstack([left, right]), amplitude=0.6)
+    clock = ScriptedClock()
+    monkeypatch.setattr(pipeline, "time", clock)
+    # process: reading 0 starts the total; 1-2 bracket the detection, 3-4 the matching; 5 ends
+    res = LedTracker(CFG).process(image)
+    assert res.found
+    assert res.timing_ms == {"detect_ms": (_reading(2) - _reading(1)) * 1e3,
+                             "match_pose_ms": (_reading(4) - _reading(3)) * 1e3,
+                             "total_ms": (_reading(5) - _reading(0)) * 1e3}
+    assert res.timing_ms["detect_ms"] == 31.25  # 2/64 s
+    # from pixels: 0 starts the total, 1-2 the matching, 3 ends; and the same for given blobs
+    for run in (lambda: estimate_from_pixels(CFG, np.vstack([left, right]), sigma_px=0.05),
+                lambda: LedTracker(CFG).process_blobs(np.vstack([left, right]), sigma_px=0.05)):
+        clock.k = -1
+        res = run()
+        assert res.found
+        assert res.timing_ms == {"match_pose_ms": (_reading(2) - _reading(1)) * 1e3,
+                                 "total_ms": (_reading(3) - _reading(0)) * 1e3}
+
+
+def test_a_search_that_falls_back_to_the_full_frame_times_both_and_reports_the_second(monkeypatch):
+    left, right = _views()
+    tracker = LedTracker(CFG)
+    assert tracker.process(spot_image(np.vstack([left, right]), amplitude=0.6)).found
+    far_left, far_right = _views((0.0, 0.05, 0.55))  # the lower LEDs below the ROI of the first frame
+    clock = ScriptedClock()
+    monkeypatch.setattr(pipeline, "time", clock)
+    res = tracker.process(spot_image(np.vstack([far_left, far_right]), amplitude=0.6))
+    assert res.found
+    # 1-4: the ROI's search (nothing found), 5-8: the full frame's, 9: the end
+    assert res.timing_ms == {"detect_ms": (_reading(6) - _reading(5)) * 1e3,
+                             "match_pose_ms": (_reading(8) - _reading(7)) * 1e3,
+                             "total_ms": (_reading(9) - _reading(0)) * 1e3}
+
+
+def test_bare_pixels_make_blobs_with_no_pixels_behind_them():
+    left, right = _views()
+    pixels = np.vstack([left, right])
+    res = estimate_from_pixels(CFG, pixels, sigma_px=[0.05, 0.06, 0.07, 0.08, 0.09, 0.1])
+    assert res.found and len(res.blobs) == 6
+    for b, uv, s in zip(res.blobs, pixels, [0.05, 0.06, 0.07, 0.08, 0.09, 0.1]):
+        assert np.array_equal(b.centroid, uv) and b.sigma_px == s
+        assert (b.area_px, b.bbox, b.saturated_fraction, b.elongation) == (0, (0, 0, 0, 0), 0.0, 1.0)
+        assert np.isnan(b.flux) and np.isnan(b.peak) and np.isnan(b.background)
+
+
+def test_the_roi_is_the_leds_box_grown_by_the_margin_and_half_a_triangle_clipped_to_the_image():
+    """LedTracker's rule: the box of the six LEDs grown on each side by ``roi_margin_px`` plus
+    half the larger view's triangle extent (per axis), out to whole pixels, inside the image."""
+    for margin in (24.0, 5.5, 150.0):
+        left, right = _views()
+        tracker = LedTracker(CFG, roi_margin_px=margin)
+        res = tracker.process(spot_image(np.vstack([left, right]), amplitude=0.6))
+        assert res.found
+        uv = np.vstack([res.uv_left, res.uv_right])
+        half = 0.5 * np.maximum(res.uv_left.max(0) - res.uv_left.min(0), res.uv_right.max(0) - res.uv_right.min(0))
+        x0, y0 = (int(np.floor(v)) for v in uv.min(0) - margin - half)
+        x1, y1 = (int(np.ceil(v)) for v in uv.max(0) + margin + half)
+        want = (max(x0, 0), max(y0, 0), min(x1, CFG.width_px), min(y1, CFG.height_px))
+        assert tracker.roi == want
+        if margin > 100:  # beyond the image on every side: clipped there
+            assert x0 < 0 and y0 < 0 and x1 > CFG.width_px and y1 > CFG.height_px
+            assert want == (0, 0, CFG.width_px, CFG.height_px)
+        else:
+            assert want[2] < CFG.width_px and want[3] < CFG.height_px and want[0] > 0 and want[1] > 0
+
+
+@pytest.mark.parametrize("shape,said", [((100, 200), "image is 200 x 100 pixels"),
+                                        ((480, 320, 3), "image is 320 x 480 pixels"),
+                                        ((480,), "image is ? x 480 pixels")])
+def test_a_wrong_image_size_is_said_width_by_height(shape, said):
+    with pytest.raises(InvalidInputError, match=re.escape(f"{said}, the configuration expects 640 x 480")):
+        LedTracker(CFG).process(np.zeros(shape, np.uint8))
