@@ -42,7 +42,7 @@ def _as_blobs(points, sigma_px) -> tuple[list[Blob], np.ndarray, np.ndarray]:
     try:
         sig = np.asarray(sigma_px, dtype=float)
         # an owned C-contiguous copy, whatever the input (the blobs own their sigmas)
-        sig = np.full(len(p), float(sig)) if sig.ndim == 0 else np.array(np.broadcast_to(sig, (len(p),)))
+        sig = np.array(np.broadcast_to(sig, (len(p),)))
     except (TypeError, ValueError):
         raise InvalidInputError(f"sigma_px must be a positive number or one per point, got {sigma_px!r}") from None
     if not _positive_finite(sig):
@@ -165,8 +165,9 @@ class LedTracker:
     """Stateful perception of the TOB in a stream of complex images.
 
     ``process(image)`` searches a region of interest around the last found LEDs (grown
-    by ``roi_margin_px`` and by half the size of one view's triangle, so a target moving
-    fast between frames stays inside) and the full frame when the ROI does not give ``found``.
+    by ``roi_margin_px``, 24 px by default, and by half the size of one view's triangle, so a
+    target moving fast between frames stays inside) and the full frame when the ROI does not
+    give ``found``.
     """
 
     def __init__(
@@ -191,7 +192,8 @@ class LedTracker:
             raise InvalidInputError(f"image must be a NumPy array, got {type(image).__name__}")
         want = (self.config.height_px, self.config.width_px)
         if image.shape[:2] != want:
-            raise InvalidInputError(f"image is {image.shape[1] if image.ndim > 1 else '?'} x {image.shape[0]} pixels, the configuration expects {want[1]} x {want[0]}")
+            size = f"{image.shape[1]} x {image.shape[0]} pixels" if image.ndim > 1 else f"of shape {image.shape}"
+            raise InvalidInputError(f"image is {size}, the configuration expects {want[1]} x {want[0]}")
 
     def _once(self, image, roi) -> PerceptionResult:
         t0 = time.perf_counter()

@@ -73,8 +73,7 @@ class ServoLoop:
                  frame_dropout_probability: float = 0.0):
         self.world = world
         self.timing = Timing() if timing is None else timing
-        if abs(world.model.opt.timestep - self.timing.physics_dt) > 1e-12:
-            world.model.opt.timestep = self.timing.physics_dt
+        world.model.opt.timestep = self.timing.physics_dt
         self.limits = limits
         self.sensor = sensor
         self.limiter = limiter if limiter is not None else JointLimiter.from_limits(

@@ -20,7 +20,7 @@ CFG = PSVSConfig()
         (np.zeros((480, 640), np.complex64), "dtype"),
         (np.zeros((240, 320), np.uint8), "640 x 480"),
         (np.zeros((480, 640, 5), np.uint8), "shape"),
-        (np.zeros((0,), np.uint8), "pixels"),
+        (np.zeros((0,), np.uint8), r"image is of shape \(0,\)"),
         (np.full((480, 640), np.inf, np.float32), "non-finite"),
         ("image.png", "NumPy array"),
         (None, "NumPy array"),

@@ -90,9 +90,10 @@ def test_bare_pixels_make_blobs_with_no_pixels_behind_them():
 def test_the_roi_is_the_leds_box_grown_by_the_margin_and_half_a_triangle_clipped_to_the_image():
     """LedTracker's rule: the box of the six LEDs grown on each side by ``roi_margin_px`` plus
     half the larger view's triangle extent (per axis), out to whole pixels, inside the image."""
-    for margin in (24.0, 5.5, 150.0):
+    for margin in (None, 5.5, 150.0):
         left, right = _views()
-        tracker = LedTracker(CFG, roi_margin_px=margin)
+        tracker = LedTracker(CFG) if margin is None else LedTracker(CFG, roi_margin_px=margin)
+        margin = 24.0 if margin is None else margin  # the documented default
         res = tracker.process(spot_image(np.vstack([left, right]), amplitude=0.6))
         assert res.found
         uv = np.vstack([res.uv_left, res.uv_right])
@@ -110,7 +111,17 @@ def test_the_roi_is_the_leds_box_grown_by_the_margin_and_half_a_triangle_clipped
 
 @pytest.mark.parametrize("shape,said", [((100, 200), "image is 200 x 100 pixels"),
                                         ((480, 320, 3), "image is 320 x 480 pixels"),
-                                        ((480,), "image is ? x 480 pixels")])
+                                        ((480,), "image is of shape (480,)"), ((), "image is of shape ()")])
 def test_a_wrong_image_size_is_said_width_by_height(shape, said):
     with pytest.raises(InvalidInputError, match=re.escape(f"{said}, the configuration expects 640 x 480")):
         LedTracker(CFG).process(np.zeros(shape, np.uint8))
+
+
+def test_the_range_hint_of_a_16_bit_image_is_added_to_the_reason_it_was_lost():
+    left, right = _views()
+    as16 = spot_image(np.vstack([left, right]), amplitude=0.6).astype(np.uint16)  # 8-bit values, 16-bit type
+    reason = LedTracker(CFG).process(as16).reason
+    lost, _, hint = reason.partition("; ")
+    assert "blob" in lost and "uint16" not in lost  # why the search failed, then the hint
+    assert hint == (f"the uint16 image only reaches {int(as16.max())} of 65535: an 8-bit image stored as 16 bits? "
+                    "(convert it to uint8, or scale it to the 16-bit range)")

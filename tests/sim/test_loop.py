@@ -79,7 +79,7 @@ def test_the_loop_runs_the_physics_at_its_timing(setup):
     model = setup.world.model
     kept = model.opt.timestep
     try:
-        model.opt.timestep = 0.001
+        model.opt.timestep = 0.008  # a multiple of the loop's, and so a step too long
         loop, _ = make_loop(setup, Timing(physics_dt=0.004))
         assert model.opt.timestep == 0.004
         loop.run_cycle()
@@ -205,8 +205,13 @@ def test_peak_ratios_are_the_per_physics_step_maxima(setup):
             record.append(world.qd.copy())
             return inner.step()
 
-    loop.limiter = Recording()
     ctl = setup.controller
+    for _ in range(20):  # moving at the end of this first episode...
+        ctl.act(loop)
+        loop.run_cycle()
+    assert np.abs(world.qd).max() > 0.01
+    loop.reset(setup.q0, setup.T_world_tob, 0)  # ... and at rest at the start of the next
+    loop.limiter = Recording()
     for _ in range(60):
         ctl.act(loop)
         loop.run_cycle()
