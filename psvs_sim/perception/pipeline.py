@@ -136,8 +136,8 @@ def estimate_from_pixels(
     ``pixels``: (N, 2) centroids in any order (the six blobs of a complex image, plus any
     spurious ones), or (2, 3, 2) [view (left, right), LED] as returned by a projection;
     the order is NOT used (the pairing is found as from an image). NaN rows are unseen
-    LEDs. ``sigma_px``: centroid noise (scalar or per point), which sets the tolerances
-    and the reported covariance.
+    LEDs. ``sigma_px``: centroid noise in pixels (scalar or per point; default 0.1), which
+    sets the tolerances and the reported covariance.
     """
     stereo.check_config(config)
     t0 = time.perf_counter()

@@ -75,7 +75,7 @@ def test_psvs_config_refuses_nan():
 
 @pytest.mark.parametrize(
     "pixels, sigma",
-    [(np.zeros((6, 3)), 0.1), (np.zeros((3, 3, 2)), 0.1), (np.full((6, 2), np.inf), 0.1), (np.zeros((6, 2)), -1.0),
+    [(np.zeros((6, 3)), 0.1), (np.zeros((6, 1)), 0.1), (np.zeros((3, 3, 2)), 0.1), (np.full((6, 2), np.inf), 0.1), (np.zeros((6, 2)), -1.0),
      (np.zeros((6, 2)), float("nan")), ("six points", 0.1)],
 )
 def test_bad_pixels_raise(pixels, sigma):

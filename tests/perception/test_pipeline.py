@@ -12,6 +12,7 @@ from psvs_sim.errors import InvalidInputError
 from psvs_sim.geometry import make_pose
 from psvs_sim.optics import PSVSConfig
 from psvs_sim.perception import pipeline
+from psvs_sim.perception.detection import Blob
 from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
 from psvs_sim.sensor.ground_truth import led_pixels
 
@@ -125,3 +126,41 @@ def test_the_range_hint_of_a_16_bit_image_is_added_to_the_reason_it_was_lost():
     assert "blob" in lost and "uint16" not in lost  # why the search failed, then the hint
     assert hint == (f"the uint16 image only reaches {int(as16.max())} of 65535: an 8-bit image stored as 16 bits? "
                     "(convert it to uint8, or scale it to the 16-bit range)")
+
+
+def test_the_default_centroid_noise_is_a_tenth_of_a_pixel():
+    left, right = _views()
+    default = estimate_from_pixels(CFG, np.vstack([left, right]))
+    given = estimate_from_pixels(CFG, np.vstack([left, right]), sigma_px=0.1)
+    assert [b.sigma_px for b in default.blobs] == [0.1] * 6
+    assert np.array_equal(default.covariance, given.covariance)
+
+
+def test_without_a_target_the_led_pixels_are_nan_in_the_target_s_shape():
+    left, right = _views()
+    res = estimate_from_pixels(CFG, np.vstack([left[:2], right[:2]]), sigma_px=0.05)
+    assert res.status == "partial" and res.side_lengths_m is None
+    for uv in (res.uv_left, res.uv_right):
+        assert uv.shape == (3, 2) and np.isnan(uv).all()
+
+
+def _blob(uv, flux=10.0, area=12):
+    return Blob(centroid=np.asarray(uv, float), area_px=area, flux=flux, peak=0.5, saturated_fraction=0.0,
+                sigma_px=0.05, background=0.01, elongation=1.0, bbox=(0, 0, 4, 4))
+
+
+def test_detected_blobs_much_larger_or_brighter_than_the_others_are_reported_as_merged():
+    """Two pairs and a left-view blob without its right partner: partial; the same blob with
+    the area or the flux of two LEDs (over 1.6 x the median) is two LEDs merged, as when the
+    views overlap; blobs without pixels behind them (area 0) are never judged."""
+    left, right = _views()
+    pts = [left[0], left[1], left[2], right[0], right[1]]
+    assert LedTracker(CFG).process_blobs([_blob(p) for p in pts]).status == "partial"
+    for big in ({"area": 30}, {"flux": 25.0}):
+        blobs = [_blob(p) for p in pts]
+        blobs[2] = _blob(pts[2], **big)
+        res = LedTracker(CFG).process_blobs(blobs)
+        assert (res.status, res.reason) == ("ambiguous", "blob(s) [2] look like merged LEDs (views overlapping)")
+    blobs = [_blob(p, area=0) for p in pts]
+    blobs[2] = _blob(pts[2], flux=25.0, area=0)
+    assert LedTracker(CFG).process_blobs(blobs).status == "partial"

@@ -51,7 +51,7 @@ def test_controller_sees_the_newest_available_frame(setup, latency):
         # brute force: newest exposure k/60 whose result is available (k/60 + latency <= t);
         # the initial frame (k = 0) is available from the start
         k = max([0] + [k for k in range(1, 200) if k / 60 + latency <= t + 1e-9])
-        assert loop.frame.index == k
+        assert loop.frame.index == k and loop.cycle == c
         assert loop.frame.exposure_s == pytest.approx(k / 60)
         assert loop.frame_age_s == pytest.approx(t - k / 60)
     # the scene of exposure k is taken at the first physics instant at or after k/60
@@ -131,6 +131,12 @@ def test_with_dropout_and_jitter_the_controller_sees_the_newest_frame_that_arriv
     assert all(k in seen or arrival[k] > loop.time for k in processed)
     if jitter > 1 / 60:
         assert any(arrival[j + 1] < arrival[j] < math.inf for j in exposed)  # frames did arrive out of order
+
+
+@pytest.mark.parametrize("p", [-0.1, 1.5, float("nan")])
+def test_a_dropout_probability_outside_0_1_is_refused(setup, p):
+    with pytest.raises(InvalidInputError, match="frame_dropout_probability must be in"):
+        make_loop(setup, loop_kw={"frame_dropout_probability": p})
 
 
 def test_frames_nobody_reads_are_not_processed(setup):
