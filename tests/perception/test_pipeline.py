@@ -164,3 +164,11 @@ def test_detected_blobs_much_larger_or_brighter_than_the_others_are_reported_as_
     blobs = [_blob(p, area=0) for p in pts]
     blobs[2] = _blob(pts[2], flux=25.0, area=0)
     assert LedTracker(CFG).process_blobs(blobs).status == "partial"
+
+
+def test_the_range_hint_is_for_16_bit_images_that_never_pass_255():
+    for top, hinted in ((255, True), (256, False)):
+        image = np.zeros((CFG.height_px, CFG.width_px), np.uint16)
+        image[7, 9] = top  # one dim pixel: no LED at the 16-bit scale
+        res = LedTracker(CFG).process(image)
+        assert res.status == "lost" and ("stored as 16 bits" in res.reason) == hinted

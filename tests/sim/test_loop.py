@@ -66,6 +66,14 @@ def test_the_initial_frame_is_the_scene_at_rest_available_at_once(setup):
     assert sensor.calls == [0.0] and loop.frames_processed == 1 and loop.frame_age_s == 0.0
 
 
+def test_a_loop_without_a_camera_processes_no_frame(setup):
+    loop = ServoLoop(setup.world, setup.loop.limits, None, np.random.default_rng(0))
+    loop.reset(setup.q0, setup.T_world_tob, 0)
+    for _ in range(5):
+        loop.run_cycle()
+    assert loop.frame is None and loop.frames_processed == 0 and loop.cycle == 5
+
+
 def test_reset_resets_a_sensor_that_keeps_state(setup):
     resets = []
     loop, sensor = make_loop(setup)
