@@ -1,5 +1,6 @@
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -8,6 +9,7 @@ from psvs_sim.perception.result import PerceptionResult
 from psvs_sim.sim.loop import ServoLoop, Timing
 from psvs_sim.sim.sensing import true_T_cam_tob
 from psvs_sim.sim.servo import paradigm1_setup
+from psvs_sim.sim.world import TOB_BODY
 
 
 @pytest.fixture(scope="module")
@@ -62,8 +64,38 @@ def test_controller_sees_the_newest_available_frame(setup, latency):
 
 def test_the_initial_frame_is_the_scene_at_rest_available_at_once(setup):
     loop, sensor = make_loop(setup)
+    assert (loop.peak_velocity_ratio, loop.peak_acceleration_ratio, loop.cycle, loop.time) == (0.0, 0.0, 0, 0.0)
     assert (loop.frame.index, loop.frame.exposure_s, loop.frame.available_s) == (0, 0.0, 0.0)
     assert sensor.calls == [0.0] and loop.frames_processed == 1 and loop.frame_age_s == 0.0
+
+
+def test_a_target_moved_before_an_exposure_is_seen_where_it_was_moved(setup):
+    """A ``before_exposure`` hook moves the TOB (a mocap body); what a renderer reads, the
+    body's world position, must be the moved one when the sensor measures."""
+    world = setup.world
+    body = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_BODY, TOB_BODY)
+    seen = []
+
+    class Mover:
+        def before_exposure(self, loop):
+            T = loop.world.T_world_tob.copy()
+            T[0, 3] += 0.001
+            loop.world.set_tob_pose(T)
+
+    class Seer(ScriptedSensor):
+        def measure(self, w):
+            seen.append((w.data.xpos[body].copy(), w.T_world_tob[:3, 3].copy()))
+            return super().measure(w)
+
+    loop = ServoLoop(world, setup.loop.limits, Seer(setup.sensor, lambda: 0.0), np.random.default_rng(0),
+                     hooks=[Mover()])
+    loop.reset(setup.q0, setup.T_world_tob, 0)
+    for _ in range(10):
+        loop.run_cycle()
+    assert len(seen) > 5
+    for xpos, where in seen:
+        np.testing.assert_allclose(xpos, where, rtol=0, atol=1e-12)
+    assert seen[-1][1][0] - seen[0][1][0] == pytest.approx(0.001 * (len(seen) - 1))
 
 
 def test_a_loop_without_a_camera_processes_no_frame(setup):
