@@ -5,12 +5,14 @@ enumeration, ranking and greedy pairing against plain-Python versions of their r
 side-length gate against its NumPy statement, and the whole hypothesis search against a
 plain loop over the public identify_leds."""
 
+import math
 from itertools import combinations
 
 import numpy as np
 import pytest
 from led_scenes import random_pose
 
+from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics import PSVSConfig, project_pinhole, reconstruct
 from psvs_sim.perception import correspondence as corr
 from psvs_sim.perception import pose, stereo
@@ -87,6 +89,32 @@ def test_disparity_counters_hand_derived():
     pop, mode = corr._disparity_counters(np.array([10.5, 11.0, 40.2, 41.0]), 2.0)
     assert pop.tolist() == [2, 2, 2, 2] and mode == 11.0
     assert corr._disparity_counters(np.zeros(0), 2.0)[1] is None
+
+
+def plain_counters(d, bin_px):
+    """_disparity_counters in NumPy: bin b_k = floor(d_k / bin_px); pop_k = how many bins
+    lie within one of b_k; the mode is the centre of the lower median of the most populated
+    candidates' bins."""
+    b = np.floor(d / bin_px)
+    pop = (np.abs(b[:, None] - b[None]) <= 1).sum(axis=1)
+    top = np.sort(b[pop == pop.max()])
+    return pop, (top[(len(top) - 1) // 2] + 0.5) * bin_px
+
+
+def test_disparity_counters_equal_their_numpy_statement():
+    """Random disparities (negative ones too, and clusters that tie), several bin widths."""
+    rng = np.random.default_rng(11)
+    for trial in range(200):
+        m = int(rng.integers(1, 25))
+        centres = rng.uniform(-50, 400, int(rng.integers(1, 4)))
+        d = rng.choice(centres, m) + rng.normal(0, rng.choice([0.5, 3.0, 20.0]), m)
+        if trial % 4 == 0:
+            d = np.round(d)  # values on bin edges
+        bin_px = float(rng.choice([0.5, 1.0, 2.0, 3.0, 7.5]))
+        pop, mode = corr._disparity_counters(d, bin_px)
+        want_pop, want_mode = plain_counters(d, bin_px)
+        assert pop.tolist() == want_pop.tolist()
+        assert mode == want_mode
 
 
 def test_triples_ranking_and_greedy_pairs_follow_their_rules():
@@ -190,3 +218,34 @@ def test_gate_kernel_equals_its_numpy_statement():
     want = plain_gate_chi2(P3, cov3, pose.side_models(target), 2.5e-4)
     got = pose.gate_chi2(P3, cov3, target, 2.5e-4)
     assert np.allclose(got, want, rtol=1e-12, atol=0) and (want < 21.0).any() and (want > 21.0).any()
+
+
+def test_row_prefilter_is_strict_at_tol_plus_slack():
+    """A pair whose rows differ by exactly tol + row_slack (the kernel's own float sum: blob
+    rows 0 and that number, so the difference is exact) is refused by the prefilter, one ulp
+    less passes it and, its epipolar residual (26.4 px, half the row difference) being within
+    tol (36.1 px at sigma 5 px), is a candidate."""
+    cfg, s, sig = PSVSConfig(), MatchSettings(), 5.0
+    _, d_max = stereo.disparity_range(cfg, s.z_min_m, s.z_max_m)
+    bound = (s.epipolar_tol_px + s.k_sigma * math.hypot(sig, sig)) + 0.02 * d_max
+    at = candidate_pairs(cfg, np.array([[420.0, 0.0], [220.0, bound]]), sig, s)
+    assert at.left.size == 0
+    below = candidate_pairs(cfg, np.array([[420.0, 0.0], [220.0, np.nextafter(bound, 0.0)]]), sig, s)
+    assert below.left.tolist() == [0] and below.right.tolist() == [1]
+    assert below.epipolar_px[0] <= s.epipolar_tol_px + s.k_sigma * math.hypot(sig, sig)
+
+
+def test_a_non_finite_covariance_ends_the_search_with_its_error():
+    """Hand-built candidates: the target's triangle at 0.6 m (pairs 0-2, the most populated)
+    and a copy 10 cm to the side (pairs 3-5) whose last covariance has a NaN off its diagonal
+    (its trace, all the side gate reads, is finite): the first hypothesis is found, then the
+    NaN one's identification must raise, not be skipped or counted."""
+    X = pose.model_points(LedTarget()) + [0.0, 0.0, 0.6]
+    P = np.vstack([X, X + [0.1, 0.0, 0.0]])
+    cov = np.tile(np.eye(3) * 1e-8, (6, 1, 1))
+    ii, pop = np.array([0, 1, 2, 6, 7, 8]), np.array([5, 5, 5, 1, 1, 1])
+    n, trip, ident = corr._consistent_triples(ii, ii + 3, P, cov, pop, LedTarget(), MatchSettings())
+    assert n >= 2 and trip == [0, 1, 2] and ident.order == (0, 1, 2)
+    cov[5, 0, 1] = np.nan
+    with pytest.raises(InvalidInputError, match="must be finite"):
+        corr._consistent_triples(ii, ii + 3, P, cov, pop, LedTarget(), MatchSettings())
