@@ -110,6 +110,7 @@ TESTS = {
     # kernel modules (their mutants run with NUMBA_DISABLE_JIT=1): the kernels' own exact checks first,
     # then the statuses of match (status_and_range, bad_input: 3 s) and the scenes (scenarios: 7 s)
     "psvs_sim/perception/correspondence.py": ["tests/perception/test_candidate_kernels.py",
+                                              "tests/perception/test_correspondence_match.py",
                                               "tests/perception/test_status_and_range.py",
                                               "tests/perception/test_bad_input.py", "tests/perception/test_scenarios.py"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
