@@ -130,7 +130,7 @@ def test_triples_ranking_and_greedy_pairs_follow_their_rules():
         assert np.array_equal(P3, P[trip]) and np.array_equal(cov3, cov[trip])
         pop = rng.integers(1, 5, m)
         if want:
-            chi2 = rng.choice([0.5, 3.0, 30.0, np.nan], len(want))
+            chi2 = rng.choice([0.5, 3.0, 21.0, 30.0, np.nan], len(want))  # 21: at the gate, kept
             key = lambda k: (-pop[list(want[k])].sum(), chi2[k], k)  # noqa: E731
             expect = sorted((k for k in range(len(want)) if chi2[k] <= 21.0), key=key)
             assert corr._ranked_triples(trip, chi2, pop, 21.0).tolist() == expect
@@ -142,6 +142,8 @@ def test_triples_ranking_and_greedy_pairs_follow_their_rules():
                 used |= {ii[p], jj[p]}
                 expect.append(p)
         assert corr._most_probable_pairs(ii, jj, pop, d, mode) == expect
+    empty = np.zeros(0, np.int64)
+    assert corr._most_probable_pairs(empty, empty, empty, np.zeros(0), 40.0) == []
 
 
 def plain_gate_chi2(P3, cov3, side_models, model_sigma_m):
@@ -233,6 +235,12 @@ def test_row_prefilter_is_strict_at_tol_plus_slack():
     below = candidate_pairs(cfg, np.array([[420.0, 0.0], [220.0, np.nextafter(bound, 0.0)]]), sig, s)
     assert below.left.tolist() == [0] and below.right.tolist() == [1]
     assert below.epipolar_px[0] <= s.epipolar_tol_px + s.k_sigma * math.hypot(sig, sig)
+    # farther apart than that, refused even where the residual alone would pass (read with
+    # a tolerance 6 px looser, which moves the prefilter's bound past these rows)
+    beyond = np.array([[420.0, 0.0], [220.0, bound + 5.0]])
+    assert candidate_pairs(cfg, beyond, sig, s).left.size == 0
+    loose_rows = candidate_pairs(cfg, beyond, sig, MatchSettings(epipolar_tol_px=s.epipolar_tol_px + 6.0))
+    assert loose_rows.left.size == 1 and loose_rows.epipolar_px[0] <= s.epipolar_tol_px + s.k_sigma * math.hypot(sig, sig)
 
 
 def test_a_non_finite_covariance_ends_the_search_with_its_error():
@@ -246,6 +254,28 @@ def test_a_non_finite_covariance_ends_the_search_with_its_error():
     ii, pop = np.array([0, 1, 2, 6, 7, 8]), np.array([5, 5, 5, 1, 1, 1])
     n, trip, ident = corr._consistent_triples(ii, ii + 3, P, cov, pop, LedTarget(), MatchSettings())
     assert n >= 2 and trip == [0, 1, 2] and ident.order == (0, 1, 2)
+    # no hypothesis: the triangle 1.5 times too large
+    assert corr._consistent_triples(ii, ii + 3, 1.5 * P, cov, pop, LedTarget(), MatchSettings()) == (0, None, None)
     cov[5, 0, 1] = np.nan
     with pytest.raises(InvalidInputError, match="must be finite"):
         corr._consistent_triples(ii, ii + 3, P, cov, pop, LedTarget(), MatchSettings())
+
+
+def test_default_epipolar_tolerance_is_three_quarters_of_a_pixel_plus_five_sigma():
+    """MatchSettings' defaults (0.75 px model error plus 5 sigma of the pair): pairs 200 px
+    apart with rows 0 to 4 px apart, whose residuals (about half that) are read with a
+    tolerance loose enough to keep them all, are candidates by default exactly when their
+    residual is within 0.75 + 5 hypot(sigma_i, sigma_j)."""
+    cfg = PSVSConfig(case=2)
+    loose = MatchSettings(epipolar_tol_px=50.0)
+    seen = set()
+    for sig in (0.01, 0.1):
+        tol = 0.75 + 5.0 * math.hypot(sig, sig)
+        for dv in np.linspace(0.0, 4.0, 201):
+            c = np.array([[420.0, 200.0], [220.0, 200.0 + dv]])
+            r = candidate_pairs(cfg, c, sig, loose).epipolar_px
+            assert r.size == 1
+            kept = candidate_pairs(cfg, c, sig).left.size == 1
+            assert kept == (r[0] <= tol), (sig, dv, r[0])
+            seen.add(kept)
+    assert seen == {True, False}
