@@ -113,6 +113,11 @@ TESTS = {
                                               "tests/perception/test_correspondence_match.py",
                                               "tests/perception/test_status_and_range.py",
                                               "tests/perception/test_bad_input.py", "tests/perception/test_scenarios.py"],
+    # without the Monte-Carlo covariance check (20 s; the finite-difference one in test_pose_kernels is exact)
+    "psvs_sim/perception/pose.py": ["tests/perception/test_pose_kernels.py"] + [
+        f"tests/perception/test_pose_and_reconstruction.py::{t}" for t in (
+            "test_fit_and_identity_recover_the_frame_from_shuffled_points", "test_a_triangle_of_the_wrong_size_is_rejected")
+    ] + ["tests/perception/test_identity_shortcut.py"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
                                         "tests/scenario/test_built_psvs_scenario.py"],
 }
