@@ -230,6 +230,8 @@ def pair_features(config, centroids: np.ndarray, sigmas: np.ndarray, settings: M
     and the distance that pairs the most blobs wins (then the larger population): the
     true disparity pairs every feature, a within-view spacing leaves chains unpaired.
     """
+    if window_px is not None and not float(window_px) >= 0:  # NaN too: it would pair nothing, the mode NaN
+        raise InvalidInputError(f"pair_features needs window_px >= 0, got {window_px}")
     ii, jj, d, _, _, _ = candidate_pairs(config, centroids, sigmas, settings)
     if ii.size == 0:
         return [], None
