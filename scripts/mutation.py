@@ -117,7 +117,8 @@ TESTS = {
     "psvs_sim/perception/pose.py": ["tests/perception/test_pose_kernels.py"] + [
         f"tests/perception/test_pose_and_reconstruction.py::{t}" for t in (
             "test_fit_and_identity_recover_the_frame_from_shuffled_points", "test_a_triangle_of_the_wrong_size_is_rejected")
-    ] + ["tests/perception/test_identity_shortcut.py"],
+    ] + ["tests/perception/test_identity_shortcut.py",
+         "tests/perception/test_candidate_kernels.py::test_gate_kernel_equals_its_numpy_statement"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
                                         "tests/scenario/test_built_psvs_scenario.py"],
 }

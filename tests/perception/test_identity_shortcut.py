@@ -126,3 +126,56 @@ def test_a_non_planar_target_is_refused():
     P = transform_points(make_pose(t=[0, 0, 0.5]), TARGET.led_positions())
     with pytest.raises(ModelError, match="z = 0"):
         pose.fit_pose(P, Bent())
+
+
+def test_shortcut_decides_as_the_full_fit_where_fits_are_near_the_gate_and_margin():
+    """Points drawn from their own covariances (0.2 to 1.5 mm, the default target's legs
+    only 1.7 mm longer than its base), so the identified labelling's chi^2 spreads over
+    the 3-dof distribution and the runner-up often trails by less than the margin: the
+    decision must be the full rule's (every labelling fitted), also where a test fit of
+    chi^2 8-21 and a close second bound would pass a rule that added instead of subtracted
+    the test fit (the scenes must contain such cases)."""
+    rng = np.random.default_rng(3)
+    ms, added = 2.5e-4, 2.5e-4**2 / 2
+    near, decided = 0, 0
+    for _ in range(150):
+        T = make_pose(rpy_to_matrix(*rng.uniform(-0.5, 0.5, 3)), [0.0, 0.0, rng.uniform(0.4, 1.4)])
+        s = rng.uniform(2e-4, 1.5e-3)
+        Q = np.linalg.qr(rng.normal(size=(3, 3, 3)))[0]
+        cov = np.einsum("nij,nj,nkj->nik", Q, (s * rng.uniform(0.5, 1.5, (3, 3))) ** 2, Q)
+        noise = [rng.multivariate_normal(np.zeros(3), c + added * np.eye(3)) for c in cov]
+        P = transform_points(T, TARGET.led_positions()) + np.array(noise)
+        ident = pose.identify_leds(P, cov, TARGET, ms)
+        orders = _labellings(P)
+        C = cov[orders] + added * np.eye(3)
+        _, chi2 = pose.fit_pose_weighted(P[orders], C, TARGET)
+        r = np.sort(chi2)
+        ok = r[0] <= pose.FIT_GATE_CHI2 and r[1] - r[0] >= pose.APEX_MARGIN_CHI2
+        assert ident.ok == ok
+        decided += ok
+        bound = pose.chi2_lower_bound(P[orders], C, TARGET)  # the kernel's bound: weights 1 / lambda_max(C)
+        first = int(np.argmin(bound))
+        others = [bound[k] for k in range(3) if k != first]
+        if chi2[first] <= pose.FIT_GATE_CHI2 and min(others) - chi2[first] < pose.APEX_MARGIN_CHI2 <= min(others) + chi2[first] and not ok:
+            near += 1
+    assert near >= 3 and 10 < decided < 140
+
+
+def test_the_shortcut_holds_when_the_bounds_lead_by_exactly_the_margin():
+    """'Every other labelling's bound exceeds the test fit's chi^2 by the margin': a lead
+    equal to the margin (the kernel's own float difference) still skips the other fits,
+    whose chi^2 entries stay their bounds; a margin one ulp larger fits them (entries above
+    the bounds: with anisotropic covariances a fit's chi^2 exceeds its bound)."""
+    rng = np.random.default_rng(12)
+    P = transform_points(make_pose(rpy_to_matrix(0.2, -0.3, 0.5), [0.01, 0.0, 0.7]), TARGET.led_positions())
+    P = P + rng.normal(0, 1e-4, (3, 3))
+    cov = np.array([np.diag([1.0, 2.0, 9.0]), np.diag([2.0, 1.0, 6.0]), np.diag([1.5, 1.0, 12.0])]) * 1e-8  # 0.1-0.35 mm
+    loose = pose.identify_leds(P, cov, TARGET, 2.5e-4, margin=1e-9)  # the shortcut: the others' chi^2 are bounds
+    best = int(np.argmin(loose.chi2))
+    others = [k for k in range(3) if k != best]
+    lead = min(loose.chi2[k] - loose.chi2[best] for k in others)
+    assert pose.APEX_MARGIN_CHI2 < lead < 1e6  # a clear identity: the margin is the only thing moved
+    at = pose.identify_leds(P, cov, TARGET, 2.5e-4, margin=lead)
+    assert at.ok and at.order == loose.order and np.array_equal(at.chi2, loose.chi2)
+    above = pose.identify_leds(P, cov, TARGET, 2.5e-4, margin=np.nextafter(lead, np.inf))
+    assert all(above.chi2[k] > loose.chi2[k] for k in others)

@@ -157,6 +157,24 @@ def test_fit_covariance_equals_the_inverse_normal_matrix_of_a_numerical_jacobian
         assert np.abs((cov - ref) / np.outer(s, s)).max() < 1e-6
 
 
+def test_the_fits_covariance_is_fit_covariance_at_the_returned_pose():
+    """However the fit stops (on the undamped or the damped predicted decrease, at the
+    iteration cap after a step taken or refused, or before any step), its covariance is
+    (J^T J)^-1 at the pose it returns: exactly fit_covariance there (the same normal matrix
+    of the same pose, inverted alike), never a matrix of an earlier iterate."""
+    rng = np.random.default_rng(13)
+    stops = set()
+    for _ in range(20):
+        P, C = _scene(rng)
+        T_start = pose.fit_pose(P, TARGET)
+        for iterations, tol in ((30, pose.TOL), (0, pose.TOL), (1, pose.TOL), (2, pose.TOL), (3, 1e-12), (30, 1e3)):
+            T, chi2, cov = pose.fit_pose_weighted(P, C, TARGET, iterations=iterations, tol=tol, covariance=True)
+            assert np.array_equal(cov, pose.fit_covariance(T, C, TARGET))
+            assert np.array_equal(T, pose.fit_pose_weighted(P, C, TARGET, iterations=iterations, tol=tol)[0])
+            stops.add(bool(np.array_equal(T, T_start)))
+    assert stops == {True, False}  # fits that stopped at their start and fits that moved
+
+
 def test_polar_factor_of_near_collinear_triangles_equals_the_svd_one():
     """The closed-form fallback of the weighted Kabsch (sigma_2 / sigma_1 below 1e-6):
     where the polar factor is still unique (sigma_2 > 0), it is U V^T of numpy's SVD."""
