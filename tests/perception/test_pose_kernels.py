@@ -157,6 +157,17 @@ def test_fit_covariance_equals_the_inverse_normal_matrix_of_a_numerical_jacobian
         assert np.abs((cov - ref) / np.outer(s, s)).max() < 1e-6
 
 
+def test_side_lengths_and_side_models_by_hand():
+    """A 3-4-5 triangle away from the origin (side a is opposite vertex a), and the default
+    target's sides for each apex: the base (60 mm) opposite the apex, legs hypot(50, 30) mm."""
+    P = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 4.0, 0.0]]) + [1.0, -2.0, 5.0]
+    assert pose.side_lengths(P).tolist() == [5.0, 4.0, 3.0]
+    assert pose.side_lengths(np.stack([P, P[[2, 0, 1]]])).tolist() == [[5.0, 4.0, 3.0], [3.0, 5.0, 4.0]]
+    leg = np.hypot(0.05, 0.03)
+    assert pose.side_models(TARGET).tolist() == [[0.06, leg, leg], [leg, 0.06, leg], [leg, leg, 0.06]]
+    assert np.allclose(pose.side_lengths(TARGET.led_positions()), pose.side_models(TARGET)[0], rtol=1e-15, atol=0)
+
+
 def test_the_fits_covariance_is_fit_covariance_at_the_returned_pose():
     """However the fit stops (on the undamped or the damped predicted decrease, at the
     iteration cap after a step taken or refused, or before any step), its covariance is
