@@ -168,6 +168,25 @@ def test_side_lengths_and_side_models_by_hand():
     assert np.allclose(pose.side_lengths(TARGET.led_positions()), pose.side_models(TARGET)[0], rtol=1e-15, atol=0)
 
 
+def test_led_orders_follow_the_normal_rule():
+    """pose._orders: for each apex a (row a) the base LEDs (i, j) are ordered so that
+    (P_i - P_a) x (P_j - P_a) . c > 0, c the centroid (+z away from the camera), for
+    triangles anywhere around the camera and either way round; a triangle whose plane
+    holds the camera (the triple product exactly 0) gets the fixed rows [[0, 1, 2], [1, 0,
+    2], [2, 0, 1]]."""
+    rng = np.random.default_rng(14)
+    for _ in range(200):
+        P = rng.normal(size=3) * [0.3, 0.3, 1.0] + rng.normal(0, 0.05, (3, 3))
+        orders = pose._orders(np.ascontiguousarray(P))
+        c = P.mean(axis=0)
+        for a in range(3):
+            assert orders[a, 0] == a and sorted(orders[a].tolist()) == [0, 1, 2]
+            i, j = orders[a, 1], orders[a, 2]
+            assert np.cross(P[i] - P[a], P[j] - P[a]) @ c > 0
+    flat = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 0.0, 2.0]])  # in the plane y = 0, as the camera
+    assert pose._orders(flat).tolist() == [[0, 1, 2], [1, 0, 2], [2, 0, 1]]
+
+
 def test_the_fits_covariance_is_fit_covariance_at_the_returned_pose():
     """However the fit stops (on the undamped or the damped predicted decrease, at the
     iteration cap after a step taken or refused, or before any step), its covariance is
