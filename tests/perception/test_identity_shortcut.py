@@ -137,7 +137,7 @@ def test_shortcut_decides_as_the_full_fit_where_fits_are_near_the_gate_and_margi
     the test fit (the scenes must contain such cases)."""
     rng = np.random.default_rng(3)
     ms, added = 2.5e-4, 2.5e-4**2 / 2
-    near, decided = 0, 0
+    near, decided, ambiguous = 0, 0, 0
     for _ in range(150):
         T = make_pose(rpy_to_matrix(*rng.uniform(-0.5, 0.5, 3)), [0.0, 0.0, rng.uniform(0.4, 1.4)])
         s = rng.uniform(2e-4, 1.5e-3)
@@ -153,12 +153,21 @@ def test_shortcut_decides_as_the_full_fit_where_fits_are_near_the_gate_and_margi
         ok = r[0] <= pose.FIT_GATE_CHI2 and r[1] - r[0] >= pose.APEX_MARGIN_CHI2
         assert ident.ok == ok
         decided += ok
+        if not ok:  # all three fitted: their chi^2, and the reason names the best and the runner-up
+            # the same fits (measured 9.6e-15 relative: C + added I decomposed, or C's eigenvalues + added)
+            assert np.abs(ident.chi2 - chi2).max() <= 3e-14 * chi2.max()
+            r = np.sort(ident.chi2)
+            if r[0] > pose.FIT_GATE_CHI2:
+                assert ident.reason == f"the triangle does not match the target (chi2 {r[0]:.1f} > {pose.FIT_GATE_CHI2})"
+            else:
+                assert ident.reason == f"apex ambiguous: chi2 {r[0]:.1f} vs {r[1]:.1f} for another apex"
+                ambiguous += 1
         bound = pose.chi2_lower_bound(P[orders], C, TARGET)  # the kernel's bound: weights 1 / lambda_max(C)
         first = int(np.argmin(bound))
         others = [bound[k] for k in range(3) if k != first]
         if chi2[first] <= pose.FIT_GATE_CHI2 and min(others) - chi2[first] < pose.APEX_MARGIN_CHI2 <= min(others) + chi2[first] and not ok:
             near += 1
-    assert near >= 3 and 10 < decided < 140
+    assert near >= 3 and 10 < decided < 140 and ambiguous > 10
 
 
 def test_the_shortcut_holds_when_the_bounds_lead_by_exactly_the_margin():

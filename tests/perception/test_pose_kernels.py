@@ -187,6 +187,28 @@ def test_led_orders_follow_the_normal_rule():
     assert pose._orders(flat).tolist() == [[0, 1, 2], [1, 0, 2], [2, 0, 1]]
 
 
+def test_a_fit_without_iterations_is_its_start_with_that_starts_chi2():
+    """iterations=0: the pose returned is the start (T0, or by default the unweighted Kabsch
+    fit), exactly, and chi^2 its whitened residual by a Cholesky factor of C^-1 (measured
+    7.3e-13 relative, with and without JIT: the covariances are elongated up to 1000x;
+    3x allowed); T0 broadcasts over a batch."""
+    rng = np.random.default_rng(15)
+    for _ in range(10):
+        P, C = _scene(rng)
+        T0 = make_pose(rpy_to_matrix(*rng.uniform(-0.5, 0.5, 3)), rng.uniform(-0.05, 0.05, 3) + [0, 0, 0.7])
+        T, chi2 = pose.fit_pose_weighted(P, C, TARGET, iterations=0, T0=T0)
+        assert np.array_equal(T, T0)
+        r = _whitened_residual(P, C, T0)
+        assert abs(chi2 - r @ r) <= 2.2e-12 * (r @ r)
+        T, chi2 = pose.fit_pose_weighted(P, C, TARGET, iterations=0)
+        assert np.array_equal(T, pose.fit_pose(P, TARGET))
+        T1 = make_pose(t=[0.0, 0.0, 0.6])
+        Tb, chi2b = pose.fit_pose_weighted(P, C, TARGET, iterations=0, T0=np.stack([T0, T1]))
+        assert Tb.shape == (2, 4, 4) and np.array_equal(Tb[0], T0) and np.array_equal(Tb[1], T1)
+        r1 = _whitened_residual(P, C, T1)
+        assert abs(chi2b[1] - r1 @ r1) <= 2.2e-12 * (r1 @ r1)
+
+
 def test_the_fits_covariance_is_fit_covariance_at_the_returned_pose():
     """However the fit stops (on the undamped or the damped predicted decrease, at the
     iteration cap after a step taken or refused, or before any step), its covariance is
