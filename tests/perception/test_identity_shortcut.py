@@ -137,7 +137,7 @@ def test_shortcut_decides_as_the_full_fit_where_fits_are_near_the_gate_and_margi
     the test fit (the scenes must contain such cases)."""
     rng = np.random.default_rng(3)
     ms, added = 2.5e-4, 2.5e-4**2 / 2
-    near, decided, ambiguous = 0, 0, 0
+    near, decided, ambiguous, shortcuts = 0, 0, 0, 0
     for _ in range(150):
         T = make_pose(rpy_to_matrix(*rng.uniform(-0.5, 0.5, 3)), [0.0, 0.0, rng.uniform(0.4, 1.4)])
         s = rng.uniform(2e-4, 1.5e-3)
@@ -149,10 +149,19 @@ def test_shortcut_decides_as_the_full_fit_where_fits_are_near_the_gate_and_margi
         orders = _labellings(P)
         C = cov[orders] + added * np.eye(3)
         _, chi2 = pose.fit_pose_weighted(P[orders], C, TARGET)
+        bound_k = pose.chi2_lower_bound(P[orders], C, TARGET)
         r = np.sort(chi2)
         ok = r[0] <= pose.FIT_GATE_CHI2 and r[1] - r[0] >= pose.APEX_MARGIN_CHI2
         assert ident.ok == ok
         decided += ok
+        if ok:  # each other entry is its labelling's fit, or its bound when that leads by the margin
+            for k in range(3):
+                if k != ident.order[0] and ident.chi2[k] != pytest.approx(chi2[k], rel=3e-14):
+                    # the kernel's bound (measured 3.8e-13 relative: weights 1 / (lambda_max(C) + added)
+                    # there, 1 / lambda_max(C + added I) here), leading the fit (within the stopping rule)
+                    assert ident.chi2[k] == pytest.approx(bound_k[k], rel=1.2e-12)
+                    assert bound_k[k] - r[0] >= pose.APEX_MARGIN_CHI2 - 3 * (pose.TOL + 1e-3 * r[0])
+                    shortcuts += 1
         if not ok:  # all three fitted: their chi^2, and the reason names the best and the runner-up
             # the same fits (measured 9.6e-15 relative: C + added I decomposed, or C's eigenvalues + added)
             assert np.abs(ident.chi2 - chi2).max() <= 3e-14 * chi2.max()
@@ -167,7 +176,7 @@ def test_shortcut_decides_as_the_full_fit_where_fits_are_near_the_gate_and_margi
         others = [bound[k] for k in range(3) if k != first]
         if chi2[first] <= pose.FIT_GATE_CHI2 and min(others) - chi2[first] < pose.APEX_MARGIN_CHI2 <= min(others) + chi2[first] and not ok:
             near += 1
-    assert near >= 3 and 10 < decided < 140 and ambiguous > 10
+    assert near >= 3 and 10 < decided < 140 and ambiguous > 10 and shortcuts > 10
 
 
 def test_the_shortcut_holds_when_the_bounds_lead_by_exactly_the_margin():

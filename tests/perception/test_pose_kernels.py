@@ -207,6 +207,11 @@ def test_a_fit_without_iterations_is_its_start_with_that_starts_chi2():
         assert Tb.shape == (2, 4, 4) and np.array_equal(Tb[0], T0) and np.array_equal(Tb[1], T1)
         r1 = _whitened_residual(P, C, T1)
         assert abs(chi2b[1] - r1 @ r1) <= 2.2e-12 * (r1 @ r1)
+        # one triangle, a batch of covariance sets: the batch is the covariances'
+        Tc, chi2c = pose.fit_pose_weighted(P, np.stack([C, C * 4.0]), TARGET, iterations=0)
+        assert Tc.shape == (2, 4, 4) and np.array_equal(Tc[0], Tc[1]) and chi2c[0] == pytest.approx(4.0 * chi2c[1], rel=1e-12)
+        Tc, chi2c = pose.fit_pose_weighted(P, np.stack([C, C * 4.0]), TARGET, iterations=0, T0=T0)
+        assert Tc.shape == (2, 4, 4) and np.array_equal(Tc[1], T0) and chi2c[0] == pytest.approx(4.0 * chi2c[1], rel=1e-12)
 
 
 def test_the_fits_covariance_is_fit_covariance_at_the_returned_pose():
