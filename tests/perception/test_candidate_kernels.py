@@ -254,7 +254,8 @@ def test_a_non_finite_covariance_ends_the_search_with_its_error():
     ii, pop = np.array([0, 1, 2, 6, 7, 8]), np.array([5, 5, 5, 1, 1, 1])
     n, trip, ident = corr._consistent_triples(ii, ii + 3, P, cov, pop, LedTarget(), MatchSettings())
     assert n >= 2 and trip == [0, 1, 2] and ident.order == (0, 1, 2)
-    # no hypothesis: the triangle 1.5 times too large
+    # no hypothesis: two pairs, or the triangle 1.5 times too large
+    assert corr._consistent_triples(ii[:2], ii[:2] + 3, P[:2], cov[:2], pop[:2], LedTarget(), MatchSettings()) == (0, None, None)
     assert corr._consistent_triples(ii, ii + 3, 1.5 * P, cov, pop, LedTarget(), MatchSettings()) == (0, None, None)
     cov[5, 0, 1] = np.nan
     with pytest.raises(InvalidInputError, match="must be finite"):

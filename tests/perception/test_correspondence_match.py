@@ -196,6 +196,7 @@ def test_the_candidate_cap_keeps_the_best_residuals():
     assert best2 == [0, 1]
     m = match(CFG, c, 0.1, settings=MatchSettings(max_pairs=2))
     assert m.status == "partial" and sorted((a, b) for a, b, _ in m.unlabelled) == [(0, 3), (1, 4)]
+    assert m.n_hypotheses == 0 and m.T_cam_tob is None  # two pairs make no triple
     m = match(CFG, c[[0, 2, 1, 3, 5, 4]], 0.1, settings=MatchSettings(max_pairs=2))  # LEDs 1 and 2 swapped
     assert m.status == "partial" and sorted((a, b) for a, b, _ in m.unlabelled) == [(0, 3), (2, 5)]
     m = match(CFG, c, 0.1, settings=MatchSettings(max_pairs=3))
