@@ -78,6 +78,12 @@ def test_pair_features_window_is_two_counter_bins_unless_given():
     assert mode6 == pytest.approx(d_true, abs=1e-9)  # the median of nine pairs: eight at the grid's
 
 
+def test_pair_features_of_one_feature_is_its_pair():
+    c, d_true = _grid((0.01,), (0.0,), 0.8)
+    pairs, mode = pair_features(CASE2, c, 0.1)
+    assert pairs == [(0, 1)] and mode == pytest.approx(d_true, abs=1e-9)
+
+
 def test_pair_features_of_nothing_pairable():
     assert pair_features(CASE2, np.array([[100.0, 50.0], [300.0, 400.0]]), 0.1) == ([], None)
     assert pair_features(CASE2, np.zeros((0, 2)), 0.1) == ([], None)

@@ -307,6 +307,12 @@ def test_bad_input_is_refused_with_a_clear_error():
         pose.fit_pose_weighted(P, C, TARGET, T0=np.eye(3))
     with pytest.raises(InvalidInputError, match="points must have shape"):
         pose.side_lengths(np.zeros((3, 2)))
+    T = pose.fit_pose(P, TARGET)
+    T[0, 3] = np.inf
+    with pytest.raises(InvalidInputError, match="T_cam_tob has a non-finite entry"):
+        pose.fit_covariance(T, C, TARGET)
+    with pytest.raises(InvalidInputError, match="point_cov has a non-finite entry"):
+        pose.fit_covariance(pose.fit_pose(P, TARGET), C * np.nan, TARGET)
 
 
 @compiled
