@@ -171,12 +171,12 @@ def test_side_lengths_and_side_models_by_hand():
 def test_led_orders_follow_the_normal_rule():
     """pose._orders: for each apex a (row a) the base LEDs (i, j) are ordered so that
     (P_i - P_a) x (P_j - P_a) . c > 0, c the centroid (+z away from the camera), for
-    triangles anywhere around the camera and either way round; a triangle whose plane
+    triangles anywhere around the camera, of any size and either way round; a triangle whose plane
     holds the camera (the triple product exactly 0) gets the fixed rows [[0, 1, 2], [1, 0,
     2], [2, 0, 1]]."""
     rng = np.random.default_rng(14)
-    for _ in range(200):
-        P = rng.normal(size=3) * [0.3, 0.3, 1.0] + rng.normal(0, 0.05, (3, 3))
+    for n in range(300):  # small triangles far off, then triangles as large as their distance
+        P = rng.normal(size=3) * [0.3, 0.3, 1.0] + rng.normal(0, 0.05, (3, 3)) if n < 200 else rng.normal(size=(3, 3))
         orders = pose._orders(np.ascontiguousarray(P))
         c = P.mean(axis=0)
         for a in range(3):
