@@ -110,6 +110,18 @@ TESTS = {
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
     "psvs_sim/perception/pipeline.py": ["tests/perception/test_pipeline.py", "tests/perception/test_bad_input.py",
                                         "tests/perception/test_status_and_range.py", "tests/perception/test_scenarios.py"],
+    # kernel modules (their mutants run with NUMBA_DISABLE_JIT=1): the kernels' own exact checks first,
+    # then the statuses of match (status_and_range, bad_input: 3 s) and the scenes (scenarios: 7 s)
+    "psvs_sim/perception/correspondence.py": ["tests/perception/test_candidate_kernels.py",
+                                              "tests/perception/test_correspondence_match.py",
+                                              "tests/perception/test_status_and_range.py",
+                                              "tests/perception/test_bad_input.py", "tests/perception/test_scenarios.py"],
+    # without the Monte-Carlo covariance check (20 s; the finite-difference one in test_pose_kernels is exact)
+    "psvs_sim/perception/pose.py": ["tests/perception/test_pose_kernels.py"] + [
+        f"tests/perception/test_pose_and_reconstruction.py::{t}" for t in (
+            "test_fit_and_identity_recover_the_frame_from_shuffled_points", "test_a_triangle_of_the_wrong_size_is_rejected")
+    ] + ["tests/perception/test_identity_shortcut.py",
+         "tests/perception/test_candidate_kernels.py::test_gate_kernel_equals_its_numpy_statement"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
                                         "tests/scenario/test_built_psvs_scenario.py"],
 }

@@ -5,12 +5,14 @@ enumeration, ranking and greedy pairing against plain-Python versions of their r
 side-length gate against its NumPy statement, and the whole hypothesis search against a
 plain loop over the public identify_leds."""
 
+import math
 from itertools import combinations
 
 import numpy as np
 import pytest
 from led_scenes import random_pose
 
+from psvs_sim.errors import InvalidInputError
 from psvs_sim.optics import PSVSConfig, project_pinhole, reconstruct
 from psvs_sim.perception import correspondence as corr
 from psvs_sim.perception import pose, stereo
@@ -89,6 +91,32 @@ def test_disparity_counters_hand_derived():
     assert corr._disparity_counters(np.zeros(0), 2.0)[1] is None
 
 
+def plain_counters(d, bin_px):
+    """_disparity_counters in NumPy: bin b_k = floor(d_k / bin_px); pop_k = how many bins
+    lie within one of b_k; the mode is the centre of the lower median of the most populated
+    candidates' bins."""
+    b = np.floor(d / bin_px)
+    pop = (np.abs(b[:, None] - b[None]) <= 1).sum(axis=1)
+    top = np.sort(b[pop == pop.max()])
+    return pop, (top[(len(top) - 1) // 2] + 0.5) * bin_px
+
+
+def test_disparity_counters_equal_their_numpy_statement():
+    """Random disparities (negative ones too, and clusters that tie), several bin widths."""
+    rng = np.random.default_rng(11)
+    for trial in range(200):
+        m = int(rng.integers(1, 25))
+        centres = rng.uniform(-50, 400, int(rng.integers(1, 4)))
+        d = rng.choice(centres, m) + rng.normal(0, rng.choice([0.5, 3.0, 20.0]), m)
+        if trial % 4 == 0:
+            d = np.round(d)  # values on bin edges
+        bin_px = float(rng.choice([0.5, 1.0, 2.0, 3.0, 7.5]))
+        pop, mode = corr._disparity_counters(d, bin_px)
+        want_pop, want_mode = plain_counters(d, bin_px)
+        assert pop.tolist() == want_pop.tolist()
+        assert mode == want_mode
+
+
 def test_triples_ranking_and_greedy_pairs_follow_their_rules():
     rng = np.random.default_rng(5)
     for _ in range(20):
@@ -102,7 +130,7 @@ def test_triples_ranking_and_greedy_pairs_follow_their_rules():
         assert np.array_equal(P3, P[trip]) and np.array_equal(cov3, cov[trip])
         pop = rng.integers(1, 5, m)
         if want:
-            chi2 = rng.choice([0.5, 3.0, 30.0, np.nan], len(want))
+            chi2 = rng.choice([0.5, 3.0, 21.0, 30.0, np.nan], len(want))  # 21: at the gate, kept
             key = lambda k: (-pop[list(want[k])].sum(), chi2[k], k)  # noqa: E731
             expect = sorted((k for k in range(len(want)) if chi2[k] <= 21.0), key=key)
             assert corr._ranked_triples(trip, chi2, pop, 21.0).tolist() == expect
@@ -114,6 +142,8 @@ def test_triples_ranking_and_greedy_pairs_follow_their_rules():
                 used |= {ii[p], jj[p]}
                 expect.append(p)
         assert corr._most_probable_pairs(ii, jj, pop, d, mode) == expect
+    empty = np.zeros(0, np.int64)
+    assert corr._most_probable_pairs(empty, empty, empty, np.zeros(0), 40.0) == []
 
 
 def plain_gate_chi2(P3, cov3, side_models, model_sigma_m):
@@ -190,3 +220,63 @@ def test_gate_kernel_equals_its_numpy_statement():
     want = plain_gate_chi2(P3, cov3, pose.side_models(target), 2.5e-4)
     got = pose.gate_chi2(P3, cov3, target, 2.5e-4)
     assert np.allclose(got, want, rtol=1e-12, atol=0) and (want < 21.0).any() and (want > 21.0).any()
+
+
+def test_row_prefilter_is_strict_at_tol_plus_slack():
+    """A pair whose rows differ by exactly tol + row_slack (the kernel's own float sum: blob
+    rows 0 and that number, so the difference is exact) is refused by the prefilter, one ulp
+    less passes it and, its epipolar residual (26.4 px, half the row difference) being within
+    tol (36.1 px at sigma 5 px), is a candidate."""
+    cfg, s, sig = PSVSConfig(), MatchSettings(), 5.0
+    _, d_max = stereo.disparity_range(cfg, s.z_min_m, s.z_max_m)
+    bound = (s.epipolar_tol_px + s.k_sigma * math.hypot(sig, sig)) + 0.02 * d_max
+    at = candidate_pairs(cfg, np.array([[420.0, 0.0], [220.0, bound]]), sig, s)
+    assert at.left.size == 0
+    below = candidate_pairs(cfg, np.array([[420.0, 0.0], [220.0, np.nextafter(bound, 0.0)]]), sig, s)
+    assert below.left.tolist() == [0] and below.right.tolist() == [1]
+    assert below.epipolar_px[0] <= s.epipolar_tol_px + s.k_sigma * math.hypot(sig, sig)
+    # farther apart than that, refused even where the residual alone would pass (read with
+    # a tolerance 6 px looser, which moves the prefilter's bound past these rows)
+    beyond = np.array([[420.0, 0.0], [220.0, bound + 5.0]])
+    assert candidate_pairs(cfg, beyond, sig, s).left.size == 0
+    loose_rows = candidate_pairs(cfg, beyond, sig, MatchSettings(epipolar_tol_px=s.epipolar_tol_px + 6.0))
+    assert loose_rows.left.size == 1 and loose_rows.epipolar_px[0] <= s.epipolar_tol_px + s.k_sigma * math.hypot(sig, sig)
+
+
+def test_a_non_finite_covariance_ends_the_search_with_its_error():
+    """Hand-built candidates: the target's triangle at 0.6 m (pairs 0-2, the most populated)
+    and a copy 10 cm to the side (pairs 3-5) whose last covariance has a NaN off its diagonal
+    (its trace, all the side gate reads, is finite): the first hypothesis is found, then the
+    NaN one's identification must raise, not be skipped or counted."""
+    X = pose.model_points(LedTarget()) + [0.0, 0.0, 0.6]
+    P = np.vstack([X, X + [0.1, 0.0, 0.0]])
+    cov = np.tile(np.eye(3) * 1e-8, (6, 1, 1))
+    ii, pop = np.array([0, 1, 2, 6, 7, 8]), np.array([5, 5, 5, 1, 1, 1])
+    n, trip, ident = corr._consistent_triples(ii, ii + 3, P, cov, pop, LedTarget(), MatchSettings())
+    assert n >= 2 and trip == [0, 1, 2] and ident.order == (0, 1, 2)
+    # no hypothesis: two pairs, or the triangle 1.5 times too large
+    assert corr._consistent_triples(ii[:2], ii[:2] + 3, P[:2], cov[:2], pop[:2], LedTarget(), MatchSettings()) == (0, None, None)
+    assert corr._consistent_triples(ii, ii + 3, 1.5 * P, cov, pop, LedTarget(), MatchSettings()) == (0, None, None)
+    cov[5, 0, 1] = np.nan
+    with pytest.raises(InvalidInputError, match="must be finite"):
+        corr._consistent_triples(ii, ii + 3, P, cov, pop, LedTarget(), MatchSettings())
+
+
+def test_default_epipolar_tolerance_is_three_quarters_of_a_pixel_plus_five_sigma():
+    """MatchSettings' defaults (0.75 px model error plus 5 sigma of the pair): pairs 200 px
+    apart with rows 0 to 4 px apart, whose residuals (about half that) are read with a
+    tolerance loose enough to keep them all, are candidates by default exactly when their
+    residual is within 0.75 + 5 hypot(sigma_i, sigma_j)."""
+    cfg = PSVSConfig(case=2)
+    loose = MatchSettings(epipolar_tol_px=50.0)
+    seen = set()
+    for sig in (0.01, 0.1):
+        tol = 0.75 + 5.0 * math.hypot(sig, sig)
+        for dv in np.linspace(0.0, 4.0, 201):
+            c = np.array([[420.0, 200.0], [220.0, 200.0 + dv]])
+            r = candidate_pairs(cfg, c, sig, loose).epipolar_px
+            assert r.size == 1
+            kept = candidate_pairs(cfg, c, sig).left.size == 1
+            assert kept == (r[0] <= tol), (sig, dv, r[0])
+            seen.add(kept)
+    assert seen == {True, False}

@@ -126,3 +126,74 @@ def test_a_non_planar_target_is_refused():
     P = transform_points(make_pose(t=[0, 0, 0.5]), TARGET.led_positions())
     with pytest.raises(ModelError, match="z = 0"):
         pose.fit_pose(P, Bent())
+
+
+def test_shortcut_decides_as_the_full_fit_where_fits_are_near_the_gate_and_margin():
+    """Points drawn from their own covariances (0.2 to 1.5 mm, the default target's legs
+    only 1.7 mm longer than its base), so the identified labelling's chi^2 spreads over
+    the 3-dof distribution and the runner-up often trails by less than the margin: the
+    decision must be the full rule's (every labelling fitted), also where a test fit of
+    chi^2 8-21 and a close second bound would pass a rule that added instead of subtracted
+    the test fit (the scenes must contain such cases)."""
+    rng = np.random.default_rng(3)
+    ms, added = 2.5e-4, 2.5e-4**2 / 2
+    near, decided, ambiguous, shortcuts = 0, 0, 0, 0
+    for _ in range(150):
+        T = make_pose(rpy_to_matrix(*rng.uniform(-0.5, 0.5, 3)), [0.0, 0.0, rng.uniform(0.4, 1.4)])
+        s = rng.uniform(2e-4, 1.5e-3)
+        Q = np.linalg.qr(rng.normal(size=(3, 3, 3)))[0]
+        cov = np.einsum("nij,nj,nkj->nik", Q, (s * rng.uniform(0.5, 1.5, (3, 3))) ** 2, Q)
+        noise = [rng.multivariate_normal(np.zeros(3), c + added * np.eye(3)) for c in cov]
+        P = transform_points(T, TARGET.led_positions()) + np.array(noise)
+        ident = pose.identify_leds(P, cov, TARGET, ms)
+        orders = _labellings(P)
+        C = cov[orders] + added * np.eye(3)
+        _, chi2 = pose.fit_pose_weighted(P[orders], C, TARGET)
+        bound_k = pose.chi2_lower_bound(P[orders], C, TARGET)
+        r = np.sort(chi2)
+        ok = r[0] <= pose.FIT_GATE_CHI2 and r[1] - r[0] >= pose.APEX_MARGIN_CHI2
+        assert ident.ok == ok
+        decided += ok
+        if ok:  # each other entry is its labelling's fit, or its bound when that leads by the margin
+            for k in range(3):
+                if k != ident.order[0] and ident.chi2[k] != pytest.approx(chi2[k], rel=3e-14):
+                    # the kernel's bound (measured 3.8e-13 relative: weights 1 / (lambda_max(C) + added)
+                    # there, 1 / lambda_max(C + added I) here), leading the fit (within the stopping rule)
+                    assert ident.chi2[k] == pytest.approx(bound_k[k], rel=1.2e-12)
+                    assert bound_k[k] - r[0] >= pose.APEX_MARGIN_CHI2 - 3 * (pose.TOL + 1e-3 * r[0])
+                    shortcuts += 1
+        if not ok:  # all three fitted: their chi^2, and the reason names the best and the runner-up
+            # the same fits (measured 9.6e-15 relative: C + added I decomposed, or C's eigenvalues + added)
+            assert np.abs(ident.chi2 - chi2).max() <= 3e-14 * chi2.max()
+            r = np.sort(ident.chi2)
+            if r[0] > pose.FIT_GATE_CHI2:
+                assert ident.reason == f"the triangle does not match the target (chi2 {r[0]:.1f} > {pose.FIT_GATE_CHI2})"
+            else:
+                assert ident.reason == f"apex ambiguous: chi2 {r[0]:.1f} vs {r[1]:.1f} for another apex"
+                ambiguous += 1
+        bound = pose.chi2_lower_bound(P[orders], C, TARGET)  # the kernel's bound: weights 1 / lambda_max(C)
+        first = int(np.argmin(bound))
+        others = [bound[k] for k in range(3) if k != first]
+        if chi2[first] <= pose.FIT_GATE_CHI2 and min(others) - chi2[first] < pose.APEX_MARGIN_CHI2 <= min(others) + chi2[first] and not ok:
+            near += 1
+    assert near >= 3 and 10 < decided < 140 and ambiguous > 10 and shortcuts > 10
+
+
+def test_the_shortcut_holds_when_the_bounds_lead_by_exactly_the_margin():
+    """'Every other labelling's bound exceeds the test fit's chi^2 by the margin': a lead
+    equal to the margin (the kernel's own float difference) still skips the other fits,
+    whose chi^2 entries stay their bounds; a margin one ulp larger fits them (entries above
+    the bounds: with anisotropic covariances a fit's chi^2 exceeds its bound)."""
+    rng = np.random.default_rng(12)
+    P = transform_points(make_pose(rpy_to_matrix(0.2, -0.3, 0.5), [0.01, 0.0, 0.7]), TARGET.led_positions())
+    P = P + rng.normal(0, 1e-4, (3, 3))
+    cov = np.array([np.diag([1.0, 2.0, 9.0]), np.diag([2.0, 1.0, 6.0]), np.diag([1.5, 1.0, 12.0])]) * 1e-8  # 0.1-0.35 mm
+    loose = pose.identify_leds(P, cov, TARGET, 2.5e-4, margin=1e-9)  # the shortcut: the others' chi^2 are bounds
+    best = int(np.argmin(loose.chi2))
+    others = [k for k in range(3) if k != best]
+    lead = min(loose.chi2[k] - loose.chi2[best] for k in others)
+    assert pose.APEX_MARGIN_CHI2 < lead < 1e6  # a clear identity: the margin is the only thing moved
+    at = pose.identify_leds(P, cov, TARGET, 2.5e-4, margin=lead)
+    assert at.ok and at.order == loose.order and np.array_equal(at.chi2, loose.chi2)
+    above = pose.identify_leds(P, cov, TARGET, 2.5e-4, margin=np.nextafter(lead, np.inf))
+    assert all(above.chi2[k] > loose.chi2[k] for k in others)

@@ -157,6 +157,81 @@ def test_fit_covariance_equals_the_inverse_normal_matrix_of_a_numerical_jacobian
         assert np.abs((cov - ref) / np.outer(s, s)).max() < 1e-6
 
 
+def test_side_lengths_and_side_models_by_hand():
+    """A 3-4-5 triangle away from the origin (side a is opposite vertex a), and the default
+    target's sides for each apex: the base (60 mm) opposite the apex, legs hypot(50, 30) mm."""
+    P = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 4.0, 0.0]]) + [1.0, -2.0, 5.0]
+    assert pose.side_lengths(P).tolist() == [5.0, 4.0, 3.0]
+    assert pose.side_lengths(np.stack([P, P[[2, 0, 1]]])).tolist() == [[5.0, 4.0, 3.0], [3.0, 5.0, 4.0]]
+    leg = np.hypot(0.05, 0.03)
+    assert pose.side_models(TARGET).tolist() == [[0.06, leg, leg], [leg, 0.06, leg], [leg, leg, 0.06]]
+    assert np.allclose(pose.side_lengths(TARGET.led_positions()), pose.side_models(TARGET)[0], rtol=1e-15, atol=0)
+
+
+def test_led_orders_follow_the_normal_rule():
+    """pose._orders: for each apex a (row a) the base LEDs (i, j) are ordered so that
+    (P_i - P_a) x (P_j - P_a) . c > 0, c the centroid (+z away from the camera), for
+    triangles anywhere around the camera, of any size and either way round; a triangle whose plane
+    holds the camera (the triple product exactly 0) gets the fixed rows [[0, 1, 2], [1, 0,
+    2], [2, 0, 1]]."""
+    rng = np.random.default_rng(14)
+    for n in range(300):  # small triangles far off, then triangles as large as their distance
+        P = rng.normal(size=3) * [0.3, 0.3, 1.0] + rng.normal(0, 0.05, (3, 3)) if n < 200 else rng.normal(size=(3, 3))
+        orders = pose._orders(np.ascontiguousarray(P))
+        c = P.mean(axis=0)
+        for a in range(3):
+            assert orders[a, 0] == a and sorted(orders[a].tolist()) == [0, 1, 2]
+            i, j = orders[a, 1], orders[a, 2]
+            assert np.cross(P[i] - P[a], P[j] - P[a]) @ c > 0
+    flat = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 0.0, 2.0]])  # in the plane y = 0, as the camera
+    assert pose._orders(flat).tolist() == [[0, 1, 2], [1, 0, 2], [2, 0, 1]]
+
+
+def test_a_fit_without_iterations_is_its_start_with_that_starts_chi2():
+    """iterations=0: the pose returned is the start (T0, or by default the unweighted Kabsch
+    fit), exactly, and chi^2 its whitened residual by a Cholesky factor of C^-1 (measured
+    7.3e-13 relative, with and without JIT: the covariances are elongated up to 1000x;
+    3x allowed); T0 broadcasts over a batch."""
+    rng = np.random.default_rng(15)
+    for _ in range(10):
+        P, C = _scene(rng)
+        T0 = make_pose(rpy_to_matrix(*rng.uniform(-0.5, 0.5, 3)), rng.uniform(-0.05, 0.05, 3) + [0, 0, 0.7])
+        T, chi2 = pose.fit_pose_weighted(P, C, TARGET, iterations=0, T0=T0)
+        assert np.array_equal(T, T0)
+        r = _whitened_residual(P, C, T0)
+        assert abs(chi2 - r @ r) <= 2.2e-12 * (r @ r)
+        T, chi2 = pose.fit_pose_weighted(P, C, TARGET, iterations=0)
+        assert np.array_equal(T, pose.fit_pose(P, TARGET))
+        T1 = make_pose(t=[0.0, 0.0, 0.6])
+        Tb, chi2b = pose.fit_pose_weighted(P, C, TARGET, iterations=0, T0=np.stack([T0, T1]))
+        assert Tb.shape == (2, 4, 4) and np.array_equal(Tb[0], T0) and np.array_equal(Tb[1], T1)
+        r1 = _whitened_residual(P, C, T1)
+        assert abs(chi2b[1] - r1 @ r1) <= 2.2e-12 * (r1 @ r1)
+        # one triangle, a batch of covariance sets: the batch is the covariances'
+        Tc, chi2c = pose.fit_pose_weighted(P, np.stack([C, C * 4.0]), TARGET, iterations=0)
+        assert Tc.shape == (2, 4, 4) and np.array_equal(Tc[0], Tc[1]) and chi2c[0] == pytest.approx(4.0 * chi2c[1], rel=1e-12)
+        Tc, chi2c = pose.fit_pose_weighted(P, np.stack([C, C * 4.0]), TARGET, iterations=0, T0=T0)
+        assert Tc.shape == (2, 4, 4) and np.array_equal(Tc[1], T0) and chi2c[0] == pytest.approx(4.0 * chi2c[1], rel=1e-12)
+
+
+def test_the_fits_covariance_is_fit_covariance_at_the_returned_pose():
+    """However the fit stops (on the undamped or the damped predicted decrease, at the
+    iteration cap after a step taken or refused, or before any step), its covariance is
+    (J^T J)^-1 at the pose it returns: exactly fit_covariance there (the same normal matrix
+    of the same pose, inverted alike), never a matrix of an earlier iterate."""
+    rng = np.random.default_rng(13)
+    stops = set()
+    for _ in range(20):
+        P, C = _scene(rng)
+        T_start = pose.fit_pose(P, TARGET)
+        for iterations, tol in ((30, pose.TOL), (0, pose.TOL), (1, pose.TOL), (2, pose.TOL), (3, 1e-12), (30, 1e3)):
+            T, chi2, cov = pose.fit_pose_weighted(P, C, TARGET, iterations=iterations, tol=tol, covariance=True)
+            assert np.array_equal(cov, pose.fit_covariance(T, C, TARGET))
+            assert np.array_equal(T, pose.fit_pose_weighted(P, C, TARGET, iterations=iterations, tol=tol)[0])
+            stops.add(bool(np.array_equal(T, T_start)))
+    assert stops == {True, False}  # fits that stopped at their start and fits that moved
+
+
 def test_polar_factor_of_near_collinear_triangles_equals_the_svd_one():
     """The closed-form fallback of the weighted Kabsch (sigma_2 / sigma_1 below 1e-6):
     where the polar factor is still unique (sigma_2 > 0), it is U V^T of numpy's SVD."""
@@ -232,6 +307,12 @@ def test_bad_input_is_refused_with_a_clear_error():
         pose.fit_pose_weighted(P, C, TARGET, T0=np.eye(3))
     with pytest.raises(InvalidInputError, match="points must have shape"):
         pose.side_lengths(np.zeros((3, 2)))
+    T = pose.fit_pose(P, TARGET)
+    T[0, 3] = np.inf
+    with pytest.raises(InvalidInputError, match="T_cam_tob has a non-finite entry"):
+        pose.fit_covariance(T, C, TARGET)
+    with pytest.raises(InvalidInputError, match="point_cov has a non-finite entry"):
+        pose.fit_covariance(pose.fit_pose(P, TARGET), C * np.nan, TARGET)
 
 
 @compiled
