@@ -105,7 +105,23 @@ TESTS = {
     "psvs_sim/envs/vector.py": ["tests/envs/test_vector.py"],
     "psvs_sim/perception/result.py": ["tests/perception/test_result.py"],
     "psvs_sim/perception/pattern.py": ["tests/perception/test_pattern_accuracy.py"],
-    "psvs_sim/perception/detection.py": ["tests/perception/test_detection.py", "tests/perception/test_bad_input.py"],
+    # its own tests (a file not yet written is skipped), the JSON fields of a Blob, the fast
+    # tracker tests on spot images, and the synthetic-image tests of the pattern measurements
+    # (disc centroids and areas with an exact truth; not the renders nor the accuracy command):
+    # about 3 s in all
+    "psvs_sim/perception/detection.py": [
+        "tests/perception/test_detection.py", "tests/perception/test_detection_moments.py",
+        "tests/perception/test_bad_input.py", "tests/perception/test_result.py",
+        "tests/perception/test_status_and_range.py",
+    ] + [f"tests/perception/test_pattern_accuracy.py::{t}" for t in (
+        "test_synthetic_pattern_each_circle_and_the_disparity_against_the_truth",
+        "test_the_middle_row_is_measured_whatever_the_other_rows_lack_and_only_when_whole",
+        "test_rows_of_a_rolled_pattern_split_at_half_the_row_pitch", "test_a_single_circle_in_both_views_is_measured",
+        "test_an_image_without_circles_measures_nothing", "test_a_row_longer_than_the_pattern_is_not_its_row",
+        "test_a_pattern_described_with_numpy_integers_is_measured", "test_the_pattern_detector_keeps_up_to_128_blobs",
+        "test_diameter_under_uneven_lighting", "test_interior_level_is_the_median_of_a_window_centred_on_the_centroid",
+        "test_radius_of_a_blob_with_a_dark_centre_is_its_area_radius", "test_radius_of_a_disc_cut_by_the_image_edge",
+        "test_the_pattern_detector_takes_blobs_up_to_20000_px")],
     "psvs_sim/perception/tolerance.py": ["tests/perception/test_tolerance.py"],
     "psvs_sim/perception/two_view.py": ["tests/perception/test_two_view.py", "tests/calibration/test_built_psvs.py",
                                         "tests/scenario/test_built_psvs_scenario.py"],
