@@ -70,14 +70,15 @@ def test_background_and_noise_are_the_documented_statistics_of_every_ninth_pixel
 
 
 def test_noise_estimate_of_gaussian_noise_with_bright_spots_in_the_sample():
-    """White noise of sigma 0.01 plus bright pixels on a fifth of the sampled places: the
-    estimate is sigma. Its spread over seeds 0-19 is 0.9 % (about 3000 inlier differences, the
-    5-MAD cut at 3.4 sigma of a difference removes 0.1 % of them): 3 % allowed."""
+    """White noise of sigma 0.01 plus bright pixels on a fifth of the sampled rows: the
+    estimate is sigma. Over seeds 0-19 (about 3000 inlier differences) its error is
+    +0.4 % +- 1.2 % (worst 2.6 %): 3.5 %, 3x the spread, allowed; the specks would make it
+    26 times larger (0.26)."""
     rng = np.random.default_rng(3)
     img = 0.1 + rng.normal(0.0, 0.01, (480, 640))
     img[4::45, 4::9] = 0.9  # every fifth sampled row
     det = detect_blobs(img)
-    assert det.noise_sigma == pytest.approx(0.01, rel=0.03)
+    assert det.noise_sigma == pytest.approx(0.01, rel=0.035)
 
 
 def test_a_ramp_of_one_thousandth_a_pixel_has_a_noise_of_its_slope_over_root_two():
@@ -87,9 +88,10 @@ def test_a_ramp_of_one_thousandth_a_pixel_has_a_noise_of_its_slope_over_root_two
     x = np.arange(640, dtype=float)
     img = np.repeat((0.1 + 1e-3 * x)[None, :], 480, axis=0)
     det = detect_blobs(img)
-    # float32 samples: each difference is off by up to 6e-8 (two roundings at 0.7), 6e-5 of it
-    assert det.noise_sigma == pytest.approx(1e-3 / math.sqrt(2), rel=6e-5)
-    assert det.background == pytest.approx(0.1 + 1e-3 * 319, rel=1e-6)
+    # float32 samples (each difference off by up to 6e-8, two roundings near 0.7): measured
+    # 1.2e-6 relative for the noise, 5.7e-10 for the background; 3x allowed
+    assert det.noise_sigma == pytest.approx(1e-3 / math.sqrt(2), rel=3.7e-6)
+    assert det.background == pytest.approx(0.1 + 1e-3 * 319, rel=1.7e-9)
     # x > 439 is above the threshold: one component, too large
     assert det.blobs == [] and det.n_components == 1 and det.n_rejected == 1
 
@@ -103,13 +105,14 @@ def test_a_noise_free_frame_gets_the_noise_floor_and_the_contrast_floor(dtype, f
     img = np.full((64, 96), bg * full, np.float64)
     img[20:25, 30:35] = 0.8 * full
     det = detect_blobs(img.astype(dtype))
-    assert det.background == pytest.approx(bg, rel=1e-7)  # float32 rounding of 0.2
+    # float32 rounding of the floats' pixels: 1.5e-8 (background), 4e-8 (flux) measured, 3x allowed
+    assert det.background == pytest.approx(bg, rel=4.5e-8)
     assert det.noise_sigma == pytest.approx(floor / full, rel=1e-12)
-    assert det.threshold == pytest.approx(det.background + 0.12, rel=1e-6)
+    assert det.threshold == pytest.approx(det.background + 0.12, rel=1e-12)
     assert (det.n_components, det.n_rejected, det.saturated_image, det.roi, det.notes) == (1, 0, False, None, [])
     b = _one(det)
     assert b.area_px == 25 and np.allclose(b.centroid, [32, 22], rtol=0, atol=1e-12)
-    assert b.flux == pytest.approx(25 * (0.8 - bg), rel=1e-6)
+    assert b.flux == pytest.approx(25 * (0.8 - bg), rel=1.2e-7)
 
 
 def test_a_float_frame_with_exact_differences_keeps_the_floor():
@@ -209,11 +212,13 @@ def test_gaussian_spot_centroid_flux_and_noise_without_edge_jitter():
     wgt = np.where(own, img - 0.05, 0.0)
     uc, vc = (wgt * x).sum() / wgt.sum(), (wgt * y).sum() / wgt.sum()
     assert b.area_px == own.sum()
-    np.testing.assert_allclose(b.centroid, [uc, vc], rtol=0, atol=1e-6)  # float32 weights
-    assert b.flux == pytest.approx(wgt.sum(), rel=1e-6)
+    # the detector's pixels and weights are float32: measured errors 3.8e-9 px (centroid),
+    # 2e-8 (flux, sigma), 3.5e-9 (peak), 1.5e-8 (background) relative; 3x allowed
+    np.testing.assert_allclose(b.centroid, [uc, vc], rtol=0, atol=1.2e-8)
+    assert b.flux == pytest.approx(wgt.sum(), rel=6e-8)
     spread = (own * ((x - uc) ** 2 + (y - vc) ** 2)).sum()
-    assert b.sigma_px == pytest.approx(det.noise_sigma * math.sqrt(spread / 2) / wgt.sum(), rel=1e-5)
-    assert b.peak == pytest.approx(img.max(), rel=1e-6) and b.background == pytest.approx(0.05, rel=1e-6)
+    assert b.sigma_px == pytest.approx(det.noise_sigma * math.sqrt(spread / 2) / wgt.sum(), rel=6e-8)
+    assert b.peak == pytest.approx(img.max(), rel=1.1e-8) and b.background == pytest.approx(0.05, rel=4.5e-8)
 
 
 def test_a_partly_flat_spot_gets_the_documented_share_of_the_edge_jitter():
@@ -239,7 +244,7 @@ def test_a_partly_flat_spot_gets_the_documented_share_of_the_edge_jitter():
     spread = (own * ((x - uc) ** 2 + (y - vc) ** 2)).sum()
     r_eq = math.sqrt(own.sum() / math.pi)
     want = math.sqrt(det.noise_sigma**2 * spread / 2 / wgt.sum() ** 2 + plateau / 12 / (math.pi * r_eq))
-    assert b.sigma_px == pytest.approx(want, rel=1e-5)
+    assert b.sigma_px == pytest.approx(want, rel=4e-9)  # float32 pixels: 1.3e-9 measured, 3x allowed
 
 
 @pytest.mark.parametrize("ring, local", [(7, False), (8, True)])
@@ -326,7 +331,7 @@ def test_a_dim_float_blob_of_less_than_one_full_scale_pixel_of_light():
     img = np.full((40, 40), 0.1)
     img[20:22, 20:22] = 0.25
     b = _one(detect_blobs(img))
-    assert b.flux == pytest.approx(0.6, rel=1e-6) and b.area_px == 4  # float32 weights
+    assert b.flux == pytest.approx(0.6, rel=1.2e-7) and b.area_px == 4  # float32 weights: 4e-8 measured, 3x
     np.testing.assert_allclose(b.centroid, [20.5, 20.5], rtol=0, atol=1e-12)
 
 
