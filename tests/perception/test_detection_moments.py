@@ -11,7 +11,7 @@ import pytest
 from scipy import ndimage
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.perception.detection import Detection, DetectorSettings, brightness, detect_blobs
+from psvs_sim.perception.detection import Detection, DetectorSettings, _monomials, brightness, detect_blobs
 
 BG, LEVEL = 40, 200  # uint8 counts of the plate and of a flat (hard-edged) LED
 THR8 = BG + 0.12 * 255  # the contrast floor: 6 x the half-count noise floor (3 counts) is less
@@ -274,6 +274,20 @@ def test_a_saturated_core_is_counted_and_a_saturated_frame_level_is_98_percent()
     assert b.saturated_fraction == core.sum() / disc.sum() and b.peak == 250 / 255
     img[core] = 249  # below the saturation level
     assert _one(detect_blobs(img)).saturated_fraction == 0.0
+
+
+def test_a_float_blob_whose_peak_is_just_below_the_saturation_level_has_no_saturated_pixels():
+    """saturation_level 0.95: a float32 blob peaking at float32(0.95) = 0.94999999 is below
+    it (nothing saturated), one peaking at the next float32 up is saturated there."""
+    img = np.full((40, 40), 0.1, np.float32)
+    img[18:23, 18:23] = 0.6
+    below = np.float32(0.95)
+    assert float(below) < 0.95
+    img[20, 20] = below
+    settings = DetectorSettings(saturation_level=0.95)
+    assert _one(detect_blobs(img, settings)).saturated_fraction == 0.0
+    img[20, 20] = np.nextafter(below, np.float32(1))
+    assert _one(detect_blobs(img, settings)).saturated_fraction == 1 / 25
 
 
 @pytest.mark.parametrize("axis", [0, 1])
@@ -563,6 +577,17 @@ def test_settings_at_the_ends_of_their_ranges_are_accepted():
         DetectorSettings(min_area_px=0, max_area_px=5)
     with pytest.raises(InvalidInputError, match="channel must be one of red, green, blue, max, mean; got 'ir'"):
         DetectorSettings(channel="ir")
+
+
+def test_the_cached_pixel_monomials_are_read_only_and_right():
+    """The moments' monomials are cached across frames: a caller writing into one would
+    corrupt every later frame's moments, so they are read-only."""
+    m = _monomials(3, 4)
+    y, x = np.mgrid[:3, :4].reshape(2, -1)
+    np.testing.assert_array_equal(m, np.stack([np.ones(12), x, y, x * x, y * y, x * y], axis=1))
+    with pytest.raises(ValueError):
+        m[0, 0] = 2.0
+    assert not _monomials(100, 50).flags.writeable  # built afresh beyond 4096 pixels
 
 
 def test_wide_wings_and_a_step_of_one_still_measure_a_flat_disc():
