@@ -125,6 +125,17 @@ def test_a_float_frame_with_exact_differences_keeps_the_floor():
     assert det.noise_sigma == 1e-4
 
 
+def test_differences_of_exactly_5_mad_are_inliers():
+    """A plate whose sampled pixels' right neighbours are 1 count up (7 rows of the sample
+    in 10) or 5 counts up (3 in 10): the MAD is 1 count, the differences of 5 are at 5 MAD,
+    in: rms sqrt(0.7 + 0.3 * 25) counts."""
+    img = np.full((90, 91), 100, np.uint8)  # 10 sampled rows of 10 pixels
+    img[4::9, 5::9] = 101
+    img[4 + 9 * 7 :: 9, 5::9] = 105
+    det = detect_blobs(img)
+    assert det.noise_sigma == pytest.approx(math.sqrt((0.7 + 0.3 * 25) / 2) / 255, rel=1e-12)
+
+
 def test_a_saturated_frame_returns_its_statistics_and_nothing_else():
     img = np.full((64, 64), 252, np.uint8)  # above 98 % of 255 = 249.9
     det = detect_blobs(img, roi=(-4, 10, 40, 100))
@@ -347,6 +358,16 @@ def test_a_dim_float_blob_of_less_than_one_full_scale_pixel_of_light():
     b = _one(detect_blobs(img))
     assert b.flux == pytest.approx(0.6, rel=1.2e-7) and b.area_px == 4  # float32 weights: 4e-8 measured, 3x
     np.testing.assert_allclose(b.centroid, [20.5, 20.5], rtol=0, atol=1e-12)
+
+
+def test_a_blob_of_8_pixels_is_not_judged_by_its_saturated_pixels():
+    """A 2x4 blob saturated at one corner, 1.6 px from its centroid (half its equivalent
+    radius is 0.8 px): too small to tell a glint from an LED, it is kept."""
+    img = _frame(40, 40)
+    img[10:12, 20:24] = 150
+    img[10, 20] = 255
+    b = _one(detect_blobs(img))
+    assert b.area_px == 8 and b.saturated_fraction == 1 / 8
 
 
 # -- shape limits at their boundaries -----------------------------------------------------
