@@ -45,28 +45,58 @@ def _one(det):
 # -- frame statistics ---------------------------------------------------------------------
 
 
-def test_background_and_noise_are_the_documented_statistics_of_every_ninth_pixel():
+def _documented_statistics(img):
     """Background: the lower median of the pixels at (4 + 9 i, 4 + 9 j) (the last column
     left out, it has no right neighbour); noise: the rms of those pixels' differences with
-    their right neighbours, within 5 MAD of the differences, over sqrt(2)."""
-    rng = np.random.default_rng(11)
-    img = rng.integers(30, 60, (200, 300)).astype(np.uint8)
-    img[::7, ::5] = 250  # bright specks: outliers of the differences
+    their right neighbours, within 5 MAD of the differences (lower medians), over sqrt(2)."""
     sample = img[4::9, 4:-1:9].astype(float)
     right = img[4::9, 5::9].astype(float)[:, : sample.shape[1]]
     flat = np.sort(sample.ravel())
-    background = flat[(flat.size - 1) // 2]
     diff = sample - right
     mad = np.sort(np.abs(diff).ravel())[(diff.size - 1) // 2]
     inl = diff[np.abs(diff) <= 5 * mad]
-    noise = math.sqrt(np.mean(inl**2) / 2)
     assert inl.size < diff.size  # the specks were left out ...
-    det = detect_blobs(img, DetectorSettings(min_area_px=1))
+    assert np.sqrt(np.mean(diff**2)) > 1.5 * np.sqrt(np.mean(inl**2))  # ... and would have counted
+    return flat[(flat.size - 1) // 2], math.sqrt(np.mean(inl**2) / 2), flat.size
+
+
+def test_background_and_noise_are_the_documented_statistics_of_every_ninth_pixel():
+    """uint8 pixels with bright specks, 303 columns: the last sampled column is 301, the
+    last but one of the image."""
+    rng = np.random.default_rng(11)
+    img = rng.integers(30, 60, (200, 303)).astype(np.uint8)
+    img[::7, ::5] = 250  # bright specks: outliers of the differences
+    background, noise, _ = _documented_statistics(img)
+    det = detect_blobs(img)  # the specks are single pixels, not measured
     assert det.background == background / 255
     assert det.noise_sigma == pytest.approx(noise / 255, rel=1e-12)
     assert det.threshold == pytest.approx((background + max(6 * noise, 0.12 * 255)) / 255, rel=1e-12)
-    # ... and would have raised the estimate by more than half
-    assert math.sqrt(np.mean(diff**2) / 2) > 1.5 * noise
+
+
+def test_the_background_of_an_even_sample_is_its_lower_middle_value():
+    """Float pixels on a grid of 2^-16 (exact in float32: the sample's values as they are),
+    16384 levels, so the two middle values of the even sample (22 x 34) differ."""
+    rng = np.random.default_rng(12)
+    img = rng.integers(6554, 6554 + 2**14, (200, 303)) / 2**16  # 0.1 to 0.35
+    img[::7, ::5] = 0.95
+    background, noise, n = _documented_statistics(img)
+    assert n % 2 == 0
+    flat = np.sort(img[4::9, 4:-1:9].ravel())
+    assert flat[n // 2 - 1] < flat[n // 2]
+    det = detect_blobs(img)  # the specks are single pixels, not measured
+    assert det.background == background
+    assert det.noise_sigma == pytest.approx(noise, rel=1e-12)
+
+
+def test_an_integer_image_with_a_zero_mad_counts_differences_up_to_5_counts():
+    """Sampled pixels' right neighbours equal (6 sampled rows in 10), 3 counts up (2.5 in
+    10) or 7 counts up (1.5 in 10): the MAD is 0, the 1-count floor of integer images
+    makes 5 counts the limit, so the 3s are noise and the 7s outliers."""
+    img = np.full((180, 91), 100, np.uint8)  # 20 sampled rows of 10 pixels
+    img[4 + 9 * 12 :: 9, 5::9] = 103  # rows 12-16 of the sample
+    img[4 + 9 * 17 :: 9, 5::9] = 107  # rows 17-19
+    det = detect_blobs(img)
+    assert det.noise_sigma == pytest.approx(math.sqrt(5 * 9 / 17 / 2) / 255, rel=1e-12)
 
 
 def test_noise_estimate_of_gaussian_noise_with_bright_spots_in_the_sample():
@@ -121,7 +151,7 @@ def test_a_float_frame_with_exact_differences_keeps_the_floor():
     the noise is the 1e-4 floor, not the specks' differences."""
     img = np.full((90, 90), 0.2)
     img[4::27, 4::9] = 0.95
-    det = detect_blobs(img, DetectorSettings(min_area_px=1))
+    det = detect_blobs(img)  # the specks are single pixels, not measured
     assert det.noise_sigma == 1e-4
 
 
@@ -273,6 +303,18 @@ def test_local_background_from_eight_free_pixels_around_the_blob_up(ring, local)
     bg = 60 if local else BG
     assert b.background == bg / 255
     assert b.flux == pytest.approx(b.area_px * (LEVEL - bg) / 255, rel=1e-12)
+
+
+def test_a_blob_on_a_glow_subtracts_the_glow():
+    """A flat disc on a 20 x 20 glow at 60 (below the threshold 70.6), on the plate at 40:
+    the free pixels around it (many more than 8) are the glow, its level is subtracted."""
+    img = _frame()
+    img[40:60, 60:80] = 60
+    mask = _ellipse(img.shape, 70.2, 50.3, 3.4, 3.4)
+    img[mask] = LEVEL
+    b = _one(detect_blobs(img))
+    assert b.background == 60 / 255
+    assert b.flux == pytest.approx(mask.sum() * (LEVEL - 60) / 255, rel=1e-12)
 
 
 def test_a_saturated_core_is_counted_and_a_saturated_frame_level_is_98_percent():
