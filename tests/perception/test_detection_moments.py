@@ -533,14 +533,17 @@ def test_sparse_components_are_scipys_8_connected_components(seed):
     assert got == sorted(zip(areas, *np.round(cents, 9).T))
 
 
-def test_more_than_65535_components_are_labelled_with_32_bit_labels():
-    """Single lit pixels on every other row and column of a 640x480 frame: 76800 components,
-    more than 16-bit labels hold."""
-    img = np.full((480, 640), BG, np.uint8)
+@pytest.mark.parametrize("h, w", [(481, 545), (512, 511)])
+def test_more_than_65535_components_are_labelled_with_32_bit_labels(h, w):
+    """Single lit pixels on every other row and column: ceil(h/2) ceil(w/2) components (241 x
+    273 = 65793 and 256 x 256 = 65536), the most an image of that size holds, a few more than
+    16-bit labels hold (the odd row count and the 65536th label are the edge cases)."""
+    img = np.full((h, w), BG, np.uint8)
     img[::2, ::2] = LEVEL
     det = detect_blobs(img, DetectorSettings(sample_step_px=2))  # samples (odd, odd) and (odd, even): plate
     assert det.background == BG / 255
-    assert det.n_components == 240 * 320 and det.blobs == [] and det.n_rejected == 240 * 320
+    n = ((h + 1) // 2) * ((w + 1) // 2)
+    assert n > 65535 and det.n_components == n and det.blobs == [] and det.n_rejected == n
 
 
 def test_beyond_max_blobs_the_brightest_are_kept():
