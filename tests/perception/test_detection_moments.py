@@ -113,8 +113,8 @@ def test_noise_estimate_of_gaussian_noise_with_bright_spots_in_the_sample():
 
 def test_a_ramp_of_one_thousandth_a_pixel_has_a_noise_of_its_slope_over_root_two():
     """Each horizontal neighbour difference of the ramp is -1e-3: rms 1e-3, noise 1e-3/sqrt(2)
-    (above the 1e-4 floor of float images). The background is the ramp at the median sampled
-    column, x = 4 + 9 * 35 = 319, within the 638 sampled columns' spread."""
+    (above the 1e-4 floor of float images). The background is the ramp at the middle one of
+    the 71 sampled columns (4, 13, ..., 634): x = 4 + 9 * 35 = 319."""
     x = np.arange(640, dtype=float)
     img = np.repeat((0.1 + 1e-3 * x)[None, :], 480, axis=0)
     det = detect_blobs(img)
@@ -317,7 +317,7 @@ def test_a_blob_on_a_glow_subtracts_the_glow():
     assert b.flux == pytest.approx(mask.sum() * (LEVEL - 60) / 255, rel=1e-12)
 
 
-def test_a_saturated_core_is_counted_and_a_saturated_frame_level_is_98_percent():
+def test_a_saturated_core_is_counted_and_the_saturation_level_is_98_percent():
     img = _frame()
     disc = _ellipse(img.shape, 60.4, 40.5, 5.2, 5.2)
     core = _ellipse(img.shape, 60.4, 40.5, 2.6, 2.6)
