@@ -178,7 +178,10 @@ def detect_blobs(image: np.ndarray, settings: DetectorSettings = DetectorSetting
     if roi is not None:
         x0, y0, x1, y1 = _check_roi(roi, gray.shape)
         gray = gray[y0:y1, x0:x1]
-    s = settings.sample_step_px
+    # A step so long that the sample (from s // 2) would be empty, in a small region of
+    # interest (4 x 4 pixels up) or image, is cut to the longest that leaves one pixel and
+    # its right neighbour: s // 2 <= h - 1 and s // 2 <= w - 2.
+    s = min(settings.sample_step_px, 2 * gray.shape[0] - 1, 2 * gray.shape[1] - 3)
     sample = gray[s // 2 :: s, s // 2 : -1 : s].astype(np.float32)
     background = lower_median(sample)
     # Noise from differences of horizontal neighbours: blind to smooth ambient gradients.

@@ -590,6 +590,31 @@ def test_roi_narrower_than_4_pixels_inside_the_image_is_refused(roi):
         detect_blobs(_frame(), roi=roi)
 
 
+@pytest.mark.parametrize("roi", [(0, 100, 160, 104), (20, 60, 24, 64), (156, 0, 160, 120)])
+def test_the_smallest_regions_of_interest_are_searched(roi):
+    """Regions of interest from 4 x 4 pixels up are accepted, so they are searched (the
+    background and noise sampled within them), not an IndexError from an empty sample."""
+    det = detect_blobs(_frame(), roi=roi)
+    assert det.roi == roi and det.background == BG / 255 and det.noise_sigma == 0.5 / 255 and det.blobs == []
+
+
+def test_a_strip_of_seven_rows_finds_its_blob():
+    img = _frame()
+    img[30:33, 25:28] = LEVEL
+    det = detect_blobs(img, roi=(0, 28, 160, 35))
+    assert det.background == BG / 255
+    np.testing.assert_allclose(_one(det).centroid, [26, 31], rtol=0, atol=1e-12)
+
+
+def test_a_sample_step_beyond_the_image_samples_what_there_is():
+    """sample_step_px=20 on an 8 x 8 image (the sample would start at row 10): the step
+    is cut to what the image holds."""
+    img = np.full((8, 8), BG, np.uint8)
+    img[1:4, 1:4] = LEVEL  # the sample, (6, 6) and its neighbour (6, 7), is plate
+    det = detect_blobs(img, DetectorSettings(sample_step_px=20))
+    assert det.background == BG / 255 and _one(det).area_px == 9
+
+
 def test_colour_channels_and_their_combinations():
     rgb = np.zeros((40, 50, 4), np.uint8)
     rgb[..., 3] = 255  # RGBA: alpha is never searched
