@@ -108,7 +108,7 @@ TESTS = {
     # its own tests (a file not yet written is skipped), the JSON fields of a Blob, the fast
     # tracker tests on spot images, and the synthetic-image tests of the pattern measurements
     # (disc centroids and areas with an exact truth; not the renders nor the accuracy command):
-    # about 3 s in all
+    # 168 tests, 11 s on the loaded machine (3 s of them the >65535-component frames)
     "psvs_sim/perception/detection.py": [
         "tests/perception/test_detection.py", "tests/perception/test_detection_moments.py",
         "tests/perception/test_bad_input.py", "tests/perception/test_result.py",
