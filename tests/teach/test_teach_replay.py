@@ -131,3 +131,43 @@ def test_a_plan_without_run_up_and_settling_starts_and_ends_on_its_own_samples(k
     np.testing.assert_allclose(res.tracked_at_recorded[0], first, rtol=0, atol=2e-7)
     assert res.summary["cycles"] == len(plan.q) - 1
     assert 0.0 < res.summary["wall_time_s"] <= outer
+
+
+@pytest.mark.parametrize("lead", [True, False])
+def test_the_pose_at_a_recorded_sample_interpolates_the_physics_states_around_its_time(kin, goal, monkeypatch, lead):
+    """At speed 0.8 a recorded sample (every 70 ms, replayed every 87.5 ms) falls between
+    physics instants (2 ms): its tracked pose is forward kinematics of the arm's joints
+    interpolated linearly in time between the two physics states around it (NumPy's interp
+    over the states the streamer saw at every instant), from the first sample (at the end of
+    the run-up, or at t = 0 without one) to the last (33 samples: 2.8 s, 100 cycles, the run's
+    last instant without settling)."""
+    import dataclasses
+
+    from psvs_sim.sim.world import build_world
+    from psvs_sim.teach import replay
+
+    seen = []
+
+    class Recording(replay.PositionStreamer):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            seen.append(self)
+
+    monkeypatch.setattr(replay, "PositionStreamer", Recording)
+    q, T_fc, T_goal = goal
+    plan = plan_replay(_line_path(T_goal, n=33), kin, *tool_frames("taught", T_fc), q, speed=0.8)
+    if not lead:
+        empty = np.empty((0, kin.nq))
+        plan = dataclasses.replace(plan, lead=(empty, empty, empty))
+    world = build_world()
+    res = run_replay(plan, world, kin, settle_s=0.0)
+    states = np.asarray(seen[0].sim_q)  # state j at t = j * dt
+    dt = float(world.model.opt.timestep)
+    t = plan.recorded_tau_s + len(plan.lead[0]) * plan.cycle_s
+    frac = t / dt - np.floor(t / dt)
+    assert (frac > 0.1).sum() > len(t) // 2  # most samples between two physics instants
+    assert t[-1] == pytest.approx((len(states) - 1) * dt)  # the last sample at the last instant
+    grid = np.arange(len(states)) * dt
+    q_at = np.stack([np.interp(t, grid, states[:, i]) for i in range(kin.nq)], axis=1)
+    want = np.array([kin.forward(qi, "flange") for qi in q_at]) @ plan.T_flange_tool
+    np.testing.assert_allclose(res.tracked_at_recorded, want, rtol=0, atol=1e-12)
