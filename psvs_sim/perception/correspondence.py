@@ -41,6 +41,7 @@ from psvs_sim.perception.detection import lower_median
 from psvs_sim.perception.stereo import pair_covariance
 from psvs_sim.perception.two_view import CalibratedPSVS, transform_covariance6
 from psvs_sim.targets import LedTarget
+from psvs_sim.validation import positive
 
 
 @dataclass(frozen=True)
@@ -230,8 +231,8 @@ def pair_features(config, centroids: np.ndarray, sigmas: np.ndarray, settings: M
     and the distance that pairs the most blobs wins (then the larger population): the
     true disparity pairs every feature, a within-view spacing leaves chains unpaired.
     """
-    if window_px is not None and not float(window_px) >= 0:  # NaN too: it would pair nothing, the mode NaN
-        raise InvalidInputError(f"pair_features needs window_px >= 0, got {window_px}")
+    if window_px is not None:  # negative or NaN, it would pair nothing and make the mode NaN
+        window_px = positive(window_px, "window_px", strict=False)
     ii, jj, d, _, _, _ = candidate_pairs(config, centroids, sigmas, settings)
     if ii.size == 0:
         return [], None

@@ -28,9 +28,9 @@ import mujoco
 import numpy as np
 
 from psvs_sim.control.limits import JointLimiter
-from psvs_sim.errors import InvalidInputError
 from psvs_sim.jit import kernel_input, njit
 from psvs_sim.scenario.timing import Timing
+from psvs_sim.validation import in_range
 
 _EPS = 1e-9
 
@@ -84,9 +84,9 @@ class ServoLoop:
         self._before_exposure = [h.before_exposure for h in self.hooks if hasattr(h, "before_exposure")]
         self._after_exposure = [h.after_exposure for h in self.hooks if hasattr(h, "after_exposure")]
         self._after_cycle = [h.after_cycle for h in self.hooks if hasattr(h, "after_cycle")]
-        self.dropout = float(frame_dropout_probability)
-        if not 0.0 <= self.dropout <= 1.0:
-            raise InvalidInputError(f"frame_dropout_probability must be in [0, 1], got {frame_dropout_probability!r}")
+        # a probability against a uniform draw in [0, 1) per frame (_extra_latency); outside
+        # [0, 1] it would pass for another one (0 or 1) and consume draws differently
+        self.dropout = in_range(frame_dropout_probability, "frame_dropout_probability", 0.0, 1.0)
         self._disturbed = self.dropout > 0.0 or self.timing.latency_jitter_s > 0.0
         self._v_lim = kernel_input(limits.velocity)
         self._a_lim = kernel_input(limits.acceleration)

@@ -89,14 +89,14 @@ def test_pair_features_of_nothing_pairable():
     assert pair_features(CASE2, np.zeros((0, 2)), 0.1) == ([], None)
 
 
-@pytest.mark.parametrize("window_px", [-1.0, -1e-300, np.nan])
+@pytest.mark.parametrize("window_px", [-1.0, -1e-300, np.nan, "wide"])
 def test_pair_features_refuses_a_window_that_pairs_nothing(window_px):
     """A negative or NaN window would take no candidate near any mode: no pairs and a NaN
     mode (NumPy's median of nothing) instead of an error."""
     c, _ = _grid((-0.03, 0.03), (0.0,), 0.8)
-    with pytest.raises(InvalidInputError, match="window_px >= 0"):
+    with pytest.raises(InvalidInputError, match="window_px (must be >= 0|has a non-finite|must be numeric)"):
         pair_features(CASE2, c, 0.1, window_px=window_px)
-    with pytest.raises(InvalidInputError, match="window_px >= 0"):
+    with pytest.raises(InvalidInputError, match="window_px (must be >= 0|has a non-finite|must be numeric)"):
         pair_features(CASE2, np.zeros((0, 2)), 0.1, window_px=window_px)
     assert len(pair_features(CASE2, c, 0.1, window_px=1e-9)[0]) == 2  # the grid's disparities agree to 1e-9
     assert len(pair_features(CASE2, c, 0.1, window_px=0.0)[0]) >= 1  # zero is a window: the mode's own pair

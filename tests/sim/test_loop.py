@@ -175,7 +175,7 @@ def test_with_dropout_and_jitter_the_controller_sees_the_newest_frame_that_arriv
 
 @pytest.mark.parametrize("p", [-0.1, 1.5, float("nan")])
 def test_a_dropout_probability_outside_0_1_is_refused(setup, p):
-    with pytest.raises(InvalidInputError, match="frame_dropout_probability must be in"):
+    with pytest.raises(InvalidInputError, match="frame_dropout_probability (must lie in|has a non-finite)"):
         make_loop(setup, loop_kw={"frame_dropout_probability": p})
 
 
