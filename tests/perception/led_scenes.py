@@ -23,6 +23,13 @@ def led_pixels(config, T_cam_tob, target: LedTarget = LedTarget(), exact: bool =
     return proj.uv, proj.visible
 
 
+
+def facing_views(config, t=(0.0, 0.0, 0.55)) -> tuple[np.ndarray, np.ndarray]:
+    """Exact LED pixels (left (3, 2), right (3, 2)) of the TOB facing the camera, its origin at ``t`` (m)."""
+    uv, _ = led_pixels(config, make_pose(t=list(t)))
+    return uv[0], uv[1]
+
+
 def random_pose(rng, config, target: LedTarget = LedTarget(), z_range=Z_RANGE_M, tilt=TILT_RAD, exact: bool = True):
     """A pose whose six LED images are all on the sensor and at least MIN_SEPARATION_PX apart."""
     w, h = config.width_px, config.height_px

@@ -6,15 +6,14 @@ import re
 
 import numpy as np
 import pytest
+from led_scenes import facing_views
 from led_synth import spot_image
 
 from psvs_sim.errors import InvalidInputError
-from psvs_sim.geometry import make_pose
 from psvs_sim.optics import PSVSConfig
 from psvs_sim.perception import pipeline
 from psvs_sim.perception.detection import Blob
 from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
-from psvs_sim.sensor.ground_truth import led_pixels
 
 CFG = PSVSConfig()
 
@@ -35,13 +34,8 @@ def _reading(k: int) -> float:
     return 2.0**k / 64
 
 
-def _views(t=(0.0, 0.0, 0.55)):
-    uv = led_pixels(CFG, make_pose(t=list(t))).uv
-    return uv[0], uv[1]
-
-
 def test_each_stage_reports_its_own_time_in_milliseconds(monkeypatch):
-    left, right = _views()
+    left, right = facing_views(CFG)
     image = spot_image(np.vstack([left, right]), amplitude=0.6)
     clock = ScriptedClock()
     monkeypatch.setattr(pipeline, "time", clock)
@@ -63,10 +57,10 @@ def test_each_stage_reports_its_own_time_in_milliseconds(monkeypatch):
 
 
 def test_a_search_that_falls_back_to_the_full_frame_times_both_and_reports_the_second(monkeypatch):
-    left, right = _views()
+    left, right = facing_views(CFG)
     tracker = LedTracker(CFG)
     assert tracker.process(spot_image(np.vstack([left, right]), amplitude=0.6)).found
-    far_left, far_right = _views((0.0, 0.05, 0.55))  # the lower LEDs below the ROI of the first frame
+    far_left, far_right = facing_views(CFG, (0.0, 0.05, 0.55))  # the lower LEDs below the ROI of the first frame
     clock = ScriptedClock()
     monkeypatch.setattr(pipeline, "time", clock)
     res = tracker.process(spot_image(np.vstack([far_left, far_right]), amplitude=0.6))
@@ -78,7 +72,7 @@ def test_a_search_that_falls_back_to_the_full_frame_times_both_and_reports_the_s
 
 
 def test_bare_pixels_make_blobs_with_no_pixels_behind_them():
-    left, right = _views()
+    left, right = facing_views(CFG)
     pixels = np.vstack([left, right])
     res = estimate_from_pixels(CFG, pixels, sigma_px=[0.05, 0.06, 0.07, 0.08, 0.09, 0.1])
     assert res.found and len(res.blobs) == 6
@@ -92,7 +86,7 @@ def test_the_roi_is_the_leds_box_grown_by_the_margin_and_half_a_triangle_clipped
     """LedTracker's rule: the box of the six LEDs grown on each side by ``roi_margin_px`` plus
     half the larger view's triangle extent (per axis), out to whole pixels, inside the image."""
     for margin in (None, 5.5, 150.0):
-        left, right = _views()
+        left, right = facing_views(CFG)
         tracker = LedTracker(CFG) if margin is None else LedTracker(CFG, roi_margin_px=margin)
         margin = 24.0 if margin is None else margin  # the documented default
         res = tracker.process(spot_image(np.vstack([left, right]), amplitude=0.6))
@@ -119,7 +113,7 @@ def test_a_wrong_image_size_is_said_width_by_height(shape, said):
 
 
 def test_the_range_hint_of_a_16_bit_image_is_added_to_the_reason_it_was_lost():
-    left, right = _views()
+    left, right = facing_views(CFG)
     as16 = spot_image(np.vstack([left, right]), amplitude=0.6).astype(np.uint16)  # 8-bit values, 16-bit type
     reason = LedTracker(CFG).process(as16).reason
     lost, _, hint = reason.partition("; ")
@@ -129,7 +123,7 @@ def test_the_range_hint_of_a_16_bit_image_is_added_to_the_reason_it_was_lost():
 
 
 def test_the_default_centroid_noise_is_a_tenth_of_a_pixel():
-    left, right = _views()
+    left, right = facing_views(CFG)
     default = estimate_from_pixels(CFG, np.vstack([left, right]))
     given = estimate_from_pixels(CFG, np.vstack([left, right]), sigma_px=0.1)
     assert [b.sigma_px for b in default.blobs] == [0.1] * 6
@@ -137,7 +131,7 @@ def test_the_default_centroid_noise_is_a_tenth_of_a_pixel():
 
 
 def test_without_a_target_the_led_pixels_are_nan_in_the_target_s_shape():
-    left, right = _views()
+    left, right = facing_views(CFG)
     res = estimate_from_pixels(CFG, np.vstack([left[:2], right[:2]]), sigma_px=0.05)
     assert res.status == "partial" and res.side_lengths_m is None
     for uv in (res.uv_left, res.uv_right):
@@ -153,7 +147,7 @@ def test_detected_blobs_much_larger_or_brighter_than_the_others_are_reported_as_
     """Two pairs and a left-view blob without its right partner: partial; the same blob with
     the area or the flux of two LEDs (over 1.6 x the median) is two LEDs merged, as when the
     views overlap; blobs without pixels behind them (area 0) are never judged."""
-    left, right = _views()
+    left, right = facing_views(CFG)
     pts = [left[0], left[1], left[2], right[0], right[1]]
     assert LedTracker(CFG).process_blobs([_blob(p) for p in pts]).status == "partial"
     for big in ({"area": 30}, {"flux": 25.0}):

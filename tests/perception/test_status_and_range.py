@@ -2,20 +2,13 @@
 8-bit image stored as 16 bits."""
 
 import numpy as np
+from led_scenes import facing_views
 from led_synth import spot_image
 
-from psvs_sim.geometry import make_pose
 from psvs_sim.optics import PSVSConfig
 from psvs_sim.perception.pipeline import LedTracker, estimate_from_pixels
-from psvs_sim.sensor.ground_truth import led_pixels
 
 CFG = PSVSConfig()
-
-
-def _views(z=0.55):
-    """Exact LED pixels of the TOB facing the camera at ``z``: (left (3, 2), right (3, 2))."""
-    uv = led_pixels(CFG, make_pose(t=[0.0, 0.0, z])).uv
-    return uv[0], uv[1]
 
 
 def test_blobs_without_a_pair_are_lost_one_or_two_pairs_partial():
@@ -23,7 +16,7 @@ def test_blobs_without_a_pair_are_lost_one_or_two_pairs_partial():
     rows = np.array([[100.0 + 70 * k, 40.0 + 75 * k] for k in range(6)])
     res = estimate_from_pixels(CFG, rows, sigma_px=0.05)
     assert res.status == "lost" and "no pair" in res.reason
-    left, right = _views()
+    left, right = facing_views(CFG)
     for n in (1, 2):  # README: "one or two pairs give partial"
         res = estimate_from_pixels(CFG, np.vstack([left[:n], right[:n]]), sigma_px=0.05)
         assert res.status == "partial" and len(res.unlabelled_pairs) == n and f"{n} LED(s) paired" in res.reason
@@ -31,7 +24,7 @@ def test_blobs_without_a_pair_are_lost_one_or_two_pairs_partial():
 
 
 def test_an_8_bit_image_stored_as_16_bits_says_its_range():
-    left, right = _views()
+    left, right = facing_views(CFG)
     img8 = spot_image(np.vstack([left, right]), amplitude=0.6)
     assert LedTracker(CFG).process(img8).status == "found"
     as16 = img8.astype(np.uint16)  # the same values in a 16-bit container: LEDs at 153 of 65535
