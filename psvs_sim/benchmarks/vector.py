@@ -52,7 +52,7 @@ def _vector_block(envs, steps: int) -> float:
 
 
 def run(quick: bool) -> dict:
-    steps, rounds = (200, 3) if quick else (1200, 7)
+    steps, rounds = (200, 3) if quick else (400, 21)
     c = max(2, _cores())
     layouts = {f"native{c}": (c, None), f"native{2 * c}": (2 * c, None), f"native{4 * c}": (4 * c, None),
                f"async{c}": (c, "async"), f"sync{c}": (c, "sync")}

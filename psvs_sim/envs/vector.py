@@ -54,6 +54,11 @@ from psvs_sim.errors import InvalidInputError, PsvsSimError
 START_TIMEOUT_S = 300.0
 CALL_TIMEOUT_S = 600.0
 LIVENESS_S = 0.25
+#: How long a waiting side polls its semaphore before it sleeps on it (s): an answer or the
+#: next step that comes within it is taken without a sleeping process's wake-up latency
+#: (tens of microseconds on a virtual machine, twice per step); the poll yields the core
+#: between tries, so it costs nothing that another process could use.
+POLL_S = 0.002
 #: Bytes of a worker's mailbox: a command in, the pickled answer (its envs' infos) out.
 MAILBOX_BYTES = 1 << 20
 
@@ -271,7 +276,7 @@ class PSVSVectorEnv(VectorEnv):
         for w in self._workers:
             deadline = time.monotonic() + timeout_s
             where = f"the worker of envs {w.slots.start}-{w.slots.stop - 1}"
-            while not w.done.acquire(timeout=LIVENESS_S):
+            while not _acquire(w.done, LIVENESS_S):
                 if not w.process.is_alive():
                     self.close()
                     raise PsvsSimError(f"vector env ({self.env_id}): {where} died while {doing}")
@@ -340,6 +345,17 @@ class _Worker:
 
     def read(self):
         return _get(self.mailbox)
+
+
+def _acquire(semaphore, timeout_s: float) -> bool:
+    """``semaphore.acquire(timeout=timeout_s)``, polling it for the first ``POLL_S``."""
+    end = time.perf_counter() + POLL_S
+    while True:
+        if semaphore.acquire(False):
+            return True
+        if time.perf_counter() > end:
+            return semaphore.acquire(timeout=timeout_s)
+        os.sched_yield()
 
 
 def _put(mailbox, data: bytes) -> None:
@@ -444,7 +460,7 @@ def _serve(make, slots: range, buffers: dict, go, done, mailbox) -> None:
         return
     answer("ok", [None] * len(slots))
     while True:
-        while not go.acquire(timeout=1.0):
+        while not _acquire(go, 1.0):
             if parent is not None and not parent.is_alive():  # the main process is gone
                 return
         message = _get(mailbox)

@@ -269,3 +269,25 @@ def test_a_message_fills_the_mailbox_to_its_last_byte_and_not_beyond():
     small = mp.RawArray("B", len(message) + 3)
     with pytest.raises(PsvsSimError, match=f"a message of {len(message)} bytes does not fit the {len(message) + 3}-byte"):
         vector._put(small, message)
+
+
+@pytest.mark.parametrize("release_after_s", [0.0005, 0.05])
+def test_acquire_takes_a_release_within_the_poll_and_after_it(release_after_s):
+    # within POLL_S the release is found by polling, after it by the blocking acquire
+    import threading
+
+    assert vector.POLL_S < 0.05
+    sem = mp.get_context("spawn").Semaphore(0)
+    timer = threading.Timer(release_after_s, sem.release)
+    t0 = time.perf_counter()
+    timer.start()
+    assert vector._acquire(sem, 5.0)
+    assert release_after_s <= time.perf_counter() - t0 < 2.0
+    assert not sem.acquire(False)  # the one release was taken once
+
+
+def test_acquire_times_out_without_a_release():
+    sem = mp.get_context("spawn").Semaphore(0)
+    t0 = time.perf_counter()
+    assert not vector._acquire(sem, 0.05)
+    assert time.perf_counter() - t0 >= 0.05 + vector.POLL_S - 1e-3
