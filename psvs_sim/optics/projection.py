@@ -73,27 +73,24 @@ def ray_pixel(K, dx, dy, dz, ahead, u_hi, v_hi):
 
 
 @njit
-def _sensor_kernel(K, d, ahead, u_hi, v_hi):
-    """:func:`ray_pixel` of the columns of d (3, 2N), as (2, N, 2) pixels and (2, N) flags."""
+def _sensor_kernel(K, dist, M, d, ahead, u_hi, v_hi, lens):
+    """:func:`ray_pixel` of the columns of d (3, 2N), or :func:`lens_pixel` through the lens
+    ``dist`` and the sensor tilt ``M`` when ``lens``, as (2, N, 2) pixels and (2, N) flags."""
     npts = d.shape[1] // 2
     uv, on = np.empty((2, npts, 2)), np.empty((2, npts), np.bool_)
     for view in range(2):
         for k in range(npts):
             r = view * npts + k
-            uv[view, k, 0], uv[view, k, 1], on[view, k] = ray_pixel(K, d[0, r], d[1, r], d[2, r], ahead[r], u_hi, v_hi)
+            if lens:
+                u, v, o = lens_pixel(K, dist, M, d[0, r], d[1, r], d[2, r], ahead[r], u_hi, v_hi)
+            else:
+                u, v, o = ray_pixel(K, d[0, r], d[1, r], d[2, r], ahead[r], u_hi, v_hi)
+            uv[view, k, 0], uv[view, k, 1], on[view, k] = u, v, o
     return uv, on
 
 
-@njit
-def _lens_sensor_kernel(K, dist, M, d, ahead, u_hi, v_hi):
-    """:func:`_sensor_kernel` through the lens and tilted sensor (:func:`lens_pixel`)."""
-    npts = d.shape[1] // 2
-    uv, on = np.empty((2, npts, 2)), np.empty((2, npts), np.bool_)
-    for view in range(2):
-        for k in range(npts):
-            r = view * npts + k
-            uv[view, k, 0], uv[view, k, 1], on[view, k] = lens_pixel(K, dist, M, d[0, r], d[1, r], d[2, r], ahead[r], u_hi, v_hi)
-    return uv, on
+#: What :func:`_sensor_kernel` is given for a lens it does not model (it reads neither).
+_NO_LENS, _NO_TILT = np.zeros(5), np.eye(3)
 
 
 def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -101,11 +98,11 @@ def _sensor(config: PSVSConfig, d: np.ndarray, ahead: np.ndarray) -> tuple[np.nd
     d (3, 2N) (left views, then right views); NaN pixels where ``ahead`` is False
     (:func:`ray_pixel`, or :func:`lens_pixel` for a lens that distorts or a tilted sensor).
     The pixels are contiguous (view, point, u/v), as OpenCV takes them."""
-    if config.has_lens_model:
-        return _lens_sensor_kernel(config.kernel_K, kernel_input(np.asarray(config.lens_distortion)), kernel_input(config.sensor_tilt_matrix),
-                                   kernel_input(d), kernel_input(ahead, np.bool_), config.width_px - 0.5, config.height_px - 0.5)
-    return _sensor_kernel(config.kernel_K, kernel_input(d), kernel_input(ahead, np.bool_),
-                          config.width_px - 0.5, config.height_px - 0.5)
+    lens = config.has_lens_model
+    dist = kernel_input(np.asarray(config.lens_distortion)) if lens else _NO_LENS
+    tilt = kernel_input(config.sensor_tilt_matrix) if lens else _NO_TILT
+    return _sensor_kernel(config.kernel_K, dist, tilt, kernel_input(d), kernel_input(ahead, np.bool_),
+                          config.width_px - 0.5, config.height_px - 0.5, lens)
 
 
 def project_pinhole(config: PSVSConfig, points_cam) -> Projection:
