@@ -10,8 +10,9 @@ block itself while ``workers`` worker processes step the others (its core would 
 wait for theirs). Actions,
 observations, rewards and the episode flags live in shared memory; a step is one semaphore
 release per worker and one back (cheaper than a pipe's round trip, ``psvs-sim bench --only
-vector`` compares), and each worker leaves its envs' info dicts, pickled, in a shared
-mailbox of its own; they are merged column by column.
+vector`` compares; the waiting side polls for :data:`POLL_S` before it sleeps), and each
+worker leaves its envs' info dicts, pickled, in a shared mailbox of its own; they are
+merged column by column.
 
 The results are ``SyncVectorEnv``'s (Gymnasium's reference): for the same seeds and actions
 the same observations, rewards, flags and infos, bitwise (``tests/envs/test_vector.py``), with
