@@ -26,19 +26,15 @@
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import time
 from functools import partial
 
 import gymnasium as gym
 import numpy as np
 
+from psvs_sim.envs.vector import usable_cores
 
 ENV_ID = "psvs_sim/Servo-v1"
-
-
-def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _single_block(env, steps: int) -> float:
@@ -107,7 +103,7 @@ class _FreeRunners:
 
 def run(quick: bool) -> dict:
     steps, rounds = (100, 3) if quick else (200, 15)
-    c = max(2, _cores())
+    c = max(2, usable_cores())
     layouts = {f"native{c}": (c, None), f"native{2 * c}": (2 * c, None), f"native{4 * c}": (4 * c, None),
                f"async{c}": (c, "async"), f"sync{c}": (c, "sync")}
     single = gym.make(ENV_ID)
@@ -137,7 +133,7 @@ def run(quick: bool) -> dict:
             envs.close()
         if free is not None:
             free.close()
-    out = {"vector_single_env_steps_per_s": float(np.median(singles)), "vector_cpu_count": _cores()}
+    out = {"vector_single_env_steps_per_s": float(np.median(singles)), "vector_cpu_count": usable_cores()}
     for name in blocks:
         out[f"vector_{name}_env_steps_per_s"] = float(np.median(rates[name]))
         out[f"vector_{name}_speedup"] = float(np.median(ratios[name]))

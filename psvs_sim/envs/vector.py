@@ -80,7 +80,8 @@ def _info_layout(keys: tuple, kinds: tuple):
     return groups, tuple(name for key in keys for name in (key, f"_{key}"))
 
 
-def _cores() -> int:
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity where the platform tells it)."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
@@ -100,7 +101,7 @@ class PSVSVectorEnv(VectorEnv):
         self._info_layouts = {}
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive integer, got {num_envs!r}")
-        workers = min(num_envs, _cores()) - 1 if workers is None else workers
+        workers = min(num_envs, usable_cores()) - 1 if workers is None else workers
         if not isinstance(workers, int) or isinstance(workers, bool) or not 0 <= workers < num_envs:
             raise InvalidInputError(f"workers must be an integer from 0 to num_envs - 1 = {num_envs - 1}, got {workers!r}")
         if context is None:
