@@ -4,7 +4,7 @@ How it renders (measured: ``psvs-sim bench --only sensor``): MuJoCo's side-by-si
 stereo mode draws two eyes into the two halves of one viewport in a single
 ``mjr_render``; the left eye is the left virtual camera and the right eye the right
 virtual camera (its own pose and frustum, from ``mjv_updateCamera``), so one
-``mjv_updateScene``, one render pass and one ``mjr_readPixels`` of a 2W x H buffer give
+``mjv_updateScene``, one render pass and one read of a 2W x H buffer (``gl_readback``) give
 both views (tested pixel-identical to two plain renders; with a skybox, MuJoCo centres
 the sky at the mean of the two eyes, which moves sky pixels by up to 1 DN). Infinite
 planes (a world's floor) are drawn after the geoms in front of them, so that the depth
@@ -200,6 +200,8 @@ class ComplexCamera:
         self._gl = self._ctx = None
         from mujoco.gl_context import GLContext  # loads the GL backend (EGL, OSMesa): only rendering pays for it
 
+        from psvs_sim.sensor.gl_readback import read_rgba  # PyOpenGL, on the backend just loaded
+
         W2, H = 2 * self.width, self.height
         gl = GLContext(W2, H)
         gl.make_current()
@@ -223,7 +225,8 @@ class ComplexCamera:
         self._mjcam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._mjcam.fixedcamid = self._cam_ids["left"]
         self._rect = mujoco.MjrRect(0, 0, W2, H)
-        self._rgb_gl = np.empty((H, W2, 3), np.uint8)  # bottom-up, as OpenGL reads it
+        self._rgba_gl = np.empty((H, W2, 4), np.uint8)  # bottom-up, as OpenGL reads it
+        self._read_rgba = read_rgba
         self._buf = np.empty((H, W2, 3) if self.rgb else (H, W2), np.uint8)
         self._gl, self._ctx, self._pid = gl, ctx, os.getpid()
 
@@ -238,7 +241,7 @@ class ComplexCamera:
     def __getstate__(self):
         # Picklable (spawned workers): GL objects stay behind and are made again on demand.
         state = self.__dict__.copy()
-        for key in ("_gl", "_ctx", "_scene", "_geoms", "_option", "_mjcam", "_rect", "_rgb_gl", "_buf"):
+        for key in ("_gl", "_ctx", "_scene", "_geoms", "_option", "_mjcam", "_rect", "_rgba_gl", "_read_rgba", "_buf"):
             state.pop(key, None)
         state["_gl"] = state["_ctx"] = state["_pid"] = None
         return state
@@ -282,11 +285,8 @@ class ComplexCamera:
         _draw_planes_late(geoms, scn.ngeom)
         scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = sky
         mujoco.mjr_render(self._rect, scn, self._ctx)
-        mujoco.mjr_readPixels(self._rgb_gl, None, self._rect, self._ctx)
-        if self.rgb:
-            cv2.flip(self._rgb_gl, 0, dst=self._buf)
-        else:
-            cv2.flip(cv2.cvtColor(self._rgb_gl, cv2.COLOR_RGB2GRAY), 0, dst=self._buf)
+        self._read_rgba(self._rect, self._ctx, self._rgba_gl)
+        cv2.flip(cv2.cvtColor(self._rgba_gl, cv2.COLOR_RGBA2RGB if self.rgb else cv2.COLOR_RGBA2GRAY), 0, dst=self._buf)
         W = self.width
         if self._lens_maps is not None:
             return tuple(lens_remap.apply(half, maps) for half, maps in zip((self._buf[:, :W], self._buf[:, W:]), self._lens_maps))
