@@ -65,6 +65,8 @@ KERNEL_MODULES = (
     "control/dls.py",
     "control/limits.py",
     "robot/ik.py",
+    "sensor/dark_scene.py",
+    "sensor/scene_geoms.py",
     "sim/loop.py",
     "teach/smoothing.py",
 )

@@ -27,9 +27,9 @@ every **sightline**, the convex hull of an eye and a bright geom's bounding sphe
 holds every ray from that eye to that geom): its bounding sphere misses the hull, or an
 axis separates the two, either the direction from the nearest point of the eye-to-centre
 segment to the geom's centre or one of the geom's own axes (a table top under a hovering
-target: its face normal), using the geom's exact support (``scene_geoms.half_extent``;
+target: its face normal), using the geom's exact support (``scene_geoms.half_extent_along``;
 MuJoCo draws curved primitives as polygons inside them). Every separation must exceed
-0.1 mm, far above float32 rounding. Bright geoms without a bounding sphere (planes,
+0.1 mm, far above float32 rounding (:func:`solids_may_hide`). Bright geoms without a bounding sphere (planes,
 decorations) keep the whole scene. Nothing is left out while the renderer could make a
 dark geom matter in other ways: a drawn sky behind it, shadows, reflections, fog,
 segmentation or depth rendering, a scene transform or an orthographic eye.
@@ -48,7 +48,8 @@ import math
 import mujoco
 import numpy as np
 
-from psvs_sim.sensor.scene_geoms import half_extent, remove_geoms
+from psvs_sim.jit import njit
+from psvs_sim.sensor.scene_geoms import SUPPORT_NONE, geom_support, half_extent_along, remove_geoms
 
 _G = mujoco.mjtGeom
 _R = mujoco.mjtRndFlag
@@ -58,7 +59,6 @@ _ROUNDS_TO_ZERO = 0.5
 _NO_LIGHT_AMBIENT = 0.3
 #: Scene flags under which a left-out dark geom could still change a pixel.
 _UNSAFE_FLAGS = (_R.mjRND_FOG, _R.mjRND_DEPTH, _R.mjRND_SEGMENT, _R.mjRND_IDCOLOR)
-_X = np.array([1.0, 0.0, 0.0])
 #: Clearance every separation test demands: far above the float32 rounding of scene positions.
 _MARGIN_M = 1e-4
 _OPAQUE_ALPHA = 0.995  # mjr_render draws geoms with a lower alpha as transparent
@@ -164,38 +164,18 @@ class DarkSceneCuller:
         """Leave out the ``dark`` geoms that cannot hide a bright geom from either eye (the
         others keep their order); returns how many were left out."""
         eyes = np.array([c.pos for c in scn.camera], float)
-        lines = _Sightlines(eyes, centres, radii)
         solids = [i for i in dark if geoms[i].type != _G.mjGEOM_PLANE]
         gone = [i for i in dark if geoms[i].type == _G.mjGEOM_PLANE and not _plane_may_hide(geoms[i], eyes, centres, radii)]
-        if solids and len(centres):
-            pos = np.array([geoms[i].pos for i in solids], float)
-            bound = np.array([geoms[i].modelrbound for i in solids], float)
-            gap = lines.gaps(pos)
-            clear = np.all(np.linalg.norm(gap, axis=2) - bound[:, None] > lines.r + _MARGIN_M, axis=1)
-            gone += [i for i, c, k in zip(solids, clear, range(len(solids))) if c or not _solid_may_hide(geoms[i], pos[k], gap[k], lines)]
-        elif solids:
-            gone += solids  # nothing bright to hide
+        if solids:
+            supports = [geom_support(geoms[i]) for i in solids]
+            may_hide = solids_may_hide(
+                np.array([geoms[i].pos for i in solids], float), np.array([s[0] for s in supports], np.int64),
+                np.array([s[1] for s in supports]), np.array([s[2] for s in supports]),
+                np.array([s[3] for s in supports]), eyes, np.asarray(centres, float), np.asarray(radii, float))
+            gone += [i for i, hides in zip(solids, may_hide) if not hides]
         if gone:
             remove_geoms(scn, geoms, set(gone))
         return len(gone)
-
-
-class _Sightlines:
-    """Every (eye, bright geom) pair: the segment from the eye to the geom's centre and the
-    geom's bounding radius; the convex hull of the eye and the bounding sphere holds every
-    ray from the eye to the geom (within the capsule of that radius around the segment)."""
-
-    def __init__(self, eyes: np.ndarray, centres: np.ndarray, radii: np.ndarray):
-        self.starts = np.repeat(eyes, len(centres), axis=0)
-        self.ends, self.r = np.tile(centres, (len(eyes), 1)), np.tile(radii, len(eyes))
-        self.seg = self.ends - self.starts
-        self.seg2 = np.maximum(np.einsum("ij,ij->i", self.seg, self.seg), 1e-300)
-
-    def gaps(self, points: np.ndarray) -> np.ndarray:
-        """(n, pairs, 3): from each segment's nearest point to each of the (n, 3) points."""
-        rel = points[:, None, :] - self.starts
-        s = np.clip(np.einsum("npj,pj->np", rel, self.seg) / self.seg2, 0.0, 1.0)
-        return rel - s[..., None] * self.seg
 
 
 def _plane_may_hide(g, eyes: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> bool:
@@ -205,19 +185,51 @@ def _plane_may_hide(g, eyes: np.ndarray, centres: np.ndarray, radii: np.ndarray)
     return bool(np.any((eyes - pos) @ normal <= _MARGIN_M) or np.any((centres - pos) @ normal <= radii + _MARGIN_M))
 
 
-def _solid_may_hide(g, pos: np.ndarray, gap: np.ndarray, lines: _Sightlines) -> bool:
-    """Whether a dark geom whose bounding sphere meets some sightline's hull does meet it:
-    no separating axis among the direction from the segment's nearest point to the geom's
-    centre and the geom's own axes (for a box under a hovering target, its top face's
-    normal) for some sightline."""
-    dist = np.linalg.norm(gap, axis=1)
-    if half_extent(g, _X) is None or not np.all(dist > 0):
-        return True
-    open_ = dist - half_extent(g, gap / dist[:, None]) <= lines.r + _MARGIN_M
-    for axis in np.asarray(g.mat, float).reshape(3, 3).T:
-        if not open_.any():
-            return False
-        c, e = pos @ axis, half_extent(g, axis)
-        a, b = lines.starts @ axis, lines.ends @ axis
-        open_ &= (c + e + _MARGIN_M >= np.minimum(a, b - lines.r)) & (c - e - _MARGIN_M <= np.maximum(a, b + lines.r))
-    return bool(open_.any())
+@njit
+def solids_may_hide(pos, kinds, sizes, bounds, axes, eyes, centres, radii):
+    """(n,) booleans: whether each dark solid meets a sightline of an eye (``eyes`` (2, 3))
+    and a bright geom's bounding sphere (``centres`` (m, 3), ``radii`` (m,)), by the tests of
+    the module docstring ("cannot hide"). The solids: centres ``pos`` (n, 3) and supports
+    ``kinds``, ``sizes``, ``bounds``, ``axes`` (n, 3, 3) (``scene_geoms.geom_support``).
+    Its NumPy statement is ``tests/sensor/test_dark_scene.py``'s ``_solids_may_hide``."""
+    n, pairs = pos.shape[0], eyes.shape[0] * centres.shape[0]
+    out = np.zeros(n, np.bool_)
+    gap, dist, open_ = np.empty((pairs, 3)), np.empty(pairs), np.empty(pairs, np.bool_)
+    for k in range(n):
+        # the segment from each eye to each bright centre, and its point nearest the solid's centre
+        meets_sphere, degenerate = False, False
+        for p in range(pairs):
+            start, end = eyes[p // centres.shape[0]], centres[p % centres.shape[0]]
+            seg0, seg1, seg2 = end[0] - start[0], end[1] - start[1], end[2] - start[2]
+            rel0, rel1, rel2 = pos[k, 0] - start[0], pos[k, 1] - start[1], pos[k, 2] - start[2]
+            s = (rel0 * seg0 + rel1 * seg1 + rel2 * seg2) / max(seg0 * seg0 + seg1 * seg1 + seg2 * seg2, 1e-300)
+            s = min(max(s, 0.0), 1.0)
+            gap[p, 0], gap[p, 1], gap[p, 2] = rel0 - s * seg0, rel1 - s * seg1, rel2 - s * seg2
+            dist[p] = np.sqrt(gap[p, 0] ** 2 + gap[p, 1] ** 2 + gap[p, 2] ** 2)
+            r = radii[p % centres.shape[0]]
+            if dist[p] - bounds[k] <= r + _MARGIN_M:
+                meets_sphere = True
+            if not dist[p] > 0.0:
+                degenerate = True
+        if not meets_sphere:
+            continue
+        if kinds[k] == SUPPORT_NONE or degenerate:
+            out[k] = True
+            continue
+        for p in range(pairs):
+            extent = half_extent_along(kinds[k], sizes[k], bounds[k], axes[k], gap[p] / dist[p])
+            open_[p] = dist[p] - extent <= radii[p % centres.shape[0]] + _MARGIN_M
+        for j in range(3):
+            if not open_.any():
+                break
+            axis = axes[k, :, j]
+            c = pos[k, 0] * axis[0] + pos[k, 1] * axis[1] + pos[k, 2] * axis[2]
+            e = half_extent_along(kinds[k], sizes[k], bounds[k], axes[k], axis)
+            for p in range(pairs):
+                start, end = eyes[p // centres.shape[0]], centres[p % centres.shape[0]]
+                r = radii[p % centres.shape[0]]
+                a = start[0] * axis[0] + start[1] * axis[1] + start[2] * axis[2]
+                b = end[0] * axis[0] + end[1] * axis[1] + end[2] * axis[2]
+                open_[p] = open_[p] and c + e + _MARGIN_M >= min(a, b - r) and c - e - _MARGIN_M <= max(a, b + r)
+        out[k] = open_.any()
+    return out

@@ -1,10 +1,13 @@
 """Editing the geom list of a built ``mujoco.MjvScene`` (between ``mjv_updateScene`` and
-``mjr_render``): the bindings give each slot as a view, so a geom moves field by field."""
+``mjr_render``): the bindings give each slot as a view, so a geom moves field by field;
+and the geoms' supports (half extents along a direction), for what-may-hide tests."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
+
+from psvs_sim.jit import njit
 
 GEOM_FIELDS = tuple(f for f in dir(mujoco.MjvGeom()) if not f.startswith("_"))
 
@@ -29,23 +32,58 @@ def remove_geoms(scn: mujoco.MjvScene, geoms, gone) -> None:
     scn.ngeom = len(keep)
 
 
-def half_extent(geom, direction: np.ndarray):
-    """Half the extent of a scene geom along the unit ``direction`` (its support about its
-    centre; ``direction`` (3,) or (n, 3), giving a float or (n,) array): exact for boxes,
-    spheres, ellipsoids, capsules and cylinders (whose drawn polygons lie inside them), the
-    bounding sphere for other geoms with one (meshes); None for planes and decorations
+#: How a geom's support is computed (:func:`support_kind`, :func:`half_extent_along`).
+SUPPORT_NONE, SUPPORT_BOX, SUPPORT_ELLIPSOID, SUPPORT_CAPSULE, SUPPORT_CYLINDER, SUPPORT_SPHERE_BOUND = -1, 0, 1, 2, 3, 4
+_SUPPORT_OF_TYPE = {
+    mujoco.mjtGeom.mjGEOM_BOX: SUPPORT_BOX,
+    mujoco.mjtGeom.mjGEOM_SPHERE: SUPPORT_ELLIPSOID,
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID: SUPPORT_ELLIPSOID,
+    mujoco.mjtGeom.mjGEOM_CAPSULE: SUPPORT_CAPSULE,
+    mujoco.mjtGeom.mjGEOM_CYLINDER: SUPPORT_CYLINDER,
+}
+
+
+def support_kind(geom) -> int:
+    """The support a scene geom has for :func:`half_extent_along`: exact for boxes, spheres,
+    ellipsoids, capsules and cylinders (whose drawn polygons lie inside them), the bounding
+    sphere for other geoms with one (meshes), ``SUPPORT_NONE`` for planes and decorations
     without one."""
-    G = mujoco.mjtGeom
-    along = np.abs(direction @ geom.mat.reshape(3, 3))  # |cos| between the direction and each geom axis
-    size = geom.size
-    if geom.type == G.mjGEOM_BOX:
-        return along @ size
-    if geom.type in (G.mjGEOM_SPHERE, G.mjGEOM_ELLIPSOID):
-        return np.linalg.norm(size * along, axis=-1)
-    if geom.type == G.mjGEOM_CAPSULE:
-        return size[0] + size[2] * along[..., 2]
-    if geom.type == G.mjGEOM_CYLINDER:
-        return size[0] * np.sqrt(np.maximum(0.0, 1.0 - along[..., 2] ** 2)) + size[2] * along[..., 2]
-    if geom.type != G.mjGEOM_PLANE and geom.modelrbound > 0:
-        return np.full(along.shape[:-1], float(geom.modelrbound)) if along.ndim > 1 else float(geom.modelrbound)
-    return None
+    kind = _SUPPORT_OF_TYPE.get(geom.type)
+    if kind is not None:
+        return kind
+    return SUPPORT_SPHERE_BOUND if geom.type != mujoco.mjtGeom.mjGEOM_PLANE and geom.modelrbound > 0 else SUPPORT_NONE
+
+
+@njit
+def half_extent_along(kind, size, bound, axes, direction):
+    """Half the extent (the support about its centre) along the unit ``direction`` (3,) of a
+    geom with support ``kind`` (not ``SUPPORT_NONE``), ``size`` (3,), bounding radius
+    ``bound`` and ``axes`` (3, 3) (its frame's columns in the world, ``geom.mat``)."""
+    a0 = abs(direction[0] * axes[0, 0] + direction[1] * axes[1, 0] + direction[2] * axes[2, 0])
+    a1 = abs(direction[0] * axes[0, 1] + direction[1] * axes[1, 1] + direction[2] * axes[2, 1])
+    a2 = abs(direction[0] * axes[0, 2] + direction[1] * axes[1, 2] + direction[2] * axes[2, 2])
+    if kind == SUPPORT_BOX:
+        return a0 * size[0] + a1 * size[1] + a2 * size[2]
+    if kind == SUPPORT_ELLIPSOID:
+        return np.sqrt((size[0] * a0) ** 2 + (size[1] * a1) ** 2 + (size[2] * a2) ** 2)
+    if kind == SUPPORT_CAPSULE:
+        return size[0] + size[2] * a2
+    if kind == SUPPORT_CYLINDER:
+        return size[0] * np.sqrt(max(0.0, 1.0 - a2 * a2)) + size[2] * a2
+    return bound
+
+
+def geom_support(geom) -> tuple[int, np.ndarray, float, np.ndarray]:
+    """``(kind, size, bound, axes)`` of a scene geom, the arguments of :func:`half_extent_along`."""
+    return (support_kind(geom), np.asarray(geom.size, float), float(geom.modelrbound),
+            np.asarray(geom.mat, float).reshape(3, 3))
+
+
+def half_extent(geom, direction: np.ndarray) -> float | None:
+    """Half the extent of a scene geom along the unit ``direction`` (3,) (its support about
+    its centre, :func:`half_extent_along`); None for planes and decorations without a
+    bounding sphere."""
+    kind, size, bound, axes = geom_support(geom)
+    if kind == SUPPORT_NONE:
+        return None
+    return half_extent_along(kind, size, bound, axes, np.asarray(direction, float))

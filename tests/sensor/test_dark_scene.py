@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from psvs_sim.geometry import make_pose
-from psvs_sim.sensor import complex_camera, dark_scene
+from psvs_sim.sensor import complex_camera, dark_scene, scene_geoms
 from psvs_sim.sensor.complex_camera import ComplexCamera
 from psvs_sim.sensor.effects import SensorEffects
 from psvs_sim.sensor.exposure import led_exposure_model
@@ -89,7 +89,7 @@ def test_an_led_under_the_table_or_the_floor_stays_hidden(robot_world, monkeypat
         # ... where leaving it out would show the LEDs (the rule had something to get wrong)
         with monkeypatch.context() as m:
             m.setattr(dark_scene, "_plane_may_hide", lambda g, *args: False)
-            m.setattr(dark_scene, "_solid_may_hide", lambda g, *args: False)
+            m.setattr(dark_scene, "solids_may_hide", lambda pos, *args: np.zeros(len(pos), bool))
             leaky = cam.render(world.data, views=True)
         assert leaky.left.max() > 100
     finally:
@@ -177,20 +177,128 @@ def _box(pos, half):
     return g
 
 
+def _may_hide(geoms, eyes, centres, radii):
+    """The kernel on scene geoms, as DarkSceneCuller.drop calls it."""
+    supports = [scene_geoms.geom_support(g) for g in geoms]
+    return dark_scene.solids_may_hide(
+        np.array([g.pos for g in geoms], float), np.array([s[0] for s in supports], np.int64),
+        np.array([s[1] for s in supports]), np.array([s[2] for s in supports]), np.array([s[3] for s in supports]),
+        np.asarray(eyes, float), np.asarray(centres, float), np.asarray(radii, float))
+
+
 def test_a_box_hides_a_bright_sphere_only_when_it_meets_a_sightline():
     eyes = np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]])
     centre, radius = np.array([[0.0, 0.0, 0.0]]), np.array([0.01])
-    lines = dark_scene._Sightlines(eyes, centre, radius)
-    # a wide slab 2 cm under the sphere: its bounding sphere swallows everything, its top face separates
-    slab = _box([0.0, 0.0, -0.03], [1.0, 1.0, 0.01])
-    assert not dark_scene._solid_may_hide(slab, np.asarray(slab.pos, float), lines.gaps(np.array([slab.pos], float))[0], lines)
-    # raised to touch the sphere's bottom within the margin, or put between eye and sphere: it may hide
-    for pos in ([0.0, 0.0, -0.02005], [0.05, 0.0, 0.5]):
-        box = _box(pos, [1.0, 1.0, 0.01])
-        assert dark_scene._solid_may_hide(box, np.asarray(box.pos, float), lines.gaps(np.array([box.pos], float))[0], lines)
+    # a wide slab 2 cm under the sphere: its bounding sphere swallows everything, its top face separates;
+    # raised to touch the sphere's bottom within the margin, or put between eye and sphere: it may hide;
     # a small cube beside the sightlines, 5 cm clear of both: apart along the gap direction
-    cube = _box([0.2, 0.0, 0.5], [0.02, 0.02, 0.02])
-    assert not dark_scene._solid_may_hide(cube, np.asarray(cube.pos, float), lines.gaps(np.array([cube.pos], float))[0], lines)
+    boxes = [_box([0.0, 0.0, -0.03], [1.0, 1.0, 0.01]), _box([0.0, 0.0, -0.02005], [1.0, 1.0, 0.01]),
+             _box([0.05, 0.0, 0.5], [1.0, 1.0, 0.01]), _box([0.2, 0.0, 0.5], [0.02, 0.02, 0.02])]
+    assert _may_hide(boxes, eyes, centre, radius).tolist() == [False, True, True, False]
+    # a dark ball beside the left eye's sightline (the segment down the z axis): within the
+    # 0.1 mm margin of touching its hull counts as touching, twice the margin is clear
+    margin = dark_scene._MARGIN_M
+    balls = []
+    for clearance in (0.5 * margin, 2 * margin):
+        g = _box([-(0.01 + 0.05 + clearance), 0.0, 0.5], [0.05, 0.05, 0.05])
+        g.type, g.modelrbound = mujoco.mjtGeom.mjGEOM_SPHERE, 0.05
+        balls.append(g)
+    assert _may_hide(balls, eyes, centre, radius).tolist() == [True, False]
+    # with nothing bright there is nothing to hide
+    assert not _may_hide(boxes, eyes, np.zeros((0, 3)), np.zeros(0)).any()
+
+
+# The NumPy statement of solids_may_hide (the kernel), and of the supports it uses.
+def _half_extents(kind, size, bound, axes, directions):
+    along = np.abs(directions @ axes)
+    if kind == scene_geoms.SUPPORT_BOX:
+        return along @ size
+    if kind == scene_geoms.SUPPORT_ELLIPSOID:
+        return np.linalg.norm(size * along, axis=-1)
+    if kind == scene_geoms.SUPPORT_CAPSULE:
+        return size[0] + size[2] * along[..., 2]
+    if kind == scene_geoms.SUPPORT_CYLINDER:
+        return size[0] * np.sqrt(np.maximum(0.0, 1.0 - along[..., 2] ** 2)) + size[2] * along[..., 2]
+    return np.full(along.shape[:-1], bound)
+
+
+def _solids_may_hide(pos, kinds, sizes, bounds, axes, eyes, centres, radii):
+    margin = dark_scene._MARGIN_M
+    starts, ends = np.repeat(eyes, len(centres), axis=0), np.tile(centres, (len(eyes), 1))
+    r, seg = np.tile(radii, len(eyes)), ends - starts
+    rel = pos[:, None, :] - starts
+    s = np.clip(np.einsum("npj,pj->np", rel, seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-300), 0.0, 1.0)
+    gaps = rel - s[..., None] * seg
+    meets = ~np.all(np.linalg.norm(gaps, axis=2) - bounds[:, None] > r + margin, axis=1)
+    out = []
+    for k in range(len(pos)):
+        dist = np.linalg.norm(gaps[k], axis=1)
+        if not meets[k] or kinds[k] == scene_geoms.SUPPORT_NONE or not np.all(dist > 0):
+            out.append(bool(meets[k]))
+            continue
+        open_ = dist - _half_extents(kinds[k], sizes[k], bounds[k], axes[k], gaps[k] / dist[:, None]) <= r + margin
+        for axis in axes[k].T:
+            c, e = pos[k] @ axis, _half_extents(kinds[k], sizes[k], bounds[k], axes[k], axis)
+            a, b = starts @ axis, ends @ axis
+            open_ &= (c + e + margin >= np.minimum(a, b - r)) & (c - e - margin <= np.maximum(a, b + r))
+        out.append(bool(open_.any()))
+    return np.array(out)
+
+
+def _random_rotation(rng):
+    q = rng.normal(size=4)
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_the_kernel_decides_as_its_numpy_statement_on_random_scenes():
+    rng = np.random.default_rng(7)
+    kinds = [scene_geoms.SUPPORT_BOX, scene_geoms.SUPPORT_ELLIPSOID, scene_geoms.SUPPORT_CAPSULE,
+             scene_geoms.SUPPORT_CYLINDER, scene_geoms.SUPPORT_SPHERE_BOUND, scene_geoms.SUPPORT_NONE]
+    decided = []
+    for _ in range(300):
+        n, m = 6, int(rng.integers(1, 4))
+        eyes, centres = rng.uniform(-0.2, 0.2, (2, 3)) + [0, 0, 1.0], rng.uniform(-0.3, 0.3, (m, 3))
+        radii = rng.uniform(0.005, 0.05, m)
+        pos, sizes = rng.uniform(-0.6, 0.8, (n, 3)), rng.uniform(0.01, 0.4, (n, 3))
+        axes = np.array([_random_rotation(rng) for _ in range(n)])
+        kind = np.array([kinds[i % len(kinds)] for i in range(n)], np.int64)
+        bounds = np.linalg.norm(sizes, axis=1) + 0.3 * (kind == scene_geoms.SUPPORT_CAPSULE)
+        got = dark_scene.solids_may_hide(pos, kind, sizes, bounds, axes, eyes, centres, radii)
+        assert got.tolist() == _solids_may_hide(pos, kind, sizes, bounds, axes, eyes, centres, radii).tolist()
+        decided.append(got)
+    decided = np.concatenate(decided)
+    assert 0.2 < decided.mean() < 0.8  # both answers, often
+
+
+@pytest.mark.parametrize("kind", ["box", "ellipsoid", "capsule", "cylinder"])
+def test_half_extents_are_the_supports_of_the_drawn_solids(kind):
+    """Against the largest projection of points sampled on each solid's surface (the
+    boxes' corners exactly; curved surfaces within the sampling's spacing)."""
+    rng = np.random.default_rng(3)
+    size, axes = np.array([0.3, 0.2, 0.1]), _random_rotation(rng)
+    t, z = np.meshgrid(np.linspace(0, 2 * np.pi, 721), np.linspace(-1, 1, 401))
+    if kind == "box":
+        local = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T * size
+    elif kind == "ellipsoid":
+        ring = np.sqrt(1 - z ** 2)
+        local = np.stack([ring * np.cos(t), ring * np.sin(t), z], -1).reshape(-1, 3) * size
+    else:  # radius size[0], half-length size[2] along the local z axis
+        rim = np.stack([size[0] * np.cos(t), size[0] * np.sin(t), np.sign(z) * size[2]], -1).reshape(-1, 3)
+        if kind == "capsule":  # the caps' spheres
+            cap = np.stack([np.sqrt(1 - z ** 2) * np.cos(t), np.sqrt(1 - z ** 2) * np.sin(t), z], -1).reshape(-1, 3)
+            rim = np.concatenate([cap * size[0] + [0, 0, size[2]], cap * size[0] - [0, 0, size[2]]])
+        local = rim
+    code = {"box": scene_geoms.SUPPORT_BOX, "ellipsoid": scene_geoms.SUPPORT_ELLIPSOID,
+            "capsule": scene_geoms.SUPPORT_CAPSULE, "cylinder": scene_geoms.SUPPORT_CYLINDER}[kind]
+    points = local @ axes.T
+    for d in rng.normal(size=(20, 3)):
+        d /= np.linalg.norm(d)
+        got = scene_geoms.half_extent_along(code, size, 0.0, axes, d)
+        assert got == pytest.approx((points @ d).max(), abs=1e-9 if kind == "box" else 3e-5)
+        assert got == pytest.approx(_half_extents(code, size, 0.0, axes, d), abs=1e-15)
 
 
 def test_texel_peaks_are_the_largest_colour_texel():
