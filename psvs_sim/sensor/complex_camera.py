@@ -18,8 +18,9 @@ is a pinhole: the right one is fitted to the exact projection through the plate
 rendered RGB (ITU-R BT.601 weights, OpenCV's ``COLOR_RGB2GRAY``); the blend is OpenCV's
 ``addWeighted`` (saturating), tested equal to :func:`psvs_sim.optics.complex_image.blend`
 (up to exact ties for k other than 0.5). With sensor effects, the blend is taken in
-float32 and :meth:`psvs_sim.sensor.effects.SensorEffects.to_uint8` applies them and
-quantises.
+float32 and :meth:`psvs_sim.sensor.effects.SensorEffects.quantise` applies them and
+quantises, with the image's noise field drawn on a thread of the camera's own while the
+views render.
 
 Light sources: a rendered view pixel at full scale (255) is clipped radiance; psvs_sim
 models such pixels (the LEDs' emissive cores) as a light source far brighter than the
@@ -37,6 +38,7 @@ from __future__ import annotations
 
 import copy
 import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import cv2
@@ -190,6 +192,7 @@ class ComplexCamera:
         self._has_sky = bool(np.any(model.tex_type == mujoco.mjtTexture.mjTEXTURE_SKYBOX))
         self._culler = DarkSceneCuller(model)
         self._gl = self._ctx = self._pid = None
+        self._noise = self._noise_pid = None
 
     # -- lazy GL state -------------------------------------------------------------------
     def _ensure_context(self) -> None:
@@ -230,20 +233,34 @@ class ComplexCamera:
         self._buf = np.empty((H, W2, 3) if self.rgb else (H, W2), np.uint8)
         self._gl, self._ctx, self._pid = gl, ctx, os.getpid()
 
+    def _noise_thread(self) -> ThreadPoolExecutor:
+        """The thread that draws each image's noise field while the views render (the field
+        depends only on its seed; OpenCV releases the GIL while it draws). A forked child
+        makes its own: the parent's thread does not survive the fork."""
+        if self._noise is None or self._noise_pid != os.getpid():
+            self._noise = ThreadPoolExecutor(1, thread_name_prefix="psvs-sensor-noise")
+            self._noise_pid = os.getpid()
+            self._field = np.empty((self.height, self.width * (3 if self.rgb else 1)), np.float32)
+        return self._noise
+
     def close(self) -> None:
-        """Free the GL resources (a later render creates them again)."""
+        """Free the GL resources and the noise thread (a later render creates them again)."""
         if self._gl is not None and self._pid == os.getpid():
             with self._gl.as_current():
                 self._ctx.free()
             self._gl.free()
         self._gl = self._ctx = None
+        if self._noise is not None and self._noise_pid == os.getpid():
+            self._noise.shutdown()
+        self._noise = None
 
     def __getstate__(self):
         # Picklable (spawned workers): GL objects stay behind and are made again on demand.
         state = self.__dict__.copy()
-        for key in ("_gl", "_ctx", "_scene", "_geoms", "_option", "_mjcam", "_rect", "_rgba_gl", "_read_rgba", "_buf"):
+        for key in ("_gl", "_ctx", "_scene", "_geoms", "_option", "_mjcam", "_rect", "_rgba_gl", "_read_rgba", "_buf",
+                    "_noise", "_field"):
             state.pop(key, None)
-        state["_gl"] = state["_ctx"] = state["_pid"] = None
+        state["_gl"] = state["_ctx"] = state["_pid"] = state["_noise"] = state["_noise_pid"] = None
         return state
 
     def __enter__(self):
@@ -299,8 +316,11 @@ class ComplexCamera:
         ``views``: also return copies of the two rendered views. ``tob``: name of the LED
         target's mocap body; the frame then carries the exact LED projection.
         """
+        effects = self.effects
+        seed = None if effects.is_noiseless else effects.noise_seed(self._rng)
+        field = None if seed is None else self._noise_thread().submit(effects.noise_field, seed, self._field)
         left, right = self.render_views(data)
-        if self.effects.is_noiseless:
+        if effects.is_noiseless:
             # gamma 1e-3 rounds exact halves up, as eq. 1's reference blend does.
             image = cv2.addWeighted(left, self.k, right, 1.0 - self.k, 1e-3)
             clipped = cv2.compare(cv2.max(left, right), 255, cv2.CMP_GE)
@@ -309,7 +329,7 @@ class ComplexCamera:
             blended = cv2.addWeighted(left, self.k, right, 1.0 - self.k, 0.0, dtype=cv2.CV_32F)
             for view, w in ((left, self.k), (right, 1.0 - self.k)):
                 np.add(blended, np.float32(w * (CLIPPED_VIEW_DN - 255.0)), out=blended, where=view >= 255)
-            image = self.effects.to_uint8(blended, self._rng, overwrite=True)
+            image = effects.quantise(blended, None if field is None else field.result(), overwrite=True)
         leds = led_pixels(self.config, self.tob_pose_cam(data, tob), target) if tob is not None else None
         if views:
             return ComplexFrame(image, left.copy(), right.copy(), leds)

@@ -18,10 +18,11 @@ Then the sensor's quantiser rounds to the nearest DN and saturates at 0 and 255:
 Randomness: the Gaussian draws come from OpenCV's generator (``cv2.randn``, about 5x
 faster than NumPy's for a full frame), seeded for every image with a number drawn from
 the ``numpy.random.Generator`` the caller passes, so that generator stays the one source
-of randomness: the same generator state gives the same image. (This reseeds the calling
-thread's global OpenCV generator, ``cv2.setRNGSeed``; code that relies on it, e.g.
-``cv2.kmeans`` with random centres, sees a state set by the last image.) The seed has
-31 bits: one of 2^31 noise fields per image.
+of randomness: the same generator state gives the same image. (This reseeds the global
+OpenCV generator of the thread that draws the field, ``cv2.setRNGSeed``; code that relies
+on it, e.g. ``cv2.kmeans`` with random centres, sees a state set by the last image.
+``ComplexCamera`` draws its fields on a thread of its own.) The seed has 31 bits: one of
+2^31 noise fields per image.
 
 "The default sensor noise" of psvs_sim is ``SensorEffects()``: a 1/2-inch CCD of the
 paper's era (Pulnix TM series, 8 bits): read noise 1.0 DN, 40 electrons per DN (a full
@@ -34,6 +35,7 @@ stray-light level of 2 DN. ``SensorEffects.noiseless()`` turns every effect off,
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -73,7 +75,7 @@ class SensorEffects:
         """Every effect off: the complex image is eq. 1 of the rendered views, nothing else."""
         return cls(read_noise_dn=0.0, electrons_per_dn=None, gain=1.0, blur_sigma_px=0.0, ambient_dn=0.0)
 
-    @property
+    @cached_property
     def is_noiseless(self) -> bool:
         return self == SensorEffects.noiseless()
 
@@ -83,7 +85,7 @@ class SensorEffects:
         Values are not clipped: saturation is the quantiser's job (:meth:`to_uint8`).
         """
         out = np.array(image, dtype=np.float32)  # a copy: the caller's image is left alone
-        noise = self._signal_and_noise(out, rng)
+        noise = self._signal_and_noise(out, self._draw_field(rng, out))
         if noise is not None:
             flat = out.reshape(noise.shape)
             cv2.add(flat, noise, dst=flat)
@@ -96,17 +98,48 @@ class SensorEffects:
         0 and 255. ``overwrite``: ``image`` is a float32 scratch buffer the effects may
         overwrite (saves a copy); otherwise it is left alone.
         """
-        out = image if overwrite and image.dtype == np.float32 and image.flags.c_contiguous \
-            else np.array(image, dtype=np.float32)
-        noise = self._signal_and_noise(out, rng)
+        out = self._scratch(image, overwrite)
+        return self.quantise(out, self._draw_field(rng, out), overwrite=True)
+
+    def quantise(self, image: np.ndarray, field: np.ndarray | None, overwrite: bool = False) -> np.ndarray:
+        """:meth:`to_uint8` with the image's noise field drawn already (:meth:`noise_field`;
+        None when :meth:`noise_seed` gave None), e.g. on another thread while the image was
+        rendered; ``field`` is overwritten."""
+        out = self._scratch(image, overwrite)
+        noise = self._signal_and_noise(out, field)
         flat = out.reshape(out.shape[0], -1)
         # OpenCV adds in float32 and converts with saturate_cast: round half to even, clip 0..255.
         result = cv2.add(flat, 0.0 if noise is None else noise, dtype=cv2.CV_8U)
         return result.reshape(out.shape)
 
-    def _signal_and_noise(self, out: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+    def noise_seed(self, rng: np.random.Generator) -> int | None:
+        """The seed of one image's noise field, drawn from ``rng``; None without noise."""
+        if self.read_noise_dn == 0 and self.electrons_per_dn is None:
+            return None
+        return int(rng.integers(1, 2**31))
+
+    def noise_field(self, seed: int, out: np.ndarray) -> np.ndarray:
+        """The Gaussian draws of the image whose noise seed is ``seed``, into ``out`` (float32,
+        one row per image row, a column per pixel and channel): unit-variance draws that the
+        per-pixel sigma scales, or the read noise itself without shot noise. Seeds the calling
+        thread's OpenCV generator."""
+        cv2.setRNGSeed(seed)
+        return cv2.randn(out, 0.0, 1.0 if self.electrons_per_dn is not None else float(self.read_noise_dn))
+
+    @staticmethod
+    def _scratch(image: np.ndarray, overwrite: bool) -> np.ndarray:
+        if overwrite and image.dtype == np.float32 and image.flags.c_contiguous:
+            return image
+        return np.array(image, dtype=np.float32)
+
+    def _draw_field(self, rng: np.random.Generator, out: np.ndarray) -> np.ndarray | None:
+        seed = self.noise_seed(rng)
+        return None if seed is None else self.noise_field(seed, np.empty((out.shape[0], out.size // out.shape[0]), np.float32))
+
+    def _signal_and_noise(self, out: np.ndarray, field: np.ndarray | None) -> np.ndarray | None:
         """Steps 1-3 in place on the C-contiguous float32 ``out``; returns the noise of
-        steps 4-5 (a 2-D float32 array over ``out``'s rows, to be added) or None."""
+        steps 4-5 (a 2-D float32 array over ``out``'s rows, to be added), made from the
+        image's noise ``field`` in place, or None."""
         # Pointwise steps run on a one-channel view: OpenCV would apply a bare-float scalar
         # to the first channel of a multichannel array only.
         flat = out.reshape(out.shape[0], -1)
@@ -119,18 +152,13 @@ class SensorEffects:
         # Shot and read noise are independent and zero-mean: one Gaussian draw with the summed
         # variance. Poisson counts are Gaussian to within a few % above ~20 electrons (0.5 DN
         # at the default 40 e-/DN), and the ambient level keeps every pixel above that.
-        if self.read_noise_dn == 0 and self.electrons_per_dn is None:
-            return None
-        noise = np.empty_like(flat)
-        cv2.setRNGSeed(int(rng.integers(1, 2**31)))
-        if self.electrons_per_dn is None:
-            return cv2.randn(noise, 0.0, float(self.read_noise_dn))
+        if field is None or self.electrons_per_dn is None:
+            return field
         read_var = float(self.read_noise_dn) ** 2
         sigma = cv2.addWeighted(flat, 1.0 / self.electrons_per_dn, flat, 0.0, read_var)  # read^2 + signal / e-
         cv2.max(sigma, read_var, dst=sigma)  # a negative signal has no shot noise
         cv2.sqrt(sigma, dst=sigma)
-        cv2.randn(noise, 0.0, 1.0)
-        return cv2.multiply(noise, sigma, dst=noise)
+        return cv2.multiply(field, sigma, dst=field)
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

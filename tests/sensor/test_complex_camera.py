@@ -262,3 +262,28 @@ def test_the_lens_remap_of_an_undistorting_lens_is_the_identity():
     assert images[1].left is not None and images[0].image.max() > 50
     for a, b in ((images[0].image, images[1].image), (images[0].left, images[1].left), (images[0].right, images[1].right)):
         assert np.array_equal(a, b)
+
+
+def test_the_noise_drawn_on_the_cameras_thread_is_the_noise_drawn_in_line(scene_with_targets, config, monkeypatch):
+    from concurrent.futures import Future
+
+    class InLine:  # an executor that runs each task in the calling thread at once
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def submit(self, fn, *args):
+            done = Future()
+            done.set_result(fn(*args))
+            return done
+
+        def shutdown(self):
+            pass
+
+    with ComplexCamera(scene_with_targets.model, config, rng=np.random.default_rng(8)) as cam:
+        threaded = [cam.render(scene_with_targets.data).image for _ in range(2)]
+        assert cam._noise is not None
+    assert cam._noise is None  # closed with the camera
+    monkeypatch.setattr(complex_camera, "ThreadPoolExecutor", InLine)
+    with ComplexCamera(scene_with_targets.model, config, rng=np.random.default_rng(8)) as cam:
+        assert all(np.array_equal(cam.render(scene_with_targets.data).image, want) for want in threaded)
+    assert not np.array_equal(*threaded)  # a new field per image

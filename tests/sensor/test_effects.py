@@ -111,3 +111,21 @@ def test_the_generator_passed_in_is_the_only_source_of_randomness():
     again = np.random.default_rng(9)
     assert np.array_equal(SensorEffects().to_uint8(img, again), first)
     assert np.array_equal(SensorEffects().to_uint8(img, again), second)
+
+
+@pytest.mark.parametrize("fx, channels", [(SensorEffects(), 1), (SensorEffects(electrons_per_dn=None, read_noise_dn=2.0), 1),
+                                          (SensorEffects(), 3)])
+def test_a_field_drawn_on_another_thread_quantises_to_the_same_image(fx, channels):
+    from concurrent.futures import ThreadPoolExecutor
+
+    shape = (30, 40, channels) if channels > 1 else (30, 40)
+    img = np.random.default_rng(5).uniform(0, 300, shape).astype(np.float32)
+    want = fx.to_uint8(img, np.random.default_rng(11))
+    drawn = np.random.default_rng(11)
+    seed = fx.noise_seed(drawn)
+    with ThreadPoolExecutor(1) as pool:
+        field = pool.submit(fx.noise_field, seed, np.empty((30, 40 * channels), np.float32)).result()
+    assert np.array_equal(fx.quantise(img, field), want)
+    one_draw = np.random.default_rng(11)
+    one_draw.integers(1, 2**31)
+    assert drawn.bit_generator.state == one_draw.bit_generator.state  # the seed is all an image draws
