@@ -329,7 +329,7 @@ def test_every_frame_of_a_rendered_servo_run_equals_the_full_render(monkeypatch)
 
     setup = paradigm1_setup("image", noise=True)
     cam = setup.sensor.camera(setup.world)
-    fast = cam._render_views
+    fast = cam.render_views
     compared, culled = [], []
 
     def checked(data):
@@ -340,7 +340,7 @@ def test_every_frame_of_a_rendered_servo_run_equals_the_full_render(monkeypatch)
         culled.append(cam._scene.ngeom)
         return views
 
-    monkeypatch.setattr(cam, "_render_views", checked)
+    monkeypatch.setattr(cam, "render_views", checked)
     try:
         summary = run_servo(setup, duration_s=8.0, progress=False, images=False).summary
     finally:
