@@ -40,7 +40,7 @@ from functools import cached_property
 import cv2
 import numpy as np
 
-from psvs_sim.errors import ConfigError
+from psvs_sim.errors import ConfigError, InvalidInputError
 
 
 @dataclass(frozen=True)
@@ -106,17 +106,28 @@ class SensorEffects:
         None when :meth:`noise_seed` gave None), e.g. on another thread while the image was
         rendered; ``field`` is overwritten."""
         out = self._scratch(image, overwrite)
+        rows = (out.shape[0], out.size // max(out.shape[0], 1))
+        if self._noisy:
+            bad = not (isinstance(field, np.ndarray) and field.dtype == np.float32 and field.shape == rows)
+        else:
+            bad = field is not None
+        if bad:
+            want = f"a float32 noise field of shape {rows}" if self._noisy else "no noise field (these effects have no noise)"
+            got = "None" if field is None else f"{getattr(field, 'dtype', type(field).__name__)} {getattr(field, 'shape', '')}"
+            raise InvalidInputError(f"SensorEffects.quantise needs {want} for a {out.shape} image, got {got}")
         noise = self._signal_and_noise(out, field)
         flat = out.reshape(out.shape[0], -1)
         # OpenCV adds in float32 and converts with saturate_cast: round half to even, clip 0..255.
         result = cv2.add(flat, 0.0 if noise is None else noise, dtype=cv2.CV_8U)
         return result.reshape(out.shape)
 
+    @property
+    def _noisy(self) -> bool:
+        return self.read_noise_dn != 0 or self.electrons_per_dn is not None
+
     def noise_seed(self, rng: np.random.Generator) -> int | None:
         """The seed of one image's noise field, drawn from ``rng``; None without noise."""
-        if self.read_noise_dn == 0 and self.electrons_per_dn is None:
-            return None
-        return int(rng.integers(1, 2**31))
+        return int(rng.integers(1, 2**31)) if self._noisy else None
 
     def noise_field(self, seed: int, out: np.ndarray) -> np.ndarray:
         """The Gaussian draws of the image whose noise seed is ``seed``, into ``out`` (float32,

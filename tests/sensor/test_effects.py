@@ -129,3 +129,19 @@ def test_a_field_drawn_on_another_thread_quantises_to_the_same_image(fx, channel
     one_draw = np.random.default_rng(11)
     one_draw.integers(1, 2**31)
     assert drawn.bit_generator.state == one_draw.bit_generator.state  # the seed is all an image draws
+
+
+def test_quantise_names_a_missing_or_wrong_noise_field():
+    from psvs_sim.errors import InvalidInputError
+
+    img = np.full((6, 8), 50.0, np.float32)
+    with pytest.raises(InvalidInputError, match=r"float32 noise field of shape \(6, 8\).*got None"):
+        SensorEffects().quantise(img, None)
+    with pytest.raises(InvalidInputError, match=r"got float64 \(6, 8\)"):
+        SensorEffects().quantise(img, np.zeros((6, 8)))
+    with pytest.raises(InvalidInputError, match=r"shape \(6, 24\).*got float32 \(6, 8\)"):
+        SensorEffects().quantise(np.zeros((6, 8, 3), np.float32), np.zeros((6, 8), np.float32))
+    quiet = SensorEffects(read_noise_dn=0.0, electrons_per_dn=None)
+    with pytest.raises(InvalidInputError, match="no noise field"):
+        quiet.quantise(img, np.zeros((6, 8), np.float32))
+    assert np.array_equal(quiet.quantise(img, None), quiet.to_uint8(img, np.random.default_rng(0)))
