@@ -49,7 +49,7 @@ import mujoco
 import numpy as np
 
 from psvs_sim.jit import njit
-from psvs_sim.sensor.scene_geoms import SUPPORT_NONE, geom_support, half_extent_along, remove_geoms
+from psvs_sim.sensor.scene_geoms import SUPPORT_NONE, geom_supports, half_extent_along, remove_geoms
 
 _G = mujoco.mjtGeom
 _R = mujoco.mjtRndFlag
@@ -167,11 +167,9 @@ class DarkSceneCuller:
         solids = [i for i in dark if geoms[i].type != _G.mjGEOM_PLANE]
         gone = [i for i in dark if geoms[i].type == _G.mjGEOM_PLANE and not _plane_may_hide(geoms[i], eyes, centres, radii)]
         if solids:
-            supports = [geom_support(geoms[i]) for i in solids]
-            may_hide = solids_may_hide(
-                np.array([geoms[i].pos for i in solids], float), np.array([s[0] for s in supports], np.int64),
-                np.array([s[1] for s in supports]), np.array([s[2] for s in supports]),
-                np.array([s[3] for s in supports]), eyes, np.asarray(centres, float), np.asarray(radii, float))
+            pos = np.array([geoms[i].pos for i in solids], float)
+            may_hide = solids_may_hide(pos, *geom_supports([geoms[i] for i in solids]), eyes,
+                                       np.asarray(centres, float), np.asarray(radii, float))
             gone += [i for i, hides in zip(solids, may_hide) if not hides]
         if gone:
             remove_geoms(scn, geoms, set(gone))
@@ -190,7 +188,7 @@ def solids_may_hide(pos, kinds, sizes, bounds, axes, eyes, centres, radii):
     """(n,) booleans: whether each dark solid meets a sightline of an eye (``eyes`` (2, 3))
     and a bright geom's bounding sphere (``centres`` (m, 3), ``radii`` (m,)), by the tests of
     the module docstring ("cannot hide"). The solids: centres ``pos`` (n, 3) and supports
-    ``kinds``, ``sizes``, ``bounds``, ``axes`` (n, 3, 3) (``scene_geoms.geom_support``).
+    ``kinds``, ``sizes``, ``bounds``, ``axes`` (n, 3, 3) (``scene_geoms.geom_supports``).
     Its NumPy statement is ``tests/sensor/test_dark_scene.py``'s ``_solids_may_hide``."""
     n, pairs = pos.shape[0], eyes.shape[0] * centres.shape[0]
     out = np.zeros(n, np.bool_)

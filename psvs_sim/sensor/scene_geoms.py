@@ -73,17 +73,18 @@ def half_extent_along(kind, size, bound, axes, direction):
     return bound
 
 
-def geom_support(geom) -> tuple[int, np.ndarray, float, np.ndarray]:
-    """``(kind, size, bound, axes)`` of a scene geom, the arguments of :func:`half_extent_along`."""
-    return (support_kind(geom), np.asarray(geom.size, float), float(geom.modelrbound),
-            np.asarray(geom.mat, float).reshape(3, 3))
+def geom_supports(geoms) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(kinds (n,), sizes (n, 3), bounds (n,), axes (n, 3, 3))`` of scene geoms: per geom,
+    the arguments of :func:`half_extent_along`."""
+    return (np.array([support_kind(g) for g in geoms], np.int64), np.array([g.size for g in geoms], float).reshape(-1, 3),
+            np.array([g.modelrbound for g in geoms], float), np.array([g.mat for g in geoms], float).reshape(-1, 3, 3))
 
 
 def half_extent(geom, direction: np.ndarray) -> float | None:
     """Half the extent of a scene geom along the unit ``direction`` (3,) (its support about
     its centre, :func:`half_extent_along`); None for planes and decorations without a
     bounding sphere."""
-    kind, size, bound, axes = geom_support(geom)
-    if kind == SUPPORT_NONE:
+    kinds, sizes, bounds, axes = geom_supports([geom])
+    if kinds[0] == SUPPORT_NONE:
         return None
-    return half_extent_along(kind, size, bound, axes, np.asarray(direction, float))
+    return half_extent_along(kinds[0], sizes[0], bounds[0], axes[0], np.asarray(direction, float))

@@ -179,11 +179,8 @@ def _box(pos, half):
 
 def _may_hide(geoms, eyes, centres, radii):
     """The kernel on scene geoms, as DarkSceneCuller.drop calls it."""
-    supports = [scene_geoms.geom_support(g) for g in geoms]
-    return dark_scene.solids_may_hide(
-        np.array([g.pos for g in geoms], float), np.array([s[0] for s in supports], np.int64),
-        np.array([s[1] for s in supports]), np.array([s[2] for s in supports]), np.array([s[3] for s in supports]),
-        np.asarray(eyes, float), np.asarray(centres, float), np.asarray(radii, float))
+    return dark_scene.solids_may_hide(np.array([g.pos for g in geoms], float), *scene_geoms.geom_supports(geoms),
+                                      np.asarray(eyes, float), np.asarray(centres, float), np.asarray(radii, float))
 
 
 def test_a_box_hides_a_bright_sphere_only_when_it_meets_a_sightline():
