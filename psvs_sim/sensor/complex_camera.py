@@ -37,6 +37,7 @@ rasteriser threads do not survive a fork.
 from __future__ import annotations
 
 import copy
+import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -93,6 +94,29 @@ def _draw_planes_late(geoms, ngeom: int) -> None:
         copy_geom(src, geoms[slot])
 
 
+_CUBE = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+
+
+def _lit_box(eye, aspect: float, width: int, height: int, centres: np.ndarray, radii: np.ndarray):
+    """``(x0, y0, x1, y1)``: the pixels of one eye's ``width`` x ``height`` viewport (OpenGL's
+    window coordinates, rows from the bottom) outside which none of the spheres ``centres``
+    (m, 3), ``radii`` (m,) draws, or None when that is not known (a sphere reaches behind
+    the eye). A sphere lies in its cube, and a perspective projection maps a convex body in
+    front of the eye onto the convex hull of its corners' images: the box of the projected
+    corners, grown by a pixel, holds every pixel centre the sphere's fragments cover."""
+    forward, up, right, half = _eye_axes(eye, aspect)
+    rel = (centres[:, None, :] + radii[:, None, None] * _CUBE).reshape(-1, 3) - np.asarray(eye.pos, float)
+    depth = rel @ forward
+    if eye.orthographic or not np.all(depth > 1e-9):
+        return None
+    near = eye.frustum_near
+    u = ((rel @ right) * (near / depth) - (eye.frustum_center - half)) * (width / (2.0 * half))
+    v = ((rel @ up) * (near / depth) - eye.frustum_bottom) * (height / (eye.frustum_top - eye.frustum_bottom))
+    x0, y0 = min(max(math.floor(u.min()) - 1, 0), width), min(max(math.floor(v.min()) - 1, 0), height)
+    x1, y1 = max(min(math.ceil(u.max()) + 1, width), x0), max(min(math.ceil(v.max()) + 1, height), y0)
+    return (x0, y0, x1, y1)
+
+
 #: A geom that stays this far from a plane cannot tie with it in depth (the 32-bit float
 #: depth buffer resolves about 1e-6 of the distance).
 _CLEARANCE_M = 1e-3
@@ -130,6 +154,13 @@ def _sky_hidden(geoms, ngeom: int, eyes, aspect: float, haze: float) -> bool:
     return False
 
 
+def _eye_axes(eye, aspect: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``(forward, up, right, half)`` of a perspective eye: its unit axes and the half width
+    of its frustum at the near plane (``aspect``: width / height of its viewport)."""
+    forward, up = np.asarray(eye.forward, float), np.asarray(eye.up, float)
+    return forward, up, np.cross(forward, up), eye.frustum_width or 0.5 * aspect * (eye.frustum_top - eye.frustum_bottom)
+
+
 def _plane_fills_view(eye, normal, origin, aspect: float, reach: float) -> bool:
     """The plane is in front of the eye (not seen from behind) and every pixel ray hits it
     beyond the near plane and within ``reach`` of the eye."""
@@ -137,10 +168,8 @@ def _plane_fills_view(eye, normal, origin, aspect: float, reach: float) -> bool:
     height = normal @ (pos - origin)
     if height <= 0 or eye.orthographic:  # the corner rays below are a perspective camera's
         return False
-    forward, up = np.asarray(eye.forward, float), np.asarray(eye.up, float)
-    right = np.cross(forward, up)
+    forward, up, right, half = _eye_axes(eye, aspect)
     near = eye.frustum_near
-    half = eye.frustum_width or 0.5 * aspect * (eye.frustum_top - eye.frustum_bottom)
     for x in (eye.frustum_center - half, eye.frustum_center + half):
         for y in (eye.frustum_bottom, eye.frustum_top):
             ray = forward + (x / near) * right + (y / near) * up  # unit depth along the axis
@@ -297,14 +326,27 @@ class ComplexCamera:
         sky = self._has_sky and not (dark is not None and self._culler.sky_dark
                                      and self._culler.bright_inside_sky(scn, *dark[1:]))
         sky = sky and not _sky_hidden(geoms, scn.ngeom, scn.camera, self.width / self.height, self.model.vis.map.haze)
+        boxes = None
         if dark is not None and not sky:  # a drawn sky would show where a dark geom is left out
             self._culler.drop(scn, geoms, *dark)
+            # Every other pixel draws only dark geoms or the black clear colour: 0 DN.
+            boxes = [_lit_box(e, self.width / self.height, self.width, self.height, *dark[1:]) for e in scn.camera]
         _draw_planes_late(geoms, scn.ngeom)
         scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = sky
         mujoco.mjr_render(self._rect, scn, self._ctx)
-        self._read_rgba(self._rect, self._ctx, self._rgba_gl)
-        cv2.flip(cv2.cvtColor(self._rgba_gl, cv2.COLOR_RGBA2RGB if self.rgb else cv2.COLOR_RGBA2GRAY), 0, dst=self._buf)
-        W = self.width
+        code = cv2.COLOR_RGBA2RGB if self.rgb else cv2.COLOR_RGBA2GRAY
+        W, H = self.width, self.height
+        if boxes is None or None in boxes:
+            self._read_rgba(self._rect, self._ctx, self._rgba_gl)
+            cv2.flip(cv2.cvtColor(self._rgba_gl, code), 0, dst=self._buf)
+        else:  # read only where a bright geom may draw (the readback and conversion scale with the pixels)
+            self._buf.fill(0)
+            for side, (x0, y0, x1, y1) in enumerate(boxes):
+                if x1 > x0 and y1 > y0:
+                    x0, x1 = x0 + side * W, x1 + side * W
+                    part = self._read_rgba(mujoco.MjrRect(x0, y0, x1 - x0, y1 - y0), self._ctx,
+                                           np.empty((y1 - y0, x1 - x0, 4), np.uint8))
+                    cv2.flip(cv2.cvtColor(part, code), 0, dst=self._buf[H - y1:H - y0, x0:x1])
         if self._lens_maps is not None:
             return tuple(lens_remap.apply(half, maps) for half, maps in zip((self._buf[:, :W], self._buf[:, W:]), self._lens_maps))
         return self._buf[:, :W], self._buf[:, W:]

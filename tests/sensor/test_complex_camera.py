@@ -287,3 +287,44 @@ def test_the_noise_drawn_on_the_cameras_thread_is_the_noise_drawn_in_line(scene_
     with ComplexCamera(scene_with_targets.model, config, rng=np.random.default_rng(8)) as cam:
         assert all(np.array_equal(cam.render(scene_with_targets.data).image, want) for want in threaded)
     assert not np.array_equal(*threaded)  # a new field per image
+
+
+def _gl_window_coords(eye, aspect, width, height, points):
+    """Independent truth: OpenGL's glFrustum matrix, the perspective divide and the viewport
+    transform (window x from the left, y from the bottom)."""
+    forward, up = np.asarray(eye.forward, float), np.asarray(eye.up, float)
+    right = np.cross(forward, up)
+    view = np.eye(4)
+    view[:3, :3] = np.stack([right, up, -forward])
+    view[:3, 3] = -view[:3, :3] @ np.asarray(eye.pos, float)
+    n, f = eye.frustum_near, eye.frustum_far
+    half = 0.5 * aspect * (eye.frustum_top - eye.frustum_bottom)
+    l, r, b, t = eye.frustum_center - half, eye.frustum_center + half, eye.frustum_bottom, eye.frustum_top
+    proj = np.array([[2 * n / (r - l), 0, (r + l) / (r - l), 0], [0, 2 * n / (t - b), (t + b) / (t - b), 0],
+                     [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)], [0, 0, -1, 0]])
+    clip = (proj @ view @ np.c_[points, np.ones(len(points))].T).T
+    ndc = clip[:, :2] / clip[:, 3:]
+    return (ndc[:, 0] + 1) * width / 2, (ndc[:, 1] + 1) * height / 2
+
+
+def test_the_lit_box_holds_the_bright_spheres_and_little_more():
+    eye = mujoco.MjvGLCamera()
+    eye.pos, eye.forward, eye.up = [0.1, -0.2, 0.3], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]
+    eye.frustum_near, eye.frustum_far, eye.frustum_bottom, eye.frustum_top = 0.01, 10.0, -0.004, 0.005
+    eye.frustum_center = 0.0007
+    centres, radii = np.array([[0.15, 0.6, 0.35], [0.0, 0.9, 0.2]]), np.array([0.02, 0.01])
+    rng = np.random.default_rng(0)
+    box = complex_camera._lit_box(eye, 640 / 480, 640, 480, centres, radii)
+    # points filling the spheres' cubes, their corners included
+    inside = np.concatenate([c + r * np.concatenate([complex_camera._CUBE, rng.uniform(-1, 1, (2000, 3))])
+                             for c, r in zip(centres, radii)])
+    u, v = _gl_window_coords(eye, 640 / 480, 640, 480, inside)
+    x0, y0, x1, y1 = box
+    assert x0 <= u.min() - 1 and u.max() + 1 <= x1 and y0 <= v.min() - 1 and v.max() + 1 <= y1
+    assert x0 >= u.min() - 2 and x1 <= u.max() + 2 and y0 >= v.min() - 2 and y1 <= v.max() + 2
+    # clipped to the viewport, empty when every sphere is out of it; unknown when one reaches behind the eye
+    wide = complex_camera._lit_box(eye, 640 / 480, 640, 480, centres + [[0.0, 0, 0], [1.0, 0, 0]], radii)
+    assert wide[0] == complex_camera._lit_box(eye, 640 / 480, 640, 480, centres[:1], radii[:1])[0] and wide[2] == 640
+    assert complex_camera._lit_box(eye, 640 / 480, 640, 480, centres + [30.0, 0, 0], radii)[::2] == (640, 640)
+    assert complex_camera._lit_box(eye, 640 / 480, 640, 480, centres - [30.0, 0, 0], radii)[::2] == (0, 0)
+    assert complex_camera._lit_box(eye, 640 / 480, 640, 480, np.array([[0.1, -0.19, 0.3]]), np.array([0.02])) is None

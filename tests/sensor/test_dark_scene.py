@@ -66,6 +66,18 @@ def test_servo_views_lose_floor_table_and_sky_and_keep_every_pixel(robot_world, 
         assert left.max() > 100 and right.max() > 100  # the LEDs' glows are in both views
 
 
+def test_colour_views_read_where_the_leds_are_keep_every_pixel(robot_world, monkeypatch):
+    setup, _ = robot_world
+    world = setup.world
+    world.set_tob_pose(setup.T_world_tob)
+    world.set_joint_state(setup.q0)
+    with ComplexCamera(led_exposure_model(world.model), world.config, effects=SensorEffects.noiseless(), rgb=True) as cam:
+        left, right, names, _ = _views(cam, world.data)
+        truth = _truth(cam, world.data, monkeypatch)
+    assert left.shape == (480, 640, 3) and names == ["tob_plate", "tob_led0", "tob_led1", "tob_led2"]
+    assert np.array_equal(left, truth[0]) and np.array_equal(right, truth[1]) and left.max() > 100
+
+
 def _along_sight(cam, data, T_world_tob, z):
     """The TOB moved along the line of sight from the left eye through it, to height ``z``."""
     eye = data.cam_xpos[cam._cam_ids["left"]]
