@@ -158,7 +158,9 @@ def _eye_axes(eye, aspect: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, f
     """``(forward, up, right, half)`` of a perspective eye: its unit axes and the half width
     of its frustum at the near plane (``aspect``: width / height of its viewport)."""
     forward, up = np.asarray(eye.forward, float), np.asarray(eye.up, float)
-    return forward, up, np.cross(forward, up), eye.frustum_width or 0.5 * aspect * (eye.frustum_top - eye.frustum_bottom)
+    (f0, f1, f2), (u0, u1, u2) = forward.tolist(), up.tolist()
+    right = np.array([f1 * u2 - f2 * u1, f2 * u0 - f0 * u2, f0 * u1 - f1 * u0])  # np.cross's terms, at a tenth of its cost
+    return forward, up, right, eye.frustum_width or 0.5 * aspect * (eye.frustum_top - eye.frustum_bottom)
 
 
 def _plane_fills_view(eye, normal, origin, aspect: float, reach: float) -> bool:
