@@ -39,9 +39,13 @@ def rot_z(a: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+_IDENTITY = np.eye(4)
+_IDENTITY.flags.writeable = False
+
+
 def make_pose(R=None, t=None) -> np.ndarray:
     """A 4x4 transform from a rotation (default identity) and a translation (default zero)."""
-    T = np.eye(4)
+    T = _IDENTITY.copy()  # half the cost of np.eye(4), called several times a step
     if R is not None:
         T[:3, :3] = R
     if t is not None:
