@@ -349,6 +349,9 @@ class ComplexCamera:
                     part = self._read_rgba(mujoco.MjrRect(x0, y0, x1 - x0, y1 - y0), self._ctx,
                                            np.empty((y1 - y0, x1 - x0, 4), np.uint8))
                     cv2.flip(cv2.cvtColor(part, code), 0, dst=self._buf[H - y1:H - y0, x0:x1])
+        # where in each view a pixel may be lit (its rows and columns; None: anywhere), for the blend
+        self._lit = None if boxes is None or None in boxes or self._lens_maps is not None else \
+            [(slice(H - y1, H - y0), slice(x0, x1)) for x0, y0, x1, y1 in boxes]
         if self._lens_maps is not None:
             return tuple(lens_remap.apply(half, maps) for half, maps in zip((self._buf[:, :W], self._buf[:, W:]), self._lens_maps))
         return self._buf[:, :W], self._buf[:, W:]
@@ -371,8 +374,9 @@ class ComplexCamera:
             cv2.max(image, clipped, dst=image)
         else:
             blended = cv2.addWeighted(left, self.k, right, 1.0 - self.k, 0.0, dtype=cv2.CV_32F)
-            for view, w in ((left, self.k), (right, 1.0 - self.k)):
-                np.add(blended, np.float32(w * (CLIPPED_VIEW_DN - 255.0)), out=blended, where=view >= 255)
+            for view, w, (rows, cols) in zip((left, right), (self.k, 1.0 - self.k), self._lit or [(slice(None),) * 2] * 2):
+                part = blended[rows, cols]
+                np.add(part, np.float32(w * (CLIPPED_VIEW_DN - 255.0)), out=part, where=view[rows, cols] >= 255)
             image = effects.quantise(blended, None if field is None else field.result(), overwrite=True)
         leds = led_pixels(self.config, self.tob_pose_cam(data, tob), target) if tob is not None else None
         if views:

@@ -78,6 +78,28 @@ def test_colour_views_read_where_the_leds_are_keep_every_pixel(robot_world, monk
     assert np.array_equal(left, truth[0]) and np.array_equal(right, truth[1]) and left.max() > 100
 
 
+def test_saturating_leds_are_lifted_in_the_lit_boxes_as_over_the_whole_view(robot_world, monkeypatch):
+    """The clipped-radiance lift of the blend is applied inside the read-back boxes only:
+    the same noisy image as with the whole views read and lifted."""
+    setup, _ = robot_world
+    world = setup.world
+    world.set_tob_pose(setup.T_world_tob)
+    world.set_joint_state(setup.q0)
+    model = led_exposure_model(world.model)
+    mat = model.material("tob_led_mat").id
+    model.mat_emission[mat], model.mat_rgba[mat, 3] = 10 * model.mat_emission[mat], 1.0  # glowing squares that clip
+    images = []
+    for boxed in (True, False):
+        with monkeypatch.context() as m, ComplexCamera(model, world.config, rng=np.random.default_rng(5)) as cam:
+            if not boxed:
+                m.setattr(complex_camera, "_lit_box", lambda *args: None)
+            frame = cam.render(world.data, views=True)
+            assert (cam._lit is not None) == boxed
+        images.append(frame.image)
+    assert np.count_nonzero(frame.left == 255) > 20 and np.count_nonzero(images[0] == 255) > 20
+    assert np.array_equal(images[0], images[1])
+
+
 def _along_sight(cam, data, T_world_tob, z):
     """The TOB moved along the line of sight from the left eye through it, to height ``z``."""
     eye = data.cam_xpos[cam._cam_ids["left"]]
