@@ -12,7 +12,9 @@ test skips their covered fragments, and the skybox is skipped when the floor hid
 same picture, less texturing (``_draw_planes_late``, ``_sky_hidden``). At a dim exposure
 (the servo's LED exposure) the geoms and the sky that provably draw 0 DN and hide no
 bright geom are left out of the frame altogether (``psvs_sim.sensor.dark_scene``: the
-floor, the table and the sky in paradigm 1; views 3x faster, pixel-identical). Each view
+floor, the table and the sky in paradigm 1; views 3x faster, pixel-identical); every
+pixel outside the bright geoms is then 0 DN, so only the boxes round their projected
+bounding spheres are read back, converted and lifted where clipped (``_lit_box``). Each view
 is a pinhole: the right one is fitted to the exact projection through the plate
 (``plate_pinhole``). Grayscale (the paper's monochrome camera) is the luminance of the
 rendered RGB (ITU-R BT.601 weights, OpenCV's ``COLOR_RGB2GRAY``); the blend is OpenCV's
